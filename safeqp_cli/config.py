@@ -1,0 +1,236 @@
+"""Run configuration: every physical and numerical parameter of a study.
+
+``Config()`` is the paper's setup (Sec. V-VII). ``load_config(path)`` reads a YAML
+file whose keys override those defaults. Models are frozen and reject unknown
+keys, NaN and infinities, so a typo in a config file is an error, not a silent
+default. SI units throughout; angles in rad.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+#: The robot shipped with safeqp (the paper's Appendix E manipulator).
+DEFAULT_URDF = Path(__file__).resolve().parent.parent / "urdf" / "myrobot.urdf"
+
+#: Wire points p1..p7 of the paper's robot: link frame origins, then the end-effector.
+DEFAULT_POINTS = ("link01", "link02", "link03", "link04", "link05", "link06", "endeffector")
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+
+
+class Friction(_Section):
+    """Joint friction tau_D = D_v dq + D_s sign(dq), per joint (paper eq. 29-31)."""
+
+    viscous: tuple[float, ...] = Field(
+        (0.24150, 0.37328) * 3, description="D_v, one per joint [N m s/rad]"
+    )
+    coulomb: tuple[float, ...] = Field(
+        (0.31909, 0.18130) * 3, description="D_s, one per joint [N m]"
+    )
+
+    @field_validator("viscous", "coulomb")
+    @classmethod
+    def _non_negative(cls, v: tuple[float, ...]) -> tuple[float, ...]:
+        if any(x < 0 for x in v):
+            raise ValueError("friction coefficients must be >= 0")
+        return v
+
+
+class RobotConfig(_Section):
+    """The robot model and its wire points."""
+
+    urdf: Path = Field(DEFAULT_URDF, description="URDF file; relative paths resolve against the config file's folder")
+    points: tuple[str, ...] = Field(
+        DEFAULT_POINTS,
+        description="frames whose origins form the wire model p1..pN+1 (link i is p_i -> p_i+1)",
+    )
+    torque_limit: float = Field(320.0, gt=0, description="actuator limit tau_max, every joint [N m]")
+    gravity: tuple[float, float, float] = Field((0.0, 0.0, -9.81), description="gravity in world [m/s^2]")
+    friction: Friction = Friction()
+
+    @field_validator("points")
+    @classmethod
+    def _two_points(cls, v: tuple[str, ...]) -> tuple[str, ...]:
+        if len(v) < 2:
+            raise ValueError("need at least two wire points (one link)")
+        return v
+
+
+class ControllerConfig(_Section):
+    """Impedance controller with gravity compensation (paper eq. 42-46)."""
+
+    stiffness: float = Field(175.0, gt=0, description="translational spring K_t [N/m]")
+    damping: float = Field(7.5, ge=0, description="joint damping B [N m s/rad]")
+    approach_time: float = Field(2.5, gt=0, description="T*: time for the spring end to reach the goal [s]")
+    regularization: float = Field(0.01, ge=0, description="epsilon of the QP objective [-]")
+    spring_wrench: Literal["point", "paper_code"] = Field(
+        "point",
+        description=(
+            "'point': tau_S = J_v^T F (correct); 'paper_code': the paper's MATLAB pairing, "
+            "which adds J_w^T (p_x x F)"
+        ),
+    )
+
+
+class HumanConfig(_Section):
+    """Point obstacle with a spherical contact zone (paper eq. 32)."""
+
+    stiffness: float = Field(30000.0, gt=0, description="contact stiffness k_h [N/m]")
+    radius: float = Field(0.01, gt=0, description="contact radius r_phi [m]")
+    damping: float = Field(0.1, ge=0, description="contact damping D_phi [N s/m]")
+
+
+class LimitsConfig(_Section):
+    """Safety limits (paper eq. 14 and 18)."""
+
+    energy_safe: float = Field(3.0, gt=0, description="E_safe [J]")
+    distance_safe: float = Field(0.1, gt=0, description="d_safe: E_lim = E_safe up to this distance [m]")
+    energy_slope: float = Field(17.5, ge=0, description="kappa_E: growth of E_lim beyond d_safe [J/m]")
+    force_safe: float = Field(150.0, gt=0, description="F_safe [N]")
+
+
+class ConstraintsConfig(_Section):
+    """Which safety rows enter the QP, and in which decision variable."""
+
+    enabled_impact: bool = Field(True, description="add the impact-energy row (one per obstacle)")
+    enabled_force: bool = Field(True, description="add the contact-force rows (one per link in contact)")
+    formulation: Literal["torque", "acceleration"] = Field(
+        "torque", description="decision variable of the QP: torque (eq. 24, 25) or acceleration (eq. 23, 26)"
+    )
+    degenerate_jacobian_norm: float = Field(
+        1e-3,
+        gt=0,
+        description="contact Jacobians with spectral norm below this are flagged degenerate [m/rad]",
+    )
+
+
+class SimulationConfig(_Section):
+    """Explicit time stepping (paper eq. 19-21)."""
+
+    dt: float = Field(0.002, gt=0, description="time step [s]")
+    duration: float = Field(5.0, gt=0, description="simulated time [s]")
+    max_joint_velocity: float = Field(
+        1000.0, gt=0, description="a joint faster than this ends the scenario as diverged [rad/s]"
+    )
+
+    @model_validator(mode="after")
+    def _duration_covers_a_step(self) -> SimulationConfig:
+        if self.duration < self.dt:
+            raise ValueError("duration must be at least one time step dt")
+        return self
+
+    @property
+    def samples(self) -> int:
+        """Number of samples t = k dt, k = 0 .. duration/dt."""
+        return int(round(self.duration / self.dt)) + 1
+
+
+class SolverConfig(_Section):
+    """QP solver."""
+
+    name: Literal["clarabel", "daqp"] = Field("clarabel", description="QP solver")
+    max_iter: int = Field(200, ge=1, description="iteration cap of the solver")
+    tolerance: float = Field(1e-8, gt=0, description="feasibility and gap tolerance of the solver")
+
+
+class ExplicitScenario(_Section):
+    """A scenario given by hand, stored as is (no success filter)."""
+
+    q0: tuple[float, ...] = Field(description="initial joint positions [rad]")
+    goal: tuple[float, float, float] = Field(description="end-effector goal in world [m]")
+    obstacles: tuple[tuple[float, float, float], ...] = Field((), description="obstacle centres in world [m]")
+
+
+class ScenariosConfig(_Section):
+    """Randomized scenario search (paper Sec. VII-A, SPEC section 7)."""
+
+    count: int = Field(50, ge=1, description="scenarios to find")
+    seed: int = Field(0, ge=0, description="root seed; try i draws from SeedSequence(seed).spawn child i")
+    max_tries: int = Field(1_000_000, ge=1, description="give up after this many tries")
+    goal_box_xy: float = Field(2.5, gt=0, description="goal x, y uniform in [-a, a] [m]")
+    goal_box_z: tuple[float, float] = Field((0.0, 2.5), description="goal z uniform in [lo, hi] [m]")
+    goal_min_xy: float = Field(1.0, ge=0, description="keep goals with |goal_xy| above this [m]")
+    goal_radius: tuple[float, float] = Field((1.5, 2.5), description="keep goals with lo < |goal| < hi [m]")
+    start_min_xy: float = Field(1.0, ge=0, description="keep starts whose end-effector has |p_xy| above this [m]")
+    start_goal_distance: float = Field(2.0, ge=0, description="minimum start-to-goal distance [m]")
+    joint_range: float = Field(math.pi, gt=0, description="q0 uniform in [-a, a] per joint [rad]")
+    success_tolerance: float = Field(0.01, gt=0, description="final distance to goal [m]")
+    success_velocity: float = Field(0.01, description="final velocity toward goal at most [m/s]")
+    success_samples: int = Field(10, ge=1, description="the success test holds at this many last samples")
+    obstacle_links: tuple[int, int] = Field((2, 6), description="obstacle link drawn uniformly in [lo, hi] (1-based)")
+    explicit: tuple[ExplicitScenario, ...] = Field((), description="scenarios given by hand; replaces the search")
+
+
+class Config(_Section):
+    """A whole study. ``Config()`` is the paper's setup."""
+
+    robot: RobotConfig = RobotConfig()
+    controller: ControllerConfig = ControllerConfig()
+    human: HumanConfig = HumanConfig()
+    limits: LimitsConfig = LimitsConfig()
+    constraints: ConstraintsConfig = ConstraintsConfig()
+    simulation: SimulationConfig = SimulationConfig()
+    solver: SolverConfig = SolverConfig()
+    scenarios: ScenariosConfig = ScenariosConfig()
+
+    def to_yaml(self) -> str:
+        """The resolved configuration as YAML text (stored in every result file)."""
+        return yaml.safe_dump(self.model_dump(mode="json"), sort_keys=False)
+
+
+class ConfigError(ValueError):
+    """A configuration file could not be used; the message says where and why."""
+
+
+def _resolve_paths(raw: dict, base: Path) -> dict:
+    robot = raw.get("robot")
+    if isinstance(robot, dict) and isinstance(robot.get("urdf"), str):
+        urdf = Path(robot["urdf"])
+        if not urdf.is_absolute():
+            robot = {**robot, "urdf": str((base / urdf).resolve())}
+            raw = {**raw, "robot": robot}
+    return raw
+
+
+def config_from_text(text: str, source: str = "<string>", base: Path | None = None) -> Config:
+    """Parse YAML ``text`` into a Config; ``base`` resolves relative paths."""
+    from pydantic import ValidationError
+
+    try:
+        raw = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        raise ConfigError(f"{source}:{where} not valid YAML: {getattr(exc, 'problem', exc)}") from None
+    if raw is None:
+        raw = {}
+    if not isinstance(raw, dict):
+        raise ConfigError(f"{source}: expected a mapping of sections at the top level, got {type(raw).__name__}")
+    if base is not None:
+        raw = _resolve_paths(raw, base)
+    try:
+        return Config.model_validate(raw)
+    except ValidationError as exc:
+        lines = []
+        for err in exc.errors():
+            key = ".".join(str(p) for p in err["loc"]) or "(top level)"
+            lines.append(f"  {key}: {err['msg']} (got {err.get('input')!r})")
+        raise ConfigError(f"{source}: invalid configuration\n" + "\n".join(lines)) from None
+
+
+def load_config(path: str | Path) -> Config:
+    """Read a YAML config; its keys override the paper's defaults."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read config file ({exc.strerror})") from None
+    return config_from_text(text, source=str(path), base=path.resolve().parent)

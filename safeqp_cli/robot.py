@@ -1,0 +1,205 @@
+"""Robot model: Pinocchio model, wire points, point Jacobians and dynamics terms.
+
+The robot is a chain of wire points p_1..p_{N+1} (frame origins named in the
+config); link i is the segment p_i -> p_{i+1}. Every kinematic and dynamic
+quantity comes from Pinocchio. ``RobotModel`` is constant; the Pinocchio ``Data``
+workspace is passed in by the caller, as Pinocchio does.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from xml.etree import ElementTree
+
+import numpy as np
+import pinocchio as pin
+
+from .config import RobotConfig
+
+
+class RobotModelError(ValueError):
+    """The URDF or its pairing with the config is unusable; the message says why."""
+
+
+@dataclass(frozen=True)
+class RobotModel:
+    """Constant robot description.
+
+    Attributes:
+        model: Pinocchio model (gravity set from the config).
+        point_frames: frame ids of the wire points p_1..p_{N+1}.
+        point_names: their frame names.
+        torque_limit: actuator limit tau_max [N m], every joint.
+        viscous: D_v per joint [N m s/rad].
+        coulomb: D_s per joint [N m].
+    """
+
+    model: pin.Model
+    point_frames: tuple[int, ...]
+    point_names: tuple[str, ...]
+    torque_limit: float
+    viscous: np.ndarray
+    coulomb: np.ndarray
+
+    @property
+    def nv(self) -> int:
+        """Number of joint velocities."""
+        return self.model.nv
+
+    @property
+    def n_links(self) -> int:
+        """Number of wire links (points - 1)."""
+        return len(self.point_frames) - 1
+
+    def create_data(self) -> pin.Data:
+        """A fresh Pinocchio workspace for this model."""
+        return self.model.createData()
+
+    def friction(self, dq: np.ndarray) -> np.ndarray:
+        """Joint friction tau_D = D_v dq + D_s sign(dq) [N m] (paper eq. 29)."""
+        return self.viscous * dq + self.coulomb * np.sign(dq)
+
+
+def _check_inertias(model: pin.Model, source: Path) -> None:
+    for jid in range(1, model.njoints):
+        inertia = model.inertias[jid]
+        name = model.names[jid]
+        if not inertia.mass > 0:
+            raise RobotModelError(f"{source}: body of joint '{name}' has mass {inertia.mass} kg; it must be > 0")
+        eig = np.linalg.eigvalsh(inertia.inertia)
+        if eig.min() <= 0:
+            raise RobotModelError(
+                f"{source}: body of joint '{name}' has a rotational inertia that is not positive definite "
+                f"(eigenvalues {np.round(eig, 6).tolist()} kg m^2)"
+            )
+
+
+def load_robot(cfg: RobotConfig) -> RobotModel:
+    """Build the Pinocchio model of ``cfg.urdf`` and check it against the config."""
+    path = Path(cfg.urdf)
+    if not path.is_file():
+        raise RobotModelError(f"{path}: URDF file not found (robot.urdf)")
+    try:
+        ElementTree.parse(path)
+    except (ElementTree.ParseError, OSError) as exc:
+        raise RobotModelError(f"{path}: not a readable XML file ({exc})") from None
+    try:
+        model = pin.buildModelFromUrdf(str(path))
+    except (RuntimeError, ValueError) as exc:
+        raise RobotModelError(f"{path}: Pinocchio cannot build a model from it ({exc})") from None
+    if model.nv == 0:
+        raise RobotModelError(f"{path}: the model has no movable joint")
+    _check_inertias(model, path)
+    model.gravity = pin.Motion(np.array(cfg.gravity, dtype=float), np.zeros(3))
+    frames = []
+    for name in cfg.points:
+        # getFrameId returns an out-of-range id for an unknown name instead of raising.
+        if not model.existFrame(name):
+            known = sorted({f.name for f in model.frames} - {"universe"})
+            raise RobotModelError(f"robot.points: frame '{name}' is not in {path}; frames there: {', '.join(known)}")
+        frames.append(model.getFrameId(name))
+    for key, values in (("viscous", cfg.friction.viscous), ("coulomb", cfg.friction.coulomb)):
+        if len(values) != model.nv:
+            raise RobotModelError(
+                f"robot.friction.{key}: {len(values)} values given, but {path} has {model.nv} joints"
+            )
+    return RobotModel(
+        model=model,
+        point_frames=tuple(frames),
+        point_names=tuple(cfg.points),
+        torque_limit=float(cfg.torque_limit),
+        viscous=np.array(cfg.friction.viscous, dtype=float),
+        coulomb=np.array(cfg.friction.coulomb, dtype=float),
+    )
+
+
+@dataclass
+class RobotState:
+    """Kinematics and dynamics of the robot at one state (q, dq).
+
+    Attributes:
+        q: joint positions [rad], (nv,).
+        dq: joint velocities [rad/s], (nv,).
+        mass_matrix: M(q), symmetric [kg m^2], (nv, nv).
+        mass_matrix_inv: M(q)^-1, symmetric, (nv, nv).
+        nonlinear: C(q, dq) dq + g(q) [N m], (nv,).
+        gravity: g(q) [N m], (nv,).
+        friction: tau_D(dq) [N m], (nv,).
+        points: wire points p_i in world, ``oMf[i].translation`` [m], (P, 3).
+        point_jacobians: J_{i,v}: rows 0..2 of the LOCAL_WORLD_ALIGNED frame Jacobian
+            of each wire point, i.e. d p_i/dt = J_{i,v} dq, world axes [m/rad], (P, 3, nv).
+        point_velocities: d p_i/dt in world [m/s], (P, 3).
+        ee_angular_jacobian: rows 3..5 of the end point's LOCAL_WORLD_ALIGNED Jacobian
+            [1], (3, nv); used only by the paper-code spring option.
+    """
+
+    q: np.ndarray
+    dq: np.ndarray
+    mass_matrix: np.ndarray
+    mass_matrix_inv: np.ndarray
+    nonlinear: np.ndarray
+    gravity: np.ndarray
+    friction: np.ndarray
+    points: np.ndarray
+    point_jacobians: np.ndarray
+    point_velocities: np.ndarray
+    ee_angular_jacobian: np.ndarray
+
+    @property
+    def gamma(self) -> np.ndarray:
+        """gamma = C dq + g + tau_D [N m] (paper eq. 22)."""
+        return self.nonlinear + self.friction
+
+
+def _symmetric_from_upper(a: np.ndarray) -> np.ndarray:
+    # crba and computeMinverse fill the upper triangle only.
+    upper = np.triu(a)
+    return upper + np.triu(upper, 1).T
+
+
+def compute_state(robot: RobotModel, data: pin.Data, q: np.ndarray, dq: np.ndarray) -> RobotState:
+    """Evaluate every quantity of ``RobotState`` at (q, dq) with Pinocchio.
+
+    One ``computeAllTerms`` pass fills M, nle, g and the joint Jacobians; frame
+    Jacobians are read from it in the LOCAL_WORLD_ALIGNED frame (velocity of the
+    frame origin, world axes), never WORLD (velocity of the point at the world origin).
+    """
+    model = robot.model
+    pin.computeAllTerms(model, data, q, dq)
+    pin.updateFramePlacements(model, data)
+    n_points = len(robot.point_frames)
+    points = np.empty((n_points, 3))
+    jacobians = np.empty((n_points, 3, model.nv))
+    for i, fid in enumerate(robot.point_frames):
+        points[i] = data.oMf[fid].translation
+        jac6 = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        jacobians[i] = jac6[:3]
+    ee_angular = jac6[3:].copy()
+    mass = _symmetric_from_upper(data.M)
+    mass_inv = _symmetric_from_upper(pin.computeMinverse(model, data, q))
+    return RobotState(
+        q=q,
+        dq=dq,
+        mass_matrix=mass,
+        mass_matrix_inv=mass_inv,
+        nonlinear=data.nle.copy(),
+        gravity=data.g.copy(),
+        friction=robot.friction(dq),
+        points=points,
+        point_jacobians=jacobians,
+        point_velocities=jacobians @ dq,
+        ee_angular_jacobian=ee_angular,
+    )
+
+
+def end_effector_position(robot: RobotModel, data: pin.Data, q: np.ndarray) -> np.ndarray:
+    """World position of the last wire point at q [m]."""
+    pin.framesForwardKinematics(robot.model, data, q)
+    return data.oMf[robot.point_frames[-1]].translation.copy()
+
+
+def wire_points(robot: RobotModel, data: pin.Data, q: np.ndarray) -> np.ndarray:
+    """World positions of all wire points at q [m], (P, 3)."""
+    pin.framesForwardKinematics(robot.model, data, q)
+    return np.array([data.oMf[f].translation for f in robot.point_frames])

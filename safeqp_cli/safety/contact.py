@@ -1,0 +1,95 @@
+"""Contact-force constraint, one row per link in contact (paper eq. 6, 16-18, 25, 26).
+
+For a contact point c on a link within the contact radius of obstacle o, the force
+the robot applies toward the human is
+
+    F_cphi = u_cphi^T pinv(J_{c,v}^T) tau = J_F tau,     u_cphi = -u_oc (from c to o)
+
+and the row keeps it at most F_safe:
+
+    torque form (25):        J_F tau     <= F_safe
+    acceleration form (26):  J_F M ddq   <= F_safe + J_F (tau_e - gamma)
+
+A contact Jacobian whose spectral norm is below ``degenerate_norm`` (a contact at a
+joint axis, e.g. joint 2) has a huge pseudo-inverse; such contacts are flagged in the
+diagnostics, not hidden, and their rows are kept as the paper does.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..human import Contacts
+from ..robot import RobotState
+from .rows import ConstraintRows, Formulation
+
+
+@dataclass
+class ContactDiagnostics:
+    """Per (obstacle, link) contact quantities, NaN where not in contact; maps are (K, L).
+
+    Attributes:
+        force_map: J_F = u_cphi^T pinv(J_{c,v}^T) per contact, (K, L, nv) [1/m].
+        distance: |c - o| [m].
+        s: contact point parameter [-].
+        degenerate: True where |J_{c,v}| < degenerate_norm.
+        jacobian_norm: spectral norm of J_{c,v} [m/rad].
+    """
+
+    force_map: np.ndarray
+    distance: np.ndarray
+    s: np.ndarray
+    degenerate: np.ndarray
+    jacobian_norm: np.ndarray
+
+    def force(self, tau: np.ndarray) -> np.ndarray:
+        """F_cphi = J_F tau [N] for the torque ``tau`` [N m], (K, L), NaN where no contact."""
+        return self.force_map @ tau
+
+
+def contact_force_rows(
+    state: RobotState,
+    contacts: Contacts,
+    tau_external: np.ndarray,
+    force_safe: float,
+    formulation: Formulation = "torque",
+    degenerate_norm: float = 1e-3,
+) -> tuple[ConstraintRows, ContactDiagnostics]:
+    """One contact-force row per (obstacle, link) in contact.
+
+    Args:
+        state: robot state at step k.
+        contacts: ``human.find_contacts`` at that state.
+        tau_external: tau_e at step k, (nv,) [N m].
+        force_safe: F_safe [N].
+        formulation: ``"torque"`` (eq. 25) or ``"acceleration"`` (eq. 26).
+        degenerate_norm: flag contact Jacobians with a smaller spectral norm [m/rad].
+    """
+    nv = len(state.dq)
+    shape = contacts.distance_map.shape
+    diag = ContactDiagnostics(
+        force_map=np.full(shape + (nv,), np.nan),
+        distance=np.full(shape, np.nan),
+        s=np.full(shape, np.nan),
+        degenerate=np.zeros(shape, dtype=bool),
+        jacobian_norm=np.full(shape, np.nan),
+    )
+    if contacts.count == 0:
+        return ConstraintRows.empty(nv, formulation), diag
+    # pinv(J^T) of each (nv, 3) transposed Jacobian, batched; numpy's cutoff matches MATLAB's.
+    pinv_jt = np.linalg.pinv(np.swapaxes(contacts.jacobian, 1, 2))
+    force_rows = np.einsum("ni,nij->nj", -contacts.normal, pinv_jt)
+    jac_norm = np.linalg.norm(contacts.jacobian, ord=2, axis=(1, 2))
+    idx = (contacts.obstacle, contacts.link)
+    diag.force_map[idx] = force_rows
+    diag.distance[idx] = contacts.distance
+    diag.s[idx] = contacts.s
+    diag.degenerate[idx] = jac_norm < degenerate_norm
+    diag.jacobian_norm[idx] = jac_norm
+    b = np.full(contacts.count, float(force_safe))
+    if formulation == "torque":
+        return ConstraintRows(force_rows, b, formulation), diag
+    a = force_rows @ state.mass_matrix
+    return ConstraintRows(a, b + force_rows @ (tau_external - state.gamma), formulation), diag

@@ -1,0 +1,131 @@
+"""Impact-energy constraint on the approaching point (paper eq. 9-15, 23, 24).
+
+For each obstacle o with an approaching point p_a (``geometry.approaching_point``):
+
+    u     = (o - p_a) / |o - p_a|                        unit vector toward o
+    J_ap  = u^T J_{a,v}                                   (1, nv) [m/rad], eq. 12
+    m_ap  = 1 / (J_ap M^-1 J_ap^T)                        effective mass [kg], eq. 10
+    v_ap  = J_ap dq                                       speed toward o [m/s], eq. 11
+    E_imp = 1/2 m_ap v_ap^2                               [J], eq. 9
+
+and the row keeps the next-step speed within the energy limit, v_ap,k+1 <= sqrt(2 E_lim / m_ap):
+
+    torque form (24):        dt J_ap M^-1 tau <= sqrt(2 E_lim / m_ap) - J_ap (dq + dt M^-1 (tau_e - gamma))
+    acceleration form (23):  dt J_ap ddq      <= sqrt(2 E_lim / m_ap) - J_ap dq
+
+sqrt(2 E_lim / m_ap) is evaluated as sqrt(2 E_lim J_ap M^-1 J_ap^T), so an infinite
+effective mass gives 0 instead of a division by zero.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config import LimitsConfig
+from ..geometry import approaching_point, point_jacobian, points_at
+from ..robot import RobotState
+from .rows import ConstraintRows, Formulation
+
+
+def energy_limit(distance: float | np.ndarray, limits: LimitsConfig) -> float | np.ndarray:
+    """E_lim(d) [J] (eq. 14): E_safe up to d_safe, then growing by kappa_E per metre."""
+    excess = np.maximum(np.asarray(distance, dtype=float) - limits.distance_safe, 0.0)
+    return limits.energy_safe + limits.energy_slope * excess
+
+
+@dataclass
+class ImpactDiagnostics:
+    """Per-obstacle quantities of the approaching point, NaN where there is none; each (K,).
+
+    Attributes:
+        energy: E_imp [J].
+        limit: E_lim(d) [J].
+        distance: |o - p_a| [m].
+        velocity: v_ap, speed of p_a toward o [m/s].
+        mass: m_ap [kg] (inf when J_ap M^-1 J_ap^T = 0).
+        jacobian_norm: |J_ap| [m/rad].
+        link: link of p_a, 1-based [-].
+        s: position of p_a on its link [-].
+        row_jacobian: J_ap, (K, nv) [m/rad].
+    """
+
+    energy: np.ndarray
+    limit: np.ndarray
+    distance: np.ndarray
+    velocity: np.ndarray
+    mass: np.ndarray
+    jacobian_norm: np.ndarray
+    link: np.ndarray
+    s: np.ndarray
+    row_jacobian: np.ndarray
+
+    @staticmethod
+    def none(n_obstacles: int, nv: int) -> ImpactDiagnostics:
+        """Diagnostics for K obstacles without any approaching point."""
+        nan = np.full(n_obstacles, np.nan)
+        return ImpactDiagnostics(
+            *(nan.copy() for _ in range(8)), row_jacobian=np.full((n_obstacles, nv), np.nan)
+        )
+
+
+def impact_energy_rows(
+    state: RobotState,
+    obstacles: np.ndarray,
+    tau_external: np.ndarray,
+    dt: float,
+    limits: LimitsConfig,
+    formulation: Formulation = "torque",
+) -> tuple[ConstraintRows, ImpactDiagnostics]:
+    """One impact-energy row per obstacle that has an approaching point.
+
+    Args:
+        state: robot state at step k (``robot.compute_state``).
+        obstacles: obstacle centres in world, (K, 3) [m].
+        tau_external: tau_e, joint torque of the contact forces at step k, (nv,) [N m].
+        dt: time step [s].
+        limits: E_safe, d_safe, kappa_E.
+        formulation: ``"torque"`` (eq. 24) or ``"acceleration"`` (eq. 23).
+
+    Returns:
+        Rows ``A x <= b`` and per-obstacle diagnostics.
+    """
+    obstacles = np.atleast_2d(np.asarray(obstacles, dtype=float))
+    nv = len(state.dq)
+    diag = ImpactDiagnostics.none(len(obstacles), nv)
+    rows_a, rows_b = [], []
+    free_acceleration = state.mass_matrix_inv @ (tau_external - state.gamma)
+    for k, obstacle in enumerate(obstacles):
+        found = approaching_point(state.points, state.point_velocities, obstacle)
+        if found is None:
+            continue
+        link, s, distance = found
+        point = points_at(state.points[link : link + 2], np.array([s]))[0]
+        u = (obstacle - point) / distance
+        j_ap = u @ point_jacobian(state.point_jacobians, link, s)
+        minv_jt = state.mass_matrix_inv @ j_ap
+        inv_mass = float(j_ap @ minv_jt)
+        velocity = float(j_ap @ state.dq)
+        e_lim = float(energy_limit(distance, limits))
+        mass = 1.0 / inv_mass if inv_mass > 0 else np.inf
+        speed_limit = np.sqrt(2.0 * e_lim * max(inv_mass, 0.0))
+        diag.energy[k] = 0.5 * velocity**2 * mass if inv_mass > 0 else np.inf
+        diag.limit[k] = e_lim
+        diag.distance[k] = distance
+        diag.velocity[k] = velocity
+        diag.mass[k] = mass
+        diag.jacobian_norm[k] = np.linalg.norm(j_ap)
+        diag.link[k] = link + 1
+        diag.s[k] = s
+        diag.row_jacobian[k] = j_ap
+        if formulation == "torque":
+            # M^-1 is symmetric, so J_ap M^-1 = (M^-1 J_ap^T)^T.
+            rows_a.append(dt * minv_jt)
+            rows_b.append(speed_limit - j_ap @ (state.dq + dt * free_acceleration))
+        else:
+            rows_a.append(dt * j_ap)
+            rows_b.append(speed_limit - velocity)
+    if not rows_a:
+        return ConstraintRows.empty(nv, formulation), diag
+    return ConstraintRows(np.array(rows_a), np.array(rows_b), formulation), diag

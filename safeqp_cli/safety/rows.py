@@ -1,0 +1,45 @@
+"""Linear inequality rows ``A x <= b``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+Formulation = Literal["torque", "acceleration"]
+
+
+@dataclass(frozen=True)
+class ConstraintRows:
+    """Rows ``A x <= b``.
+
+    Attributes:
+        A: (m, nv); units of b per unit of x.
+        b: (m,).
+        variable: the decision variable x: ``"torque"`` [N m] or ``"acceleration"`` [rad/s^2].
+    """
+
+    A: np.ndarray
+    b: np.ndarray
+    variable: Formulation
+
+    @staticmethod
+    def empty(nv: int, variable: Formulation) -> ConstraintRows:
+        """No rows."""
+        return ConstraintRows(np.zeros((0, nv)), np.zeros(0), variable)
+
+    @property
+    def count(self) -> int:
+        """Number of rows."""
+        return len(self.b)
+
+    def stack(self, other: ConstraintRows) -> ConstraintRows:
+        """These rows followed by ``other``'s."""
+        if other.variable != self.variable:
+            raise ValueError(f"cannot stack {self.variable} rows with {other.variable} rows")
+        return ConstraintRows(np.vstack([self.A, other.A]), np.concatenate([self.b, other.b]), self.variable)
+
+    def violation(self, x: np.ndarray) -> np.ndarray:
+        """max(A x - b, 0) per row."""
+        return np.maximum(self.A @ x - self.b, 0.0)

@@ -1,0 +1,151 @@
+"""The time-stepping loop: controller -> safety rows -> QP -> torque limit -> dynamics.
+
+Each step k (paper Sec. VI-A, eq. 19-21):
+
+    ddq_k    = M^-1 (tau_k + tau_e,k - gamma_k)
+    dq_k+1   = dq_k + dt ddq_k
+    q_k+1    = q_k + dt dq_k + dt^2/2 ddq_k
+
+with tau_k the QP solution clipped to +-tau_max (eq. 53; deliberately not a QP bound).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .config import Config
+from .controller import ImpedanceTask, fallback_torque, task_torque
+from .human import find_contacts, human_reaction
+from .qp import QPStatus, acceleration_qp, solve, torque_qp
+from .robot import RobotModel, compute_state, end_effector_position, load_robot
+from .safety import ConstraintRows, contact_force_rows, impact_energy_rows
+from .scenarios import Scenario
+from .trace import Trace, reached_goal
+
+
+def _check_scenario(robot: RobotModel, scenario: Scenario) -> None:
+    if len(scenario.q0) != robot.nv:
+        raise ValueError(f"scenario q0 has {len(scenario.q0)} values, the robot has {robot.nv} joints")
+
+
+def simulate(
+    config: Config,
+    scenario: Scenario,
+    with_constraints: bool,
+    robot: RobotModel | None = None,
+) -> Trace:
+    """Simulate one scenario for ``config.simulation.duration`` seconds.
+
+    Args:
+        config: the study's configuration.
+        scenario: start, goal and obstacles.
+        with_constraints: add the enabled safety rows to the QP.
+        robot: a loaded model to reuse (loaded from ``config.robot`` otherwise).
+
+    Returns:
+        The trace; ``status`` is ``"diverged"`` if the state became non-finite or a
+        joint exceeded ``simulation.max_joint_velocity``.
+    """
+    robot = robot or load_robot(config.robot)
+    _check_scenario(robot, scenario)
+    data = robot.create_data()
+    sim, ctrl, human, cons = config.simulation, config.controller, config.human, config.constraints
+    dt, samples, nv = sim.dt, sim.samples, robot.nv
+    obstacles = scenario.obstacles
+    n_obstacles = len(obstacles)
+    trace = Trace.allocate(samples, nv, n_obstacles, robot.n_links)
+    arr = trace.arrays
+    use_impact = with_constraints and cons.enabled_impact
+    use_force = with_constraints and cons.enabled_force
+    formulation = cons.formulation
+    limit = robot.torque_limit
+
+    q = scenario.q0.copy()
+    dq = np.zeros(nv)
+    task = ImpedanceTask(end_effector_position(robot, data, q), scenario.goal)
+    tau_prev = np.zeros(nv)
+    no_rows = ConstraintRows.empty(nv, formulation)
+
+    for k in range(samples):
+        t = k * dt
+        state = compute_state(robot, data, q, dq)
+        ee = state.points[-1]
+        to_goal = task.goal - ee
+        goal_error = np.linalg.norm(to_goal)
+        arr["goal_error"][k] = goal_error
+        arr["goal_velocity"][k] = to_goal @ state.point_velocities[-1] / goal_error if goal_error > 0 else 0.0
+
+        rows = no_rows
+        if n_obstacles:
+            contacts = find_contacts(state, obstacles, human.radius)
+            tau_e, _ = human_reaction(state, contacts, human)
+            impact, idiag = impact_energy_rows(state, obstacles, tau_e, dt, config.limits, formulation)
+            force, fdiag = contact_force_rows(
+                state, contacts, tau_e, config.limits.force_safe, formulation, cons.degenerate_jacobian_norm
+            )
+            if use_impact:
+                rows = rows.stack(impact)
+            if use_force:
+                rows = rows.stack(force)
+            arr["approach_energy"][k] = idiag.energy
+            arr["approach_energy_limit"][k] = idiag.limit
+            arr["approach_distance"][k] = idiag.distance
+            arr["approach_velocity"][k] = idiag.velocity
+            arr["approach_mass"][k] = idiag.mass
+            arr["approach_jacobian_norm"][k] = idiag.jacobian_norm
+            arr["approach_link"][k] = idiag.link
+            arr["approach_s"][k] = idiag.s
+            # The force checked at k is the one of the torque applied over the previous step.
+            arr["contact_force"][k] = fdiag.force(tau_prev)
+            arr["contact_distance"][k] = fdiag.distance
+            arr["contact_degenerate"][k] = fdiag.degenerate
+        else:
+            tau_e = np.zeros(nv)
+
+        _, tau_star = task_torque(state, task, t, ctrl, limit)
+        gamma = state.gamma
+        if formulation == "torque":
+            x, status = solve(torque_qp(tau_star, ctrl.regularization, rows), config.solver)
+            tau_qp = x
+        else:
+            offset = gamma - tau_e
+            qp = acceleration_qp(tau_star, ctrl.regularization, state.mass_matrix, offset, rows)
+            x, status = solve(qp, config.solver)
+            tau_qp = state.mass_matrix @ x + offset
+        if not status.usable:
+            tau_qp = fallback_torque(state, ctrl, limit)
+        tau = np.clip(tau_qp, -limit, limit)
+        ddq = state.mass_matrix_inv @ (tau + tau_e - gamma)
+
+        arr["t"][k] = t
+        arr["q"][k] = q
+        arr["dq"][k] = dq
+        arr["ddq"][k] = ddq
+        arr["tau_des"][k] = tau_star
+        arr["tau_qp"][k] = tau_qp
+        arr["tau"][k] = tau
+        arr["tau_contact"][k] = tau_e
+        arr["ee"][k] = ee
+        arr["qp_status"][k] = int(status)
+        arr["qp_rows"][k] = rows.count
+
+        q_next = q + dt * dq + 0.5 * dt * dt * ddq
+        dq_next = dq + dt * ddq
+        if not (np.all(np.isfinite(q_next)) and np.all(np.isfinite(dq_next))):
+            trace.status, trace.message = "diverged", f"non-finite state after t = {t:.4f} s"
+            break
+        fastest = float(np.max(np.abs(dq_next)))
+        if fastest > sim.max_joint_velocity:
+            trace.status = "diverged"
+            trace.message = (
+                f"joint speed {fastest:.1f} rad/s exceeds simulation.max_joint_velocity "
+                f"({sim.max_joint_velocity} rad/s) after t = {t:.4f} s"
+            )
+            break
+        q, dq, tau_prev = q_next, dq_next, tau
+
+    sc = config.scenarios
+    trace.goal_reached = trace.status == "completed" and reached_goal(
+        arr["goal_error"], arr["goal_velocity"], sc.success_tolerance, sc.success_velocity, sc.success_samples
+    )
+    return trace

@@ -1,0 +1,106 @@
+"""The record of one simulated scenario: one array per quantity, one row per sample.
+
+``TRACE_FIELDS`` is the single list of recorded quantities, their units and shapes;
+the result store names its datasets after it and the docs are checked against it.
+Shapes use S samples, n joints, K obstacles, L links.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class FieldSpec:
+    """One recorded quantity."""
+
+    name: str
+    unit: str
+    shape: str
+    description: str
+
+
+TRACE_FIELDS: tuple[FieldSpec, ...] = (
+    FieldSpec("t", "s", "(S,)", "time t = k dt"),
+    FieldSpec("q", "rad", "(S, n)", "joint positions"),
+    FieldSpec("dq", "rad/s", "(S, n)", "joint velocities"),
+    FieldSpec("ddq", "rad/s^2", "(S, n)", "joint accelerations applied over the step k -> k+1"),
+    FieldSpec("tau_des", "N m", "(S, n)", "tau*: controller torque clipped to the torque limit (QP target)"),
+    FieldSpec("tau_qp", "N m", "(S, n)", "QP solution before the torque limit (fallback torque when the QP failed)"),
+    FieldSpec("tau", "N m", "(S, n)", "applied actuator torque: tau_qp clipped to the torque limit"),
+    FieldSpec("tau_contact", "N m", "(S, n)", "tau_e: joint torque of the human's contact forces"),
+    FieldSpec("ee", "m", "(S, 3)", "end-effector position in world"),
+    FieldSpec("goal_error", "m", "(S,)", "distance from the end-effector to the goal"),
+    FieldSpec("goal_velocity", "m/s", "(S,)", "end-effector velocity toward the goal"),
+    FieldSpec("approach_energy", "J", "(S, K)", "E_imp of the approaching point; NaN without one"),
+    FieldSpec("approach_energy_limit", "J", "(S, K)", "E_lim(d) at the approaching point"),
+    FieldSpec("approach_distance", "m", "(S, K)", "distance from the approaching point to the obstacle"),
+    FieldSpec("approach_velocity", "m/s", "(S, K)", "speed of the approaching point toward the obstacle"),
+    FieldSpec("approach_mass", "kg", "(S, K)", "effective mass m_ap toward the obstacle"),
+    FieldSpec("approach_jacobian_norm", "m/rad", "(S, K)", "|J_ap|, norm of the projected point Jacobian"),
+    FieldSpec("approach_link", "1", "(S, K)", "link of the approaching point, 1-based"),
+    FieldSpec("approach_s", "1", "(S, K)", "position s in [0, 1] of the approaching point on its link"),
+    FieldSpec(
+        "contact_force", "N", "(S, K, L)",
+        "u_cphi^T pinv(J_c^T) tau_(k-1): force toward the human, checked against F_safe; NaN without contact",
+    ),
+    FieldSpec("contact_distance", "m", "(S, K, L)", "distance from the contact point to the obstacle; NaN without contact"),
+    FieldSpec("contact_degenerate", "1", "(S, K, L)", "1 where the contact Jacobian norm is below the degenerate threshold"),
+    FieldSpec("qp_status", "1", "(S,)", "QPStatus code: 0 solved, 1 almost solved, 2 infeasible, 3 max iterations, "
+              "4 numerical error, 5 solver error"),
+    FieldSpec("qp_rows", "1", "(S,)", "number of safety rows in the QP"),
+)
+
+FIELD_NAMES = tuple(f.name for f in TRACE_FIELDS)
+FIELD_UNITS = {f.name: f.unit for f in TRACE_FIELDS}
+_INTEGER_FIELDS = {"qp_status": np.int8, "qp_rows": np.int16, "contact_degenerate": np.uint8}
+
+
+@dataclass
+class Trace:
+    """Arrays of one scenario (see ``TRACE_FIELDS``) plus its outcome.
+
+    ``status`` is ``"completed"`` or ``"diverged"``; after a divergence the
+    remaining samples are NaN and ``message`` says why.
+    """
+
+    arrays: dict[str, np.ndarray]
+    status: str = "completed"
+    message: str = ""
+    goal_reached: bool = False
+    extra: dict[str, object] = field(default_factory=dict)
+
+    @staticmethod
+    def allocate(samples: int, nv: int, n_obstacles: int, n_links: int) -> Trace:
+        """Arrays of the right shapes, filled with NaN (zeros for integer fields)."""
+        shapes = {"(S,)": (samples,), "(S, n)": (samples, nv), "(S, 3)": (samples, 3),
+                  "(S, K)": (samples, n_obstacles), "(S, K, L)": (samples, n_obstacles, n_links)}
+        arrays = {}
+        for spec in TRACE_FIELDS:
+            dtype = _INTEGER_FIELDS.get(spec.name)
+            shape = shapes[spec.shape]
+            arrays[spec.name] = np.zeros(shape, dtype=dtype) if dtype else np.full(shape, np.nan)
+        return Trace(arrays)
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        arrays = self.__dict__.get("arrays", {})
+        if name in arrays:
+            return arrays[name]
+        raise AttributeError(name)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.arrays[name]
+
+    @property
+    def samples(self) -> int:
+        """Number of samples S."""
+        return len(self.arrays["t"])
+
+
+def reached_goal(goal_error: np.ndarray, goal_velocity: np.ndarray, tolerance: float, velocity: float, samples: int) -> bool:
+    """Success test: at each of the last ``samples`` samples the end-effector is within
+    ``tolerance`` [m] of the goal and moves toward it at most ``velocity`` [m/s]."""
+    err, vel = goal_error[-samples:], goal_velocity[-samples:]
+    return bool(len(err) == samples and np.all(err <= tolerance) and np.all(vel <= velocity))
