@@ -234,3 +234,17 @@ def load_config(path: str | Path) -> Config:
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read config file ({exc.strerror})") from None
     return config_from_text(text, source=str(path), base=path.resolve().parent)
+
+
+def with_overrides(config: Config, section: str, **values: object) -> Config:
+    """A copy of ``config`` with keys of one section replaced, validated like a file."""
+    from pydantic import ValidationError
+
+    raw = config.model_dump()
+    raw[section] = {**raw[section], **values}
+    try:
+        return Config.model_validate(raw)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        key = ".".join(str(p) for p in err["loc"])
+        raise ConfigError(f"{key}: {err['msg']} (got {err.get('input')!r})") from None

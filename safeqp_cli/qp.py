@@ -29,12 +29,12 @@ class QPStatus(IntEnum):
     MAX_ITERATIONS = 3  #: iteration or time cap reached; fallback torque used
     NUMERICAL_ERROR = 4  #: numerical error or insufficient progress; fallback torque used
     SOLVER_ERROR = 5  #: the solver raised; fallback torque used
-    NO_QP = -1  #: no QP at this sample (QP disabled and no rows)
+    NO_QP = -1  #: sample not simulated (after a divergence)
 
     @property
     def usable(self) -> bool:
         """Whether the solution may be applied."""
-        return self in (QPStatus.SOLVED, QPStatus.ALMOST_SOLVED, QPStatus.NO_QP)
+        return self in (QPStatus.SOLVED, QPStatus.ALMOST_SOLVED)
 
 
 @dataclass(frozen=True)

@@ -49,7 +49,7 @@ TRACE_FIELDS: tuple[FieldSpec, ...] = (
     FieldSpec("contact_distance", "m", "(S, K, L)", "distance from the contact point to the obstacle; NaN without contact"),
     FieldSpec("contact_degenerate", "1", "(S, K, L)", "1 where the contact Jacobian norm is below the degenerate threshold"),
     FieldSpec("qp_status", "1", "(S,)", "QPStatus code: 0 solved, 1 almost solved, 2 infeasible, 3 max iterations, "
-              "4 numerical error, 5 solver error"),
+              "4 numerical error, 5 solver error, -1 not simulated"),
     FieldSpec("qp_rows", "1", "(S,)", "number of safety rows in the QP"),
 )
 
@@ -82,6 +82,8 @@ class Trace:
             dtype = _INTEGER_FIELDS.get(spec.name)
             shape = shapes[spec.shape]
             arrays[spec.name] = np.zeros(shape, dtype=dtype) if dtype else np.full(shape, np.nan)
+        # Samples never simulated (after a divergence) have no QP.
+        arrays["qp_status"][:] = -1
         return Trace(arrays)
 
     def __getattr__(self, name: str) -> np.ndarray:

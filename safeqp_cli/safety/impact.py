@@ -110,7 +110,8 @@ def impact_energy_rows(
         e_lim = float(energy_limit(distance, limits))
         mass = 1.0 / inv_mass if inv_mass > 0 else np.inf
         speed_limit = np.sqrt(2.0 * e_lim * max(inv_mass, 0.0))
-        diag.energy[k] = 0.5 * velocity**2 * mass if inv_mass > 0 else np.inf
+        # J_ap = 0 (a point on a joint axis): infinite mass but zero speed, so no energy.
+        diag.energy[k] = 0.5 * velocity**2 / inv_mass if inv_mass > 0 else 0.0
         diag.limit[k] = e_lim
         diag.distance[k] = distance
         diag.velocity[k] = velocity

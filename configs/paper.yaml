@@ -1,0 +1,62 @@
+# The paper's study (Sec. V-VII, SPEC.md): 50 randomized scenarios, each simulated
+# without and with the safety constraints. Every key is written out with its
+# paper value; delete a key to fall back to the same default. SI units, angles in rad.
+
+robot:
+  urdf: ../urdf/myrobot.urdf        # relative to this file
+  points: [link01, link02, link03, link04, link05, link06, endeffector]  # wire points p1..p7
+  torque_limit: 320.0               # tau_max per joint [N m]
+  gravity: [0.0, 0.0, -9.81]        # [m/s^2]
+  friction:
+    viscous: [0.24150, 0.37328, 0.24150, 0.37328, 0.24150, 0.37328]   # D_v [N m s/rad]
+    coulomb: [0.31909, 0.18130, 0.31909, 0.18130, 0.31909, 0.18130]   # D_s [N m]
+
+controller:
+  stiffness: 175.0                  # K_t [N/m]
+  damping: 7.5                      # joint damping B [N m s/rad]
+  approach_time: 2.5                # T*: spring end reaches the goal [s]
+  regularization: 0.01              # epsilon of the QP objective [-]
+  spring_wrench: point              # point (J_v^T F) | paper_code (adds J_w^T (p x F), as the paper's MATLAB)
+
+human:
+  stiffness: 30000.0                # k_h [N/m] (30 N/mm)
+  radius: 0.01                      # contact radius r_phi [m]
+  damping: 0.1                      # D_phi [N s/m]
+
+limits:
+  energy_safe: 3.0                  # E_safe [J]
+  distance_safe: 0.1                # d_safe [m]
+  energy_slope: 17.5                # kappa_E [J/m] = (10 - 3) / (0.5 - 0.1)
+  force_safe: 150.0                 # F_safe [N]
+
+constraints:
+  enabled_impact: true              # impact-energy row, one per obstacle
+  enabled_force: true               # contact-force row, one per link in contact
+  formulation: torque               # torque (eq. 24, 25) | acceleration (eq. 23, 26)
+  degenerate_jacobian_norm: 0.001   # contact Jacobians below this norm are flagged [m/rad]
+
+simulation:
+  dt: 0.002                         # time step [s]
+  duration: 5.0                     # simulated time [s]
+  max_joint_velocity: 1000.0        # faster joints end a scenario as diverged [rad/s]
+
+solver:
+  name: clarabel                    # clarabel | daqp
+  max_iter: 200                     # iteration cap [-]
+  tolerance: 1.0e-8                 # feasibility and gap tolerance [-]
+
+scenarios:
+  count: 50                         # scenarios to find
+  seed: 0                           # root seed of the per-try random streams
+  max_tries: 1000000                # give up after this many tries
+  goal_box_xy: 2.5                  # goal x, y uniform in [-2.5, 2.5] [m]
+  goal_box_z: [0.0, 2.5]            # goal z uniform in [0, 2.5] [m]
+  goal_min_xy: 1.0                  # keep goals with |goal_xy| > 1 [m]
+  goal_radius: [1.5, 2.5]           # keep goals with 1.5 < |goal| < 2.5 [m]
+  start_min_xy: 1.0                 # keep starts with end-effector |p_xy| > 1 [m]
+  start_goal_distance: 2.0          # start end-effector at least 2 m from the goal [m]
+  joint_range: 3.141592653589793    # q0 uniform in [-pi, pi] [rad]
+  success_tolerance: 0.01           # final distance to the goal [m]
+  success_velocity: 0.01            # final velocity toward the goal at most [m/s]
+  success_samples: 10               # the success test holds at the last 10 samples
+  obstacle_links: [2, 6]            # obstacle on a link drawn from 2..6 (link 1 only spins)

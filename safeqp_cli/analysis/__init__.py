@@ -1,0 +1,44 @@
+"""Analysis of a finished study: the paper's Tables I-II and Figures 5-14 from recorded traces.
+
+    from safeqp_cli.analysis import build_tables, tables_markdown, make_figures
+
+    tables = build_tables({"without": traces_off, "with": traces_on}, config)   # JSON-ready dict
+    print(tables_markdown(tables))
+    make_figures({"without": traces_off, "with": traces_on}, config, "results/analysis")
+
+Nothing is re-simulated; ``arms`` maps "without" and/or "with" to the traces of the same
+scenarios in the same order.
+"""
+
+from .figures import FIGURE_NAMES, make_figures
+from .samples import Samples, contact_samples, impact_samples
+from .tables import (
+    arms_present,
+    build_tables,
+    contact_table,
+    degenerate_report,
+    degenerate_scenarios,
+    impact_table,
+    positive_error_stats,
+    qp_report,
+    summary,
+    tables_markdown,
+)
+
+__all__ = [
+    "FIGURE_NAMES",
+    "Samples",
+    "arms_present",
+    "build_tables",
+    "contact_samples",
+    "contact_table",
+    "degenerate_report",
+    "degenerate_scenarios",
+    "impact_samples",
+    "impact_table",
+    "make_figures",
+    "positive_error_stats",
+    "qp_report",
+    "summary",
+    "tables_markdown",
+]

@@ -1,0 +1,290 @@
+"""The ``safeqp`` command line: find scenarios, run them, analyze the traces.
+
+Each command loads its inputs, calls one library function and writes results;
+all the work lives in the library. Errors in the user's inputs end with a
+message naming what to fix and exit code 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Annotated, Iterator, Optional
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.table import Table
+
+from .config import Config, ConfigError, load_config, with_overrides
+from .parallel import default_workers
+from .robot import RobotModelError
+
+app = typer.Typer(
+    name="safeqp",
+    help=(
+        "Human-safety QP constraints for robot control: reproduce and extend the study of impact-energy "
+        "and contact-force limits on a 6-DoF manipulator.\n\n"
+        "Typical use:  safeqp find-scenarios configs/paper.yaml;  safeqp run;  safeqp analyze results/run.h5"
+    ),
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    rich_markup_mode="markdown",
+)
+console = Console(stderr=True)
+out = Console()
+
+EXIT_USAGE = 2
+
+
+class UsageError(Exception):
+    """A problem with the user's inputs or outputs."""
+
+
+@contextmanager
+def _user_errors() -> Iterator[None]:
+    from .store import StoreError
+
+    try:
+        yield
+    except (ConfigError, StoreError, RobotModelError, UsageError) as exc:
+        console.print(f"[bold red]error:[/] {exc}", highlight=False)
+        raise typer.Exit(EXIT_USAGE) from None
+
+
+def _check_output(path: Path, overwrite: bool, what: str = "output file") -> None:
+    """Refuse an existing file without --overwrite; make sure its folder is writable now."""
+    if path.exists() and not overwrite:
+        raise UsageError(f"{path}: {what} exists; pass --overwrite to replace it, or choose another --out")
+    _check_folder(path.parent)
+
+
+def _check_folder(folder: Path) -> None:
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = folder / f".safeqp-write-test-{os.getpid()}"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise UsageError(f"{folder}: cannot write there ({exc.strerror})") from None
+
+
+def _progress() -> Progress:
+    return Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[info]}"),
+        TimeElapsedColumn(),
+        TextColumn("ETA"),
+        TimeRemainingColumn(),
+        console=console,
+        transient=False,
+    )
+
+
+WorkersOpt = Annotated[
+    Optional[int], typer.Option("--workers", "-j", min=1, help="worker processes [default: the machine's cores]")
+]
+OverwriteOpt = Annotated[bool, typer.Option("--overwrite", help="replace an existing output file")]
+
+
+@app.command("find-scenarios")
+def find_scenarios_cmd(
+    config_path: Annotated[Path, typer.Argument(metavar="CONFIG", help="YAML config (keys override the paper's defaults)")],
+    out_path: Annotated[Path, typer.Option("--out", "-o", help="scenarios file to write")] = Path("results/scenarios.h5"),
+    seed: Annotated[Optional[int], typer.Option(help="override scenarios.seed")] = None,
+    count: Annotated[Optional[int], typer.Option(help="override scenarios.count")] = None,
+    workers: WorkersOpt = None,
+    overwrite: OverwriteOpt = False,
+) -> None:
+    """Find randomized scenarios whose free motion reaches its goal, and place an obstacle on each path.
+
+    Goals and starts are drawn at random; each try is simulated for the configured duration without
+    obstacles and kept if the end-effector settles on the goal (SPEC section 7). The obstacle is then put on
+    the robot's wire at a random sample, link and position. Scenarios listed under scenarios.explicit are
+    stored as given instead. The same seed and config give the same scenarios, with any --workers.
+    """
+    from .scenarios import explicit_scenarios, search_scenarios
+    from .store import write_scenarios
+
+    with _user_errors():
+        config = load_config(config_path)
+        if seed is not None:
+            config = with_overrides(config, "scenarios", seed=seed)
+        if count is not None:
+            config = with_overrides(config, "scenarios", count=count)
+        _check_output(out_path, overwrite)
+        from .robot import load_robot
+
+        load_robot(config.robot)  # report a bad URDF before any work
+        sc = config.scenarios
+        started = time.perf_counter()
+        if sc.explicit:
+            sset = explicit_scenarios(config)
+            console.print(f"{sset.accepted} explicit scenarios from {config_path}")
+        else:
+            jobs = workers or default_workers()
+            with _progress() as progress:
+                task = progress.add_task("scenarios", total=sc.count, info="")
+
+                def on_try(result, accepted: int) -> None:
+                    tries = result.index + 1
+                    progress.update(task, completed=accepted,
+                                    info=f"tries {tries}  accepted {accepted}  rate {100 * accepted / tries:.1f} %")
+
+                try:
+                    sset = search_scenarios(config, workers=jobs, on_try=on_try)
+                except RuntimeError as exc:
+                    raise UsageError(str(exc)) from None
+        write_scenarios(out_path, sset, config)
+    elapsed = time.perf_counter() - started
+    out.print(
+        f"{sset.accepted} scenarios from {sset.tries} tries "
+        f"({100 * sset.accepted / max(sset.tries, 1):.1f} % accepted) in {elapsed:.1f} s -> {out_path}"
+    )
+
+
+@app.command("run")
+def run_cmd(
+    scenarios_path: Annotated[Path, typer.Option("--scenarios", "-s", help="scenarios file from find-scenarios")] = Path(
+        "results/scenarios.h5"
+    ),
+    config_path: Annotated[
+        Optional[Path], typer.Option("--config", "-c", help="YAML config to use instead of the one stored with the scenarios")
+    ] = None,
+    with_constraints: Annotated[
+        Optional[bool],
+        typer.Option(
+            "--with-constraints/--without-constraints",
+            help="run only the arm with (or without) the safety constraints [default: both arms]",
+            show_default=False,
+        ),
+    ] = None,
+    out_path: Annotated[Path, typer.Option("--out", "-o", help="run file to write")] = Path("results/run.h5"),
+    workers: WorkersOpt = None,
+    resume: Annotated[bool, typer.Option("--resume", help="continue an interrupted run from its checkpoints")] = False,
+    overwrite: OverwriteOpt = False,
+) -> None:
+    """Simulate every scenario with and/or without the safety constraints and store every trace.
+
+    With one arm flag, that arm is added to the output file next to the other arm if the file already
+    holds it for the same scenarios and config. Every finished scenario is checkpointed in OUT.parts/,
+    so an interrupted run continues with --resume.
+    """
+    from .store import RunWriter, read_scenarios, run_arms as stored_arms
+    from .study import run_arms
+
+    arms = ("without", "with") if with_constraints is None else (("with",) if with_constraints else ("without",))
+    with _user_errors():
+        sset, stored_config, digest = read_scenarios(scenarios_path)
+        config = load_config(config_path) if config_path else stored_config
+        from .robot import load_robot
+
+        load_robot(config.robot)
+        writer = RunWriter(out_path, sset, digest, config)
+        if out_path.exists() and not overwrite:
+            old_digest, old_text, present = stored_arms(out_path)
+            if old_digest != digest or old_text != writer.config_text:
+                raise UsageError(
+                    f"{out_path}: holds a run of other scenarios or another config; pass --overwrite or choose another --out"
+                )
+            clash = [a for a in arms if a in present]
+            if clash:
+                raise UsageError(
+                    f"{out_path}: already holds the arm(s) {', '.join(clash)}; pass --overwrite to replace them"
+                )
+        _check_folder(out_path.parent)
+        jobs = workers or default_workers()
+        started = time.perf_counter()
+        reached = {arm: 0 for arm in arms}
+        with _progress() as progress:
+            task = progress.add_task("scenarios", total=sset.accepted * len(arms), info="")
+
+            def on_done(arm: str, index: int, trace) -> None:
+                if trace is not None and trace.goal_reached:
+                    reached[arm] += 1
+                info = "  ".join(f"{a}: goal {n}" for a, n in reached.items())
+                progress.update(task, advance=1, info=info + ("" if trace is not None else "  (resumed)"))
+
+            try:
+                run_arms(config, sset, arms, writer, workers=jobs, resume=resume, on_done=on_done)
+            except KeyboardInterrupt:
+                progress.stop()
+                writer.finish(arms, complete=False)
+                console.print(
+                    f"[yellow]interrupted:[/] finished scenarios are in {out_path} (marked incomplete) and "
+                    f"{writer.parts}; continue with --resume"
+                )
+                raise typer.Exit(130) from None
+        writer.finish(arms)
+    out.print(f"{sset.accepted} scenarios x {len(arms)} arm(s) in {time.perf_counter() - started:.1f} s -> {out_path}")
+
+
+def _print_tables(tables: dict) -> None:
+    from .analysis.tables import table_cells
+
+    titles = {"table1": "Table I: impact energy E_imp - E_lim", "table2": "Table II: contact force F - F_safe",
+              "summary": "Summary"}
+    for section, title in titles.items():
+        headers, rows = table_cells(tables, section)
+        table = Table(title=title, title_justify="left")
+        for h in headers:
+            table.add_column(h, justify="left" if not h else "right")
+        for row in rows:
+            table.add_row(*row)
+        out.print(table)
+
+
+@app.command("analyze")
+def analyze_cmd(
+    run_path: Annotated[Path, typer.Argument(metavar="RUN.h5", help="run file from 'safeqp run'")],
+    out_dir: Annotated[Path, typer.Option("--out", "-o", help="folder for tables and figures")] = Path("results/analysis"),
+) -> None:
+    """Tables I and II and Figures 5-14 of the paper from the stored traces (nothing is re-simulated).
+
+    Writes tables.md, tables.json and fig05a.png ... fig14.png to the output folder and prints the tables.
+    """
+    from .analysis import build_tables, make_figures, tables_markdown
+    from .analysis.tables import ARM_TITLES, DEGENERATE_REASON
+    from .store import read_run
+
+    with _user_errors():
+        _check_folder(out_dir)
+        run = read_run(run_path)
+        if not run.arms:
+            raise UsageError(f"{run_path}: holds no arm; run 'safeqp run' first")
+        if not run.complete:
+            console.print(f"[yellow]note:[/] {run_path} is an interrupted run; analysing the scenarios it holds")
+        tables = build_tables(run.arms, run.config)
+        (out_dir / "tables.json").write_text(json.dumps(tables, indent=2, allow_nan=False) + "\n")
+        (out_dir / "tables.md").write_text(tables_markdown(tables))
+        figures = make_figures(run.arms, run.config, out_dir)
+    _print_tables(tables)
+    if tables["excluded_degenerate"]:
+        out.print(DEGENERATE_REASON)
+        for e in tables["excluded_degenerate"]:
+            out.print(f"  excluded: scenario {e['scenario']} ({e['arm']}), {e['degenerate_samples']} degenerate samples")
+    for arm, s in tables["summary"].items():
+        qp = tables["qp"][arm]
+        out.print(
+            f"{ARM_TITLES[arm]}: {s['scenarios']} scenarios, goal reached {s['goal_reached']}, "
+            f"{s['samples']} samples, E_imp > E_lim at {s['energy_exceedance_pct'] or 0:.2f} %, "
+            f"F > F_safe at {s['force_exceedance_pct'] or 0:.2f} % of contact samples, "
+            f"fallback torque at {qp['fallback_samples']} samples, diverged {s['diverged']}"
+        )
+    out.print(f"tables: {out_dir / 'tables.md'}, {out_dir / 'tables.json'}")
+    out.print(f"figures: {len(figures)} PNG files in {out_dir}/ (fig05a.png ... fig14.png)")
+
+
+def main() -> None:  # pragma: no cover - console entry point
+    app()
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

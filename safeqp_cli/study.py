@@ -1,0 +1,58 @@
+"""Running a study: every scenario of a set, in one or both constraint arms.
+
+The command line is a thin layer over ``run_arms``: it loads the config and the
+scenarios, hands them here with a ``store.RunWriter``, and reports progress.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+from .config import Config
+from .parallel import map_tasks
+from .robot import RobotModel
+from .scenarios import Scenario, ScenarioSet
+from .simulation import simulate
+from .store import RunWriter
+from .trace import Trace
+
+#: Arm name -> with_constraints flag.
+ARM_CONSTRAINTS = {"without": False, "with": True}
+
+
+def simulate_task(config: Config, robot: RobotModel, scenarios: list[Scenario], item: tuple[str, int]):
+    """Task of ``parallel.map_tasks``: simulate scenario ``item[1]`` in arm ``item[0]``."""
+    arm, index = item
+    return arm, index, simulate(config, scenarios[index], ARM_CONSTRAINTS[arm], robot=robot)
+
+
+def run_arms(
+    config: Config,
+    scenario_set: ScenarioSet,
+    arms: tuple[str, ...],
+    writer: RunWriter,
+    workers: int = 1,
+    resume: bool = False,
+    on_done: Callable[[str, int, Trace | None], None] | None = None,
+) -> list[tuple[str, int]]:
+    """Simulate every scenario of ``scenario_set`` in each arm and checkpoint it with ``writer``.
+
+    With ``resume``, scenarios already checkpointed are skipped (``on_done`` is
+    called with ``None`` for them). Returns the (arm, index) pairs simulated now.
+    The caller assembles the run file with ``writer.finish``.
+    """
+    writer.prepare(resume)
+    todo = []
+    for arm in arms:
+        done = writer.done(arm) if resume else set()
+        for index in range(scenario_set.accepted):
+            if index in done:
+                if on_done is not None:
+                    on_done(arm, index, None)
+            else:
+                todo.append((arm, index))
+    for arm, index, trace in map_tasks(simulate_task, config, todo, workers, context=scenario_set.scenarios):
+        writer.save(arm, index, trace)
+        if on_done is not None:
+            on_done(arm, index, trace)
+    return todo
