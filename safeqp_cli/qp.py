@@ -6,7 +6,8 @@ Torque form: x = tau, ||tau* - tau||^2 + eps ||tau||^2 gives H = 2 (1 + eps) I,
 f = -2 tau*. Acceleration form: x = ddq and the same objective on the torque it
 implies, tau = M ddq + c with c = gamma - tau_e, gives H = 2 (1 + eps) M M,
 f = 2 M ((1 + eps) c - tau*). With no rows the minimiser is closed form
-(tau*/(1 + eps) exactly in the torque form); no solver is called.
+(tau*/(1 + eps) exactly in the torque form); no solver is called, and none either
+when that minimiser already satisfies every row.
 """
 
 from __future__ import annotations
@@ -155,13 +156,17 @@ def solve(qp: QuadraticProgram, cfg: SolverConfig) -> tuple[np.ndarray, QPStatus
     A solver exception (Clarabel's PanicException derives from BaseException) is
     reported as ``SOLVER_ERROR`` with a NaN solution, never raised.
     """
-    if qp.rows.count == 0:
-        return qp.unconstrained_minimizer(), QPStatus.SOLVED
+    unconstrained = qp.unconstrained_minimizer()
+    # The unconstrained minimiser, when it satisfies every row, is the exact optimum; an
+    # iterative solver would only add its tolerance, which the paper's explicit step can
+    # amplify where dt B lambda_max(M^-1) > 2.
+    if qp.rows.count == 0 or np.all(qp.rows.A @ unconstrained <= qp.rows.b):
+        return unconstrained, QPStatus.SOLVED
     a, b, feasible = _normalized(qp.rows)
     if not feasible:
         return np.full(len(qp.f), np.nan), QPStatus.INFEASIBLE
     if len(b) == 0:
-        return qp.unconstrained_minimizer(), QPStatus.SOLVED
+        return unconstrained, QPStatus.SOLVED
     try:
         x, status = _SOLVERS[cfg.name](qp, a, b, cfg)
     except (KeyboardInterrupt, SystemExit):

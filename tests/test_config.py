@@ -1,0 +1,88 @@
+"""config.py: the paper's defaults (SPEC sections 1-7) and YAML loading. (Bad configs: a later table.)"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+from safeqp_cli import Config, ConfigError, load_config
+from safeqp_cli.config import DEFAULT_URDF
+
+
+def test_defaults_are_the_papers():
+    """Config() carries the values of SPEC sections 1-7."""
+    cfg = Config()
+    robot = cfg.robot
+    assert robot.urdf == DEFAULT_URDF and Path(robot.urdf).is_file()
+    assert robot.points == ("link01", "link02", "link03", "link04", "link05", "link06", "endeffector")
+    assert robot.torque_limit == 320.0
+    assert robot.gravity == (0.0, 0.0, -9.81)
+    assert robot.friction.viscous == (0.24150, 0.37328, 0.24150, 0.37328, 0.24150, 0.37328)
+    assert robot.friction.coulomb == (0.31909, 0.18130, 0.31909, 0.18130, 0.31909, 0.18130)
+
+    ctrl = cfg.controller
+    assert (ctrl.stiffness, ctrl.damping, ctrl.approach_time, ctrl.regularization) == (175.0, 7.5, 2.5, 0.01)
+    assert ctrl.spring_wrench == "point"
+
+    assert (cfg.human.stiffness, cfg.human.radius, cfg.human.damping) == (30000.0, 0.01, 0.1)
+
+    lim = cfg.limits
+    assert (lim.energy_safe, lim.distance_safe, lim.force_safe) == (3.0, 0.1, 150.0)
+    assert lim.energy_slope == pytest.approx((10.0 - 3.0) / (0.5 - 0.1), abs=1e-12)
+
+    cons = cfg.constraints
+    assert cons.enabled_impact and cons.enabled_force and cons.formulation == "torque"
+
+    sim = cfg.simulation
+    assert (sim.dt, sim.duration, sim.samples) == (0.002, 5.0, 2501)
+
+    sc = cfg.scenarios
+    assert sc.count == 50
+    assert (sc.goal_box_xy, sc.goal_box_z, sc.goal_min_xy, sc.goal_radius) == (2.5, (0.0, 2.5), 1.0, (1.5, 2.5))
+    assert (sc.start_min_xy, sc.start_goal_distance, sc.joint_range) == (1.0, 2.0, math.pi)
+    assert (sc.success_tolerance, sc.success_velocity, sc.success_samples) == (0.01, 0.01, 10)
+    assert sc.obstacle_links == (2, 6)
+    assert sc.explicit == ()
+
+
+def test_yaml_overrides_one_key(tmp_path):
+    """A YAML file overrides just the keys it names; everything else keeps the paper's value."""
+    path = tmp_path / "study.yaml"
+    path.write_text("controller:\n  stiffness: 200.0\nsimulation:\n  duration: 1.0\n")
+    cfg = load_config(path)
+    assert cfg.controller.stiffness == 200.0
+    assert cfg.simulation.duration == 1.0 and cfg.simulation.samples == 501
+    assert cfg.controller.damping == 7.5 and cfg.robot == Config().robot and cfg.limits == Config().limits
+
+
+def test_relative_urdf_resolves_against_the_config_folder(tmp_path, monkeypatch):
+    """robot.urdf relative to the YAML file's folder, whatever the working directory."""
+    folder = tmp_path / "configs"
+    folder.mkdir()
+    path = folder / "robot.yaml"
+    path.write_text("robot:\n  urdf: ../urdf/custom.urdf\n")
+    elsewhere = tmp_path / "deep" / "elsewhere"
+    elsewhere.mkdir(parents=True)
+    monkeypatch.chdir(elsewhere)
+    cfg = load_config(path)
+    assert Path(cfg.robot.urdf) == (tmp_path / "urdf" / "custom.urdf").resolve()
+
+
+@pytest.mark.parametrize(
+    ("text", "key"),
+    [
+        ("controller:\n  stifness: 1.0\n", "controller.stifness"),
+        ("limits:\n  force_safe: .nan\n", "limits.force_safe"),
+        ("human:\n  radius: .inf\n", "human.radius"),
+        ("nonsense: 1\n", "nonsense"),
+    ],
+)
+def test_unknown_keys_and_nan_are_rejected(tmp_path, text, key):
+    """Unknown keys and NaN / infinite numbers are ConfigErrors naming the dotted key (pydantic would
+    otherwise drop unknown keys and accept NaN)."""
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+        load_config(path)

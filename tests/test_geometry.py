@@ -1,0 +1,183 @@
+"""geometry.py: point Jacobians of the wire model, closest points and the approaching point (SPEC 1, 4)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from safeqp_cli.geometry import (
+    approaching_intervals,
+    approaching_point,
+    closest_points,
+    point_jacobian,
+    points_at,
+)
+from safeqp_cli.robot import compute_state, wire_points
+
+FD_H = 1e-6  # central-difference step [rad]
+FD_TOL = 1e-7  # central differences with h = 1e-6 have O(h^2) truncation error plus ~1e-16/h rounding [m/rad]
+WORLD_MIN_ERROR = 1e-2  # the WORLD Jacobian is off by omega x p with |p| ~ 1 m: errors of order 0.1..1 m/rad
+RIGID_TOL = 1e-12  # (p_{i+1} - p_i).(v_{i+1} - v_i) = 0 on a rigid link, up to rounding of O(1) products
+N_SAMPLES = 20001  # samples of s per link for the brute-force references
+LINK_LENGTH = 0.5  # every link [m]: |dp/ds| = 0.5, the Lipschitz constant of the distance in s
+SAMPLE_TOL = 1.2 * LINK_LENGTH / (N_SAMPLES - 1)  # optimum lies within one step ds of a sample: error <= L ds
+ROUND_TOL = 1e-12  # closed form may not be worse than any sample beyond rounding [m]
+N_APPROACH_CASES = 150  # random (state, obstacle) pairs for the approaching-point check
+
+
+def _point(robot, data, q, link, s):
+    p = wire_points(robot, data, q)
+    return p[link] + s * (p[link + 1] - p[link])
+
+
+def _fd_point_jacobian(robot, data, q, link, s):
+    columns = []
+    for e in np.eye(len(q)):
+        plus = _point(robot, data, q + FD_H * e, link, s)
+        minus = _point(robot, data, q - FD_H * e, link, s)
+        columns.append((plus - minus) / (2 * FD_H))
+    return np.column_stack(columns)
+
+
+def test_point_jacobian_matches_finite_differences(robot, data, rng, random_state):
+    """J of p(s) = p_i + s (p_{i+1} - p_i), built from RobotState.point_jacobians, equals central
+    differences of p(s) in q at random q and s on every link (and at both ends s = 0, 1);
+    point_velocities are J_i dq."""
+    for _ in range(6):
+        q, dq = random_state()
+        state = compute_state(robot, data, q, dq)
+        np.testing.assert_allclose(state.point_velocities, state.point_jacobians @ dq, rtol=0, atol=1e-12)
+        for link in range(robot.n_links):
+            for s in (0.0, float(rng.uniform()), 1.0):
+                jac = point_jacobian(state.point_jacobians, link, s)
+                fd = _fd_point_jacobian(robot, data, q, link, s)
+                np.testing.assert_allclose(jac, fd, rtol=0, atol=FD_TOL, err_msg=f"link {link + 1}, s = {s}")
+
+
+def test_world_frame_jacobian_fails_the_same_check(robot, data, rng, random_state):
+    """Guards the frame convention: the first three rows of Pinocchio's WORLD frame Jacobian are the
+    velocity of the point at the world origin, not of the frame origin, and fail the finite-difference
+    check on every link that can translate (links 2..6; link 1 stays on the z axis)."""
+    model = robot.model
+    for _ in range(3):
+        q, _ = random_state()
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        world = np.array([pin.getFrameJacobian(model, data, f, pin.WORLD)[:3] for f in robot.point_frames])
+        for link in range(1, robot.n_links):
+            s = float(rng.uniform())
+            jac = point_jacobian(world, link, s)
+            fd = _fd_point_jacobian(robot, data, q, link, s)
+            assert np.abs(jac - fd).max() > WORLD_MIN_ERROR, f"link {link + 1}"
+
+
+def test_rate_toward_obstacle_is_linear_on_a_rigid_link(robot, data, random_state):
+    """(p_{i+1} - p_i).(v_{i+1} - v_i) = 0 on every link of random states: the approach rate
+    f(s) = (o - p(s)).v(s) is linear in s, which the closed form relies on."""
+    for _ in range(20):
+        q, dq = random_state(speed=3.0)
+        state = compute_state(robot, data, q, dq)
+        edge = np.diff(state.points, axis=0)
+        dv = np.diff(state.point_velocities, axis=0)
+        np.testing.assert_allclose(np.einsum("ij,ij->i", edge, dv), 0.0, rtol=0, atol=RIGID_TOL)
+
+
+def _sampled_links(state):
+    """p(s), v(s) of every link on a dense grid of s: (L, S, 3) each, and the grid (S,)."""
+    s = np.linspace(0.0, 1.0, N_SAMPLES)
+    p, v = state.points, state.point_velocities
+    pos = p[:-1, None, :] + s[None, :, None] * (p[1:] - p[:-1])[:, None, :]
+    vel = v[:-1, None, :] + s[None, :, None] * (v[1:] - v[:-1])[:, None, :]
+    return pos, vel, s
+
+
+def _random_obstacle(rng, state):
+    """Half the obstacles anywhere around the robot, half close to a random point of a random link."""
+    if rng.uniform() < 0.5:
+        return rng.uniform([-2.5, -2.5, -0.5], [2.5, 2.5, 3.0])
+    link = rng.integers(0, len(state.points) - 1)
+    base = points_at(state.points[link : link + 2], np.array([rng.uniform()]))[0]
+    direction = rng.normal(size=3)
+    return base + rng.uniform(0.02, 0.4) * direction / np.linalg.norm(direction)
+
+
+def test_closest_points_match_dense_sampling(robot, data, rng, random_state):
+    """closest_points gives, per link, the distance of the nearest sampled point (to the sampling step)."""
+    for _ in range(30):
+        q, dq = random_state()
+        state = compute_state(robot, data, q, dq)
+        obstacle = _random_obstacle(rng, state)
+        pos, _, _ = _sampled_links(state)
+        sampled = np.linalg.norm(obstacle - pos, axis=2).min(axis=1)
+        s, dist = closest_points(state.points, obstacle)
+        assert np.all((s >= 0) & (s <= 1))
+        np.testing.assert_allclose(dist, np.linalg.norm(obstacle - points_at(state.points, s), axis=1), rtol=0, atol=1e-15)
+        assert np.all(dist <= sampled + ROUND_TOL)
+        assert np.all(sampled - dist <= SAMPLE_TOL)
+
+
+def test_approaching_point_matches_dense_sampling(robot, data, rng, random_state):
+    """The closed-form approaching point has the distance of the closest sampled point with a positive
+    approach rate (o - p(s)).v(s) > 0 over all links (20001 samples per link), for many random states
+    and obstacles; the returned point lies on the approaching part (rate >= 0) at the returned distance."""
+    found_cases = 0
+    for case in range(N_APPROACH_CASES):
+        q, dq = random_state(speed=1.5)
+        state = compute_state(robot, data, q, dq)
+        obstacle = _random_obstacle(rng, state)
+        pos, vel, _ = _sampled_links(state)
+        rate = np.einsum("lsk,lsk->ls", obstacle - pos, vel)
+        dist = np.linalg.norm(obstacle - pos, axis=2)
+        sampled = np.where(rate > 0, dist, np.inf).min()
+
+        result = approaching_point(state.points, state.point_velocities, obstacle)
+        if result is None:
+            assert sampled == np.inf, f"case {case}: closed form found no approaching point, sampling did"
+            continue
+        found_cases += 1
+        link, s, distance = result
+        assert 0 <= link < robot.n_links and 0.0 <= s <= 1.0
+        point = points_at(state.points[link : link + 2], np.array([s]))[0]
+        velocity = state.point_velocities[link] + s * (state.point_velocities[link + 1] - state.point_velocities[link])
+        assert abs(np.linalg.norm(obstacle - point) - distance) <= ROUND_TOL
+        assert (obstacle - point) @ velocity >= -1e-12, f"case {case}: returned point moves away"
+        assert np.isfinite(sampled), f"case {case}: sampling found no approaching point"
+        assert distance <= sampled + ROUND_TOL, f"case {case}: closed form {distance} worse than samples {sampled}"
+        assert sampled - distance <= SAMPLE_TOL, f"case {case}: closed form {distance}, samples {sampled}"
+    assert found_cases > N_APPROACH_CASES // 2  # the check really exercised the closed form
+
+
+def test_approaching_intervals_cut_at_the_root(robot, data, rng, random_state):
+    """Each link's approaching interval is where the sampled rate is positive: inside it the rate is
+    >= 0, outside it <= 0 (up to the rounding of the root)."""
+    for _ in range(30):
+        q, dq = random_state()
+        state = compute_state(robot, data, q, dq)
+        obstacle = _random_obstacle(rng, state)
+        lower, upper, approaching = approaching_intervals(state.points, state.point_velocities, obstacle)
+        pos, vel, s = _sampled_links(state)
+        rate = np.einsum("lsk,lsk->ls", obstacle - pos, vel)
+        scale = np.abs(rate).max() + 1.0
+        for link in range(robot.n_links):
+            inside = (s >= lower[link]) & (s <= upper[link]) if approaching[link] else np.zeros_like(s, bool)
+            assert np.all(rate[link, inside] >= -1e-12 * scale)
+            assert np.all(rate[link, ~inside] <= 1e-12 * scale)
+
+
+def test_no_approaching_point_at_rest(robot, data, rng, random_state):
+    """With dq = 0 nothing approaches: approaching_point returns None."""
+    for _ in range(5):
+        q, _ = random_state()
+        state = compute_state(robot, data, q, np.zeros(6))
+        obstacle = _random_obstacle(rng, state)
+        assert approaching_point(state.points, state.point_velocities, obstacle) is None
+
+
+def test_no_approaching_point_when_every_link_moves_away(robot, data):
+    """Robot straight up, only joint 2 turning at +1 rad/s about +x: every point above joint 2 moves
+    toward -y (and links 1's points are at rest), so an obstacle on the +y side has no approaching
+    point; the same obstacle on the -y side has one."""
+    dq = np.array([0.0, 1.0, 0.0, 0.0, 0.0, 0.0])
+    state = compute_state(robot, data, np.zeros(6), dq)
+    assert approaching_point(state.points, state.point_velocities, np.array([0.0, 1.0, 1.5])) is None
+    assert approaching_point(state.points, state.point_velocities, np.array([0.0, -1.0, 1.5])) is not None

@@ -1,0 +1,115 @@
+"""human.py: contact detection and the human's spring-damper force on the robot (SPEC section 5)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from safeqp_cli.config import HumanConfig
+from safeqp_cli.geometry import point_jacobian, points_at
+from safeqp_cli.human import find_contacts, human_reaction
+from safeqp_cli.robot import compute_state
+
+HUMAN = HumanConfig()
+K_H = 30000.0  # k_h = 30 N/mm [N/m]
+R_PHI = 0.01  # contact radius [m]
+D_PHI = 0.1  # contact damping [N s/m]
+HAND_TOL = 1e-9  # hand forces ~1e2 N from exact decimals; rounding of distances ~1e-16 m times k_h
+GEOM_TOL = 1e-12  # distances and unit vectors of the hand case: rounding only [m]
+
+
+def _hand_state(robot, data, w):
+    """q = 0, joint 2 turning at w rad/s about +x: the point (0, 0, 1.35) (link 3, s = 0.5)
+    moves with velocity (0, -0.75 w, 0), its point Jacobian is -0.75 in (y, joint 2)."""
+    return compute_state(robot, data, np.zeros(6), np.array([0.0, w, 0.0, 0.0, 0.0, 0.0]))
+
+
+@pytest.mark.parametrize("w", [2.0, -2.0])
+def test_human_force_at_known_penetration(robot, data, w):
+    """Obstacle 4 mm on the -y side of the middle of link 3 (penetration 6 mm). Moving toward it
+    (w > 0, v = 0.75 w): |F_h| = k_h (r - d) + D_phi v; moving away (w < 0): only k_h (r - d).
+    F_h points along u_oc = +y (obstacle to robot) and tau_e = J_c^T F_h."""
+    d = 0.004
+    state = _hand_state(robot, data, w)
+    obstacle = np.array([[0.0, -d, 1.35]])
+    contacts = find_contacts(state, obstacle, R_PHI)
+    assert contacts.count == 1
+    assert contacts.link[0] == 2 and contacts.obstacle[0] == 0
+    assert contacts.s[0] == pytest.approx(0.5, abs=GEOM_TOL)
+    assert contacts.distance[0] == pytest.approx(d, abs=GEOM_TOL)
+    np.testing.assert_allclose(contacts.normal[0], [0.0, 1.0, 0.0], rtol=0, atol=GEOM_TOL)
+    np.testing.assert_allclose(contacts.jacobian[0], point_jacobian(state.point_jacobians, 2, 0.5), rtol=0, atol=0)
+
+    tau_e, forces = human_reaction(state, contacts, HUMAN)
+    speed = 0.75 * w
+    magnitude = K_H * (R_PHI - d) + (D_PHI * speed if speed > 0 else 0.0)
+    assert np.linalg.norm(forces[0]) == pytest.approx(magnitude, abs=HAND_TOL)
+    np.testing.assert_allclose(forces[0], [0.0, magnitude, 0.0], rtol=0, atol=HAND_TOL)
+    np.testing.assert_allclose(tau_e, [0.0, -0.75 * magnitude, 0.0, 0.0, 0.0, 0.0], rtol=0, atol=HAND_TOL)
+    np.testing.assert_allclose(tau_e, contacts.jacobian[0].T @ forces[0], rtol=0, atol=1e-12)
+
+
+def test_no_contact_outside_the_radius(robot, data):
+    """At 1.2 cm (just outside r_phi = 1 cm) there is no contact: zero tau_e, no forces; the distance map
+    still holds every link's closest distance."""
+    state = _hand_state(robot, data, 2.0)
+    contacts = find_contacts(state, np.array([[0.0, -0.012, 1.35]]), R_PHI)
+    assert contacts.count == 0
+    assert contacts.distance_map.shape == (1, 6)
+    assert contacts.distance_map[0, 2] == pytest.approx(0.012, abs=GEOM_TOL)
+    tau_e, forces = human_reaction(state, contacts, HUMAN)
+    np.testing.assert_array_equal(tau_e, np.zeros(6))
+    assert forces.shape == (0, 3)
+
+
+def test_contact_at_a_joint_touches_both_links(robot, data):
+    """An obstacle 5 mm from joint 4 (the end of link 3 and start of link 4) is in contact with both
+    links, one contact each (s = 1 and s = 0), and tau_e sums both forces (paper Fig. 2, findCollisionInfo)."""
+    state = _hand_state(robot, data, 0.0)
+    contacts = find_contacts(state, np.array([[0.0, -0.005, 1.6]]), R_PHI)
+    assert contacts.count == 2
+    np.testing.assert_array_equal(contacts.link, [2, 3])
+    np.testing.assert_allclose(contacts.s, [1.0, 0.0], rtol=0, atol=GEOM_TOL)
+    tau_e, forces = human_reaction(state, contacts, HUMAN)
+    single = K_H * (R_PHI - 0.005)
+    np.testing.assert_allclose(forces, [[0.0, single, 0.0]] * 2, rtol=0, atol=HAND_TOL)
+    expected = sum(contacts.jacobian[n].T @ forces[n] for n in range(2))
+    np.testing.assert_allclose(tau_e, expected, rtol=0, atol=1e-12)
+
+
+def test_several_obstacles_are_indexed(robot, data):
+    """With two obstacles, only the one within reach makes a contact, recorded with its obstacle index."""
+    state = _hand_state(robot, data, 1.0)
+    obstacles = np.array([[3.0, 3.0, 3.0], [0.0, -0.003, 1.85]])
+    contacts = find_contacts(state, obstacles, R_PHI)
+    assert contacts.count == 1
+    assert contacts.obstacle[0] == 1 and contacts.link[0] == 3
+    assert contacts.s[0] == pytest.approx(0.5, abs=GEOM_TOL)
+    assert contacts.distance_map.shape == (2, 6)
+
+
+def test_random_contacts_follow_eq32(robot, data, rng, random_state):
+    """On random states with an obstacle within the radius of a random link point: every contact's
+    force is (k_h (r - d) + D_phi max(v, 0)) u_oc with v = -u_oc^T J_c dq, d and u_oc from the contact
+    point, and tau_e = sum J_c^T F."""
+    for _ in range(20):
+        q, dq = random_state(speed=2.0)
+        state = compute_state(robot, data, q, dq)
+        link = rng.integers(1, robot.n_links)
+        base = points_at(state.points[link : link + 2], np.array([rng.uniform(0.1, 0.9)]))[0]
+        direction = rng.normal(size=3)
+        obstacle = base + rng.uniform(0.001, 0.009) * direction / np.linalg.norm(direction)
+        contacts = find_contacts(state, obstacle[None], R_PHI)
+        assert link in contacts.link
+        tau_e, forces = human_reaction(state, contacts, HUMAN)
+        expected_tau = np.zeros(6)
+        for n in range(contacts.count):
+            point = points_at(state.points[contacts.link[n] : contacts.link[n] + 2], contacts.s[n : n + 1])[0]
+            d = np.linalg.norm(point - obstacle)
+            assert d < R_PHI and d == pytest.approx(contacts.distance[n], abs=1e-15)
+            u_oc = (point - obstacle) / d
+            v = -u_oc @ (contacts.jacobian[n] @ dq)
+            force = (K_H * (R_PHI - d) + D_PHI * max(v, 0.0)) * u_oc
+            np.testing.assert_allclose(forces[n], force, rtol=1e-12, atol=1e-12)
+            expected_tau += contacts.jacobian[n].T @ force
+        np.testing.assert_allclose(tau_e, expected_tau, rtol=1e-12, atol=1e-12)

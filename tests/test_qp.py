@@ -1,0 +1,151 @@
+"""qp.py: the per-step QP (eq. 47-52), its closed form and both solvers (SPEC section 3)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from safeqp_cli import qp as qp_module
+from safeqp_cli.config import SolverConfig
+from safeqp_cli.qp import QPStatus, acceleration_qp, solve, torque_qp
+from safeqp_cli.robot import compute_state
+from safeqp_cli.safety import ConstraintRows
+
+EPS = 0.01  # the paper's regularization
+SOLVERS = ("clarabel", "daqp")
+ROW_TOL = 1e-6  # solver feasibility 1e-8 relative to the problem scale (~1e2 N m) on unit-norm rows [N m]
+# Accuracy of the minimiser [N m], per solver. DAQP is an active-set method: exact up to rounding.
+# Clarabel (interior point) stops at a relative duality gap of 1e-8 on objectives ~1e5 N^2 m^2, which leaves
+# the minimiser off by up to ~1e-3 N m when a row is nearly active (measured over 1000 random problems).
+SOLUTION_TOL = {"daqp": 1e-8, "clarabel": 5e-3}
+# Torque from the acceleration QP [N m]: its Hessian 2 (1 + eps) M^2 has condition up to ~1e7, costing digits.
+ACC_TOL = {"daqp": 1e-6, "clarabel": 5e-3}
+
+
+def _random_feasible_rows(rng, nv=6, scale=100.0):
+    """1..6 random rows that a random point x0 satisfies with random slack (so the problem is feasible)."""
+    m = int(rng.integers(1, 7))
+    a = rng.normal(size=(m, nv))
+    x0 = rng.normal(0.0, scale, nv)
+    b = a @ x0 + rng.exponential(scale / 2, m) * np.linalg.norm(a, axis=1)
+    return ConstraintRows(a, b, "torque"), x0
+
+
+def _objective(tau_star, x):
+    return np.sum((tau_star - x) ** 2) + EPS * np.sum(x**2)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_random_feasible_problems(rng, solver):
+    """On random feasible problems both solvers return SOLVED, satisfy every row to solver tolerance, are
+    no worse than the known feasible point, and agree with each other."""
+    cfg = SolverConfig(name=solver)
+    other = SolverConfig(name=[s for s in SOLVERS if s != solver][0])
+    for _ in range(40):
+        rows, x0 = _random_feasible_rows(rng)
+        tau_star = rng.normal(0.0, 150.0, 6)
+        problem = torque_qp(tau_star, EPS, rows)
+        x, status = solve(problem, cfg)
+        assert status is QPStatus.SOLVED
+        slack = (rows.A @ x - rows.b) / np.linalg.norm(rows.A, axis=1)
+        assert np.all(slack <= ROW_TOL)
+        assert _objective(tau_star, x) <= _objective(tau_star, x0) + ROW_TOL
+        y, _ = solve(problem, other)
+        np.testing.assert_allclose(x, y, rtol=0, atol=SOLUTION_TOL["clarabel"])
+
+
+def test_no_rows_is_closed_form_bitwise(rng):
+    """Without rows the solution is exactly tau*/(1 + eps) (bitwise ==, no solver involved), for both solvers.
+    Many draws: a near-equivalent formula such as 2 tau* (1 / (2 (1 + eps))) differs in ~1 value in 1500."""
+    for solver in SOLVERS:
+        for _ in range(1000):
+            tau_star = rng.normal(0.0, 200.0, 6)
+            x, status = solve(torque_qp(tau_star, EPS, ConstraintRows.empty(6, "torque")), SolverConfig(name=solver))
+            assert status is QPStatus.SOLVED
+            assert np.all(x == tau_star / (1 + EPS))
+
+
+def test_qp_matrices_are_the_papers():
+    """Torque form (48): Q = 2 (1 + eps) I and f = -2 tau*."""
+    tau_star = np.arange(6.0) - 2.5
+    problem = torque_qp(tau_star, EPS, ConstraintRows.empty(6, "torque"))
+    np.testing.assert_array_equal(problem.H, 2 * (1 + EPS) * np.eye(6))
+    np.testing.assert_array_equal(problem.f, -2 * tau_star)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_single_row_is_the_projection(rng, solver):
+    """One row a x <= b: x = t - max(0, a.t - b) a / |a|^2 with t = tau*/(1 + eps), both when the row is
+    active (a.t > b) and inactive."""
+    cfg = SolverConfig(name=solver)
+    for active in (True, False) * 10:
+        a = rng.normal(size=6) * rng.uniform(1e-3, 10.0)
+        tau_star = rng.normal(0.0, 150.0, 6)
+        t = tau_star / (1 + EPS)
+        shift = rng.uniform(1.0, 100.0) * np.linalg.norm(a)
+        b = a @ t - shift if active else a @ t + shift
+        x, status = solve(torque_qp(tau_star, EPS, ConstraintRows(a[None], np.array([b]), "torque")), cfg)
+        assert status is QPStatus.SOLVED
+        expected = t - max(0.0, a @ t - b) * a / (a @ a)
+        np.testing.assert_allclose(x, expected, rtol=0, atol=SOLUTION_TOL[solver])
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_acceleration_qp_maps_to_torque_qp(robot, data, rng, random_state, solver):
+    """The acceleration QP (x = ddq, tau = M ddq + c) gives the same torque as the torque QP with the rows
+    mapped: A_tau = A_acc M^-1, b_tau = b_acc + A_acc M^-1 c; without rows its torque is tau*/(1 + eps)."""
+    cfg = SolverConfig(name=solver)
+    for _ in range(10):
+        q, dq = random_state()
+        state = compute_state(robot, data, q, dq)
+        m, minv = state.mass_matrix, state.mass_matrix_inv
+        c = state.gamma - rng.normal(0.0, 5.0, 6)
+        tau_star = rng.normal(0.0, 100.0, 6)
+        torque_rows, _ = _random_feasible_rows(rng)
+        # Acceleration rows whose torque image is torque_rows: A_acc = A_tau M, b_acc = b_tau - A_tau c.
+        acc_rows = ConstraintRows(torque_rows.A @ m, torque_rows.b - torque_rows.A @ c, "acceleration")
+        mapped = ConstraintRows(acc_rows.A @ minv, acc_rows.b + acc_rows.A @ minv @ c, "torque")
+        ddq, status = solve(acceleration_qp(tau_star, EPS, m, c, acc_rows), cfg)
+        assert status is QPStatus.SOLVED
+        tau, status = solve(torque_qp(tau_star, EPS, mapped), cfg)
+        assert status is QPStatus.SOLVED
+        np.testing.assert_allclose(m @ ddq + c, tau, rtol=0, atol=ACC_TOL[solver])
+
+        ddq_free, _ = solve(acceleration_qp(tau_star, EPS, m, c, ConstraintRows.empty(6, "acceleration")), cfg)
+        np.testing.assert_allclose(m @ ddq_free + c, tau_star / (1 + EPS), rtol=0, atol=ACC_TOL[solver])
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_infeasible_pair_is_reported(rng, solver):
+    """a x <= -1 together with -a x <= -1 has no solution: the status is INFEASIBLE (not usable), no exception."""
+    a = rng.normal(size=6)
+    rows = ConstraintRows(np.vstack([a, -a]), np.array([-1.0, -1.0]), "torque")
+    _, status = solve(torque_qp(rng.normal(0.0, 100.0, 6), EPS, rows), SolverConfig(name=solver))
+    assert status is QPStatus.INFEASIBLE
+    assert not status.usable
+
+
+def test_zero_rows(rng):
+    """A zero row with b >= 0 is always true and dropped (closed form, bitwise); with b < 0 it is infeasible."""
+    tau_star = rng.normal(0.0, 100.0, 6)
+    x, status = solve(torque_qp(tau_star, EPS, ConstraintRows(np.zeros((1, 6)), np.array([0.0]), "torque")), SolverConfig())
+    assert status is QPStatus.SOLVED and np.all(x == tau_star / (1 + EPS))
+    x, status = solve(torque_qp(tau_star, EPS, ConstraintRows(np.zeros((1, 6)), np.array([-1.0]), "torque")), SolverConfig())
+    assert status is QPStatus.INFEASIBLE and np.all(np.isnan(x))
+
+
+def test_solver_exception_is_reported_not_raised(monkeypatch):
+    """A solver raising (Clarabel's PanicException derives from BaseException) gives SOLVER_ERROR and NaN."""
+
+    class Panic(BaseException):
+        pass
+
+    def panicking(*_args):
+        raise Panic("boom")
+
+    monkeypatch.setitem(qp_module._SOLVERS, "clarabel", panicking)
+    # A binding row (the unconstrained minimiser 0 violates x_1 <= -10), so the solver must be called.
+    rows = ConstraintRows(np.eye(6)[:1], np.array([-10.0]), "torque")
+    x, status = solve(torque_qp(np.zeros(6), EPS, rows), SolverConfig(name="clarabel"))
+    assert status is QPStatus.SOLVER_ERROR and not status.usable
+    assert np.all(np.isnan(x))

@@ -1,0 +1,203 @@
+"""robot.py: the paper's robot model, its dynamics terms and wire points (SPEC section 1)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from safeqp_cli.config import RobotConfig
+from safeqp_cli.robot import RobotModelError, compute_state, end_effector_position, load_robot, wire_points
+
+#: Random states per dynamics cross-check.
+N_STATES = 25
+DYN_RTOL = 1e-9  # ABA, CRBA and computeMinverse are exact recursions; only rounding (~1e-13 relative) separates them
+DYN_ATOL = 1e-9  # absolute floor for entries that are zero up to rounding [N m, kg m^2, rad/s^2]
+HAND_TOL = 1e-12  # hand formulas at q = 0 involve a few products of decimal inputs: rounding only
+ENERGY_TOL = 1e-9  # 0.5 dq^T M dq vs Pinocchio's kinetic energy, both sums of ~100 terms of size <= 1e3 J
+FD_H = 1e-6  # central-difference step [rad]
+FD_TOL = 1e-7  # central differences with h = 1e-6: O(h^2) truncation plus ~1e-16/h rounding on O(1) values
+DRIFT_SHARE = 0.1  # first-order scheme, dt = 2 ms, ~1 rad/s swing: drift measured ~5% of peak kinetic energy
+DRIFT_RATIO = 2.5  # dt / 4 gives ~4x less drift for a first-order scheme; 2.5 leaves margin for the trajectory change
+
+LINK_MASS = 5.0  # SPEC section 1 [kg]
+COM_OFFSET = 0.25  # along each link's z [m]
+I_XX = 0.1073  # about the COM [kg m^2]
+I_ZZ = 0.0063
+JOINT_HEIGHTS = 0.1 + 0.5 * np.arange(6)  # joint j at q = 0 [m]
+AXES = ("z", "x", "z", "x", "z", "x")
+
+
+def test_model_matches_spec(robot):
+    """The URDF is the paper's Appendix E robot: 6 revolute joints, axes z,x,z,x,z,x, 5 kg links,
+    COM 0.25 m along z, inertia diag(0.1073, 0.1073, 0.0063), gravity -9.81 z."""
+    model = robot.model
+    assert model.nq == model.nv == 6
+    assert robot.n_links == 6
+    assert robot.point_names == ("link01", "link02", "link03", "link04", "link05", "link06", "endeffector")
+    for j in range(1, 7):
+        inertia = model.inertias[j]
+        assert inertia.mass == LINK_MASS
+        np.testing.assert_array_equal(inertia.lever, [0.0, 0.0, COM_OFFSET])
+        np.testing.assert_allclose(inertia.inertia, np.diag([I_XX, I_XX, I_ZZ]), rtol=0, atol=HAND_TOL)
+        assert model.joints[j].shortname() == f"JointModelR{AXES[j - 1].upper()}"
+    np.testing.assert_array_equal(model.gravity.linear, [0.0, 0.0, -9.81])
+    np.testing.assert_array_equal(robot.viscous, [0.24150, 0.37328] * 3)
+    np.testing.assert_array_equal(robot.coulomb, [0.31909, 0.18130] * 3)
+
+
+def test_wire_points_straight_and_bent(robot, data):
+    """Wire points at q = 0 lie on the z axis 0.5 m apart from 0.1 m; with joint 2 at +pi/2 the
+    links 2..6 point along -y (rotation about +x), so the frame convention of the points is right."""
+    points = wire_points(robot, data, np.zeros(6))
+    expected = np.column_stack([np.zeros(7), np.zeros(7), 0.1 + 0.5 * np.arange(7)])
+    np.testing.assert_allclose(points, expected, rtol=0, atol=HAND_TOL)
+
+    q = np.array([0.0, np.pi / 2, 0.0, 0.0, 0.0, 0.0])
+    points = wire_points(robot, data, q)
+    expected = np.array([[0, 0, 0.1], [0, 0, 0.6]] + [[0, -0.5 * i, 0.6] for i in range(1, 6)])
+    np.testing.assert_allclose(points, expected, rtol=0, atol=HAND_TOL)
+    np.testing.assert_allclose(end_effector_position(robot, data, q), expected[-1], rtol=0, atol=HAND_TOL)
+
+
+def _hand_mass_matrix_at_zero() -> np.ndarray:
+    """M(0) from SPEC section 1 by hand: the robot is straight up, so z joints couple only through
+    I_zz and x joints through I_xx plus the parallel-axis terms m (z_c - z_a)(z_c - z_b)."""
+    m = np.zeros((6, 6))
+    com = JOINT_HEIGHTS + COM_OFFSET
+    for a in range(6):
+        for b in range(6):
+            if AXES[a] != AXES[b]:
+                continue
+            for link in range(max(a, b), 6):
+                if AXES[a] == "z":
+                    m[a, b] += I_ZZ
+                else:
+                    m[a, b] += I_XX + LINK_MASS * (com[link] - JOINT_HEIGHTS[a]) * (com[link] - JOINT_HEIGHTS[b])
+    return m
+
+
+def test_mass_matrix_and_gravity_by_hand(robot, data):
+    """M(0) equals the hand-computed mass matrix; g at joint 2 = +pi/2 is the hand-computed
+    moment of the horizontal links, g = dV/dq = -m g0 (sum of lever arms) for joints 2, 4, 6."""
+    state = compute_state(robot, data, np.zeros(6), np.zeros(6))
+    np.testing.assert_allclose(state.mass_matrix, _hand_mass_matrix_at_zero(), rtol=0, atol=HAND_TOL)
+    np.testing.assert_allclose(state.gravity, np.zeros(6), rtol=0, atol=HAND_TOL)
+
+    q = np.array([0.0, np.pi / 2, 0.0, 0.0, 0.0, 0.0])
+    state = compute_state(robot, data, q, np.zeros(6))
+    g0 = 9.81
+    expected = np.array(
+        [0.0, -LINK_MASS * g0 * (0.25 + 0.75 + 1.25 + 1.75 + 2.25), 0.0,
+         -LINK_MASS * g0 * (0.25 + 0.75 + 1.25), 0.0, -LINK_MASS * g0 * 0.25]
+    )
+    np.testing.assert_allclose(state.gravity, expected, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(state.nonlinear, expected, rtol=0, atol=1e-10)  # dq = 0: nle = g
+
+
+def test_dynamics_cross_check_random_states(robot, data, rng, random_state):
+    """On seeded random states: aba(q, dq, tau) = M^-1 (tau - nle) with the state's M^-1 and nle;
+    M is exactly symmetric, positive definite, the inverse of M^-1; nle = rnea(q, dq, 0), g = rnea(q, 0, 0);
+    M's columns equal rnea(q, 0, e_j) - g (independent of crba); 0.5 dq^T M dq is Pinocchio's kinetic energy."""
+    model = robot.model
+    ref = model.createData()
+    for _ in range(N_STATES):
+        q, dq = random_state(speed=2.0)
+        tau = rng.normal(0.0, 50.0, 6)
+        state = compute_state(robot, data, q, dq)
+        m, minv = state.mass_matrix, state.mass_matrix_inv
+
+        ddq_aba = pin.aba(model, ref, q, dq, tau)
+        np.testing.assert_allclose(minv @ (tau - state.nonlinear), ddq_aba, rtol=DYN_RTOL, atol=DYN_ATOL)
+
+        np.testing.assert_array_equal(m, m.T)
+        np.testing.assert_array_equal(minv, minv.T)
+        assert np.linalg.eigvalsh(m).min() > 0
+        np.linalg.cholesky(m)
+        np.testing.assert_allclose(minv @ m, np.eye(6), rtol=0, atol=1e-9)
+
+        g = pin.rnea(model, ref, q, np.zeros(6), np.zeros(6))
+        np.testing.assert_allclose(state.nonlinear, pin.rnea(model, ref, q, dq, np.zeros(6)), rtol=DYN_RTOL, atol=DYN_ATOL)
+        np.testing.assert_allclose(state.gravity, g, rtol=DYN_RTOL, atol=DYN_ATOL)
+        columns = np.column_stack([pin.rnea(model, ref, q, np.zeros(6), e) - g for e in np.eye(6)])
+        np.testing.assert_allclose(m, columns, rtol=DYN_RTOL, atol=DYN_ATOL)
+
+        kinetic = pin.computeKineticEnergy(model, ref, q, dq)
+        assert abs(0.5 * dq @ m @ dq - kinetic) <= ENERGY_TOL * max(1.0, kinetic)
+
+
+def test_friction_per_joint(robot, data):
+    """tau_D = D_v dq + D_s sign(dq) with the z-joint values on joints 1,3,5 and the x-joint
+    values on 2,4,6 (eq. 29-31); a joint at rest has no Coulomb term; gamma = nle + tau_D."""
+    dq = np.array([1.0, -2.0, 0.0, 0.5, -0.25, 3.0])
+    expected = np.array(
+        [0.24150 * 1.0 + 0.31909, 0.37328 * -2.0 - 0.18130, 0.0,
+         0.37328 * 0.5 + 0.18130, 0.24150 * -0.25 - 0.31909, 0.37328 * 3.0 + 0.18130]
+    )
+    state = compute_state(robot, data, np.zeros(6), dq)
+    np.testing.assert_allclose(state.friction, expected, rtol=1e-15, atol=0)
+    np.testing.assert_array_equal(state.gamma, state.nonlinear + state.friction)
+
+
+def test_end_effector_angular_jacobian_finite_differences(robot, data, random_state):
+    """ee_angular_jacobian dq is the end-effector's angular velocity in world axes
+    (central differences of its orientation), used by the paper-code spring option."""
+    fid = robot.point_frames[-1]
+    for _ in range(5):
+        q, dq = random_state()
+        state = compute_state(robot, data, q, dq)
+        pin.framesForwardKinematics(robot.model, data, q + FD_H * dq)
+        r_plus = data.oMf[fid].rotation.copy()
+        pin.framesForwardKinematics(robot.model, data, q - FD_H * dq)
+        r_minus = data.oMf[fid].rotation.copy()
+        omega = pin.log3(r_plus @ r_minus.T) / (2 * FD_H)
+        np.testing.assert_allclose(state.ee_angular_jacobian @ dq, omega, rtol=0, atol=FD_TOL)
+
+
+def test_energy_drift_of_passive_robot_shrinks_with_dt(frictionless_robot):
+    """Passive robot (tau = 0, no friction, no contact) stepped with the paper's scheme (SPEC section 6)
+    for 1 s: the total energy (Pinocchio kinetic + potential) drifts little and the drift shrinks
+    with dt, as a first-order scheme on consistent dynamics must. Wrong M or nle (sign of gravity,
+    missing Coriolis) would give an O(1) drift that does not shrink.
+
+    The start is seeded-random around the hanging pose (joint 2 at pi): from a uniformly random pose
+    the robot falls at >30 rad/s and a first-order scheme at dt = 2 ms drifts by about the whole
+    kinetic energy, which says nothing about the dynamics.
+    """
+    robot = frictionless_robot
+    data = robot.create_data()
+    model = robot.model
+    rng = np.random.default_rng(3)
+    q0 = np.array([0.0, np.pi, 0.0, 0.0, 0.0, 0.0]) + rng.uniform(-0.5, 0.5, 6)
+    dq0 = rng.normal(0.0, 0.5, 6)
+
+    def energy(q, dq):
+        return pin.computeKineticEnergy(model, data, q, dq) + pin.computePotentialEnergy(model, data, q)
+
+    def max_drift(dt: float) -> tuple[float, float]:
+        q, dq = q0.copy(), dq0.copy()
+        e0 = energy(q, dq)
+        drift, kinetic_peak = 0.0, 0.0
+        for _ in range(int(round(1.0 / dt))):
+            state = compute_state(robot, data, q, dq)
+            np.testing.assert_array_equal(state.friction, np.zeros(6))
+            ddq = state.mass_matrix_inv @ (np.zeros(6) - state.gamma)
+            q, dq = q + dt * dq + 0.5 * dt * dt * ddq, dq + dt * ddq
+            drift = max(drift, abs(energy(q, dq) - e0))
+            kinetic_peak = max(kinetic_peak, pin.computeKineticEnergy(model, data, q, dq))
+        return drift, kinetic_peak
+
+    coarse, kinetic_peak = max_drift(2e-3)
+    fine, _ = max_drift(5e-4)
+    assert kinetic_peak > 5.0  # the robot really moves (several J of kinetic energy)
+    assert coarse < DRIFT_SHARE * kinetic_peak
+    assert fine < coarse / DRIFT_RATIO
+
+
+
+def test_unknown_point_frame_is_rejected():
+    """A wire point naming a frame the URDF lacks is an error naming the frame (getFrameId would
+    silently return an out-of-range id)."""
+    cfg = RobotConfig(points=("link01", "no_such_frame"))
+    with pytest.raises(RobotModelError, match="no_such_frame"):
+        load_robot(cfg)

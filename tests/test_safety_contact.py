@@ -1,0 +1,143 @@
+"""safety/contact.py: the contact-force rows u_cphi^T pinv(J_c^T) tau <= F_safe (SPEC section 3)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from safeqp_cli.geometry import points_at
+from safeqp_cli.human import find_contacts
+from safeqp_cli.robot import compute_state
+from safeqp_cli.safety import contact_force_rows
+
+F_SAFE = 150.0  # [N]
+R_PHI = 0.01  # [m]
+DEGENERATE_NORM = 1e-3  # the config default [m/rad]
+FORCE_TOL = 1e-9  # pinv(J^T) J^T is a projector up to rounding x condition number (~1e2 here); forces ~1e2 N
+HAND_TOL = 1e-10  # hand case: forces of 100 N through a well-conditioned 3x6 pinv
+
+
+def _contact_case(robot, data, rng, q, link, s, offset):
+    """State at q (random dq) and an obstacle ``offset`` [m] from the point s of ``link`` (0-based)."""
+    state = compute_state(robot, data, q, rng.normal(0.0, 1.0, 6))
+    base = points_at(state.points[link : link + 2], np.array([s]))[0]
+    direction = rng.normal(size=3)
+    obstacle = base + offset * direction / np.linalg.norm(direction)
+    return state, obstacle[None]
+
+
+def test_force_map_recovers_forces_in_the_range_of_the_jacobian(robot, data, rng):
+    """For every contact on random states (links 2..6, including the rank-2 link 2): the force map
+    u_cphi^T pinv(J_c^T) applied to tau = J_c^T F gives u_cphi^T F for any F = J_c x in the range of J_c,
+    with u_cphi = -u_oc pointing from the contact point to the obstacle."""
+    checked_links = set()
+    for _ in range(30):
+        link = int(rng.integers(1, robot.n_links))
+        state, obstacle = _contact_case(robot, data, rng, rng.uniform(-np.pi, np.pi, 6), link, rng.uniform(0.2, 0.8), 0.005)
+        contacts = find_contacts(state, obstacle, R_PHI)
+        rows, diag = contact_force_rows(state, contacts, np.zeros(6), F_SAFE)
+        assert rows.count == contacts.count >= 1
+        for n in range(contacts.count):
+            jac = contacts.jacobian[n]
+            u_cphi = -contacts.normal[n]
+            force_map = diag.force_map[0, contacts.link[n]]
+            np.testing.assert_array_equal(rows.A[n], force_map)
+            for _ in range(3):
+                force = jac @ rng.normal(0.0, 50.0, 6)
+                np.testing.assert_allclose(force_map @ (jac.T @ force), u_cphi @ force, rtol=0, atol=FORCE_TOL * (1 + np.abs(force).max()))
+            checked_links.add(int(contacts.link[n]))
+        np.testing.assert_array_equal(rows.b, np.full(contacts.count, F_SAFE))
+    assert {1, 2, 3, 4, 5} <= checked_links
+
+
+def test_force_sign_by_hand(robot, data):
+    """q = 0, obstacle 5 mm on the -y side of link 3's middle: pushing the contact point toward the
+    obstacle with 100 N (tau = J_c^T (100 u_cphi), u_cphi = -y) is a force of +100 N; pulling away is -100 N."""
+    state = compute_state(robot, data, np.zeros(6), np.zeros(6))
+    contacts = find_contacts(state, np.array([[0.0, -0.005, 1.35]]), R_PHI)
+    rows, diag = contact_force_rows(state, contacts, np.zeros(6), F_SAFE)
+    assert rows.count == 1 and rows.variable == "torque"
+    u_cphi = np.array([0.0, -1.0, 0.0])
+    jac = contacts.jacobian[0]
+    assert rows.A[0] @ (jac.T @ (100.0 * u_cphi)) == pytest.approx(100.0, abs=HAND_TOL)
+    assert rows.A[0] @ (jac.T @ (-100.0 * u_cphi)) == pytest.approx(-100.0, abs=HAND_TOL)
+    assert diag.force(jac.T @ (100.0 * u_cphi))[0, 2] == pytest.approx(100.0, abs=HAND_TOL)
+
+
+def test_acceleration_form_is_the_torque_form_mapped(robot, data, rng):
+    """Acceleration form (26): A = J_F M, b = F_safe + J_F (tau_e - gamma); at ddq = M^-1 (tau + tau_e - gamma)
+    its slack equals the torque row's slack at tau."""
+    for _ in range(10):
+        link = int(rng.integers(2, robot.n_links))
+        state, obstacle = _contact_case(robot, data, rng, rng.uniform(-np.pi, np.pi, 6), link, 0.5, 0.004)
+        contacts = find_contacts(state, obstacle, R_PHI)
+        tau_e = rng.normal(0.0, 20.0, 6)
+        torque, _ = contact_force_rows(state, contacts, tau_e, F_SAFE, "torque")
+        acc, _ = contact_force_rows(state, contacts, tau_e, F_SAFE, "acceleration")
+        assert acc.variable == "acceleration" and acc.count == torque.count
+        np.testing.assert_allclose(acc.A, torque.A @ state.mass_matrix, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(acc.b, F_SAFE + torque.A @ (tau_e - state.gamma), rtol=1e-12, atol=1e-10)
+        tau = rng.normal(0.0, 100.0, 6)
+        ddq = state.mass_matrix_inv @ (tau + tau_e - state.gamma)
+        np.testing.assert_allclose(acc.A @ ddq - acc.b, torque.A @ tau - torque.b, rtol=0, atol=1e-8)
+
+
+def test_degenerate_contact_near_joint_2_is_flagged(robot, data, rng):
+    """A contact on link 2 at s ~ 2e-4 (on joint 2's axis, where p2 never moves) has a near-zero contact
+    Jacobian: it is flagged degenerate, its row is kept (huge, as the paper's scenario 50) rather than hidden.
+    Link 1 touches there too (its end p2, Jacobian exactly 0). A generic contact mid link 4 is not flagged."""
+    q = rng.uniform(-np.pi, np.pi, 6)
+    state = compute_state(robot, data, q, rng.normal(0.0, 1.0, 6))
+    p2, p3 = state.points[1], state.points[2]
+    along = (p3 - p2) / np.linalg.norm(p3 - p2)
+    side = np.cross(along, rng.normal(size=3))
+    side /= np.linalg.norm(side)
+    obstacle = p2 + 1e-4 * along + 0.005 * side
+    contacts = find_contacts(state, obstacle[None], R_PHI)
+    rows, diag = contact_force_rows(state, contacts, np.zeros(6), F_SAFE, degenerate_norm=DEGENERATE_NORM)
+    np.testing.assert_array_equal(contacts.link, [0, 1])
+    assert contacts.s[1] == pytest.approx(2e-4, rel=1e-6)
+    assert diag.degenerate[0, 1] and diag.degenerate[0, 0]
+    assert diag.jacobian_norm[0, 1] < DEGENERATE_NORM
+    assert diag.jacobian_norm[0, 0] == 0.0
+    assert rows.count == 2
+    assert np.linalg.norm(rows.A[1]) > 1e3  # pinv of a near-zero Jacobian: the paper's huge force row
+
+    mid = points_at(state.points[3:5], np.array([0.5]))[0]
+    generic = mid + 0.005 * np.cross(state.points[4] - state.points[3], [0.3, -0.2, 0.9]) / np.linalg.norm(
+        np.cross(state.points[4] - state.points[3], [0.3, -0.2, 0.9])
+    )
+    contacts = find_contacts(state, generic[None], R_PHI)
+    _, diag = contact_force_rows(state, contacts, np.zeros(6), F_SAFE, degenerate_norm=DEGENERATE_NORM)
+    np.testing.assert_array_equal(contacts.link, [3])
+    assert not diag.degenerate.any()
+    assert diag.jacobian_norm[0, 3] > 100 * DEGENERATE_NORM
+
+
+def test_several_links_in_contact_give_one_row_each(robot, data):
+    """An obstacle 5 mm from joint 4 touches links 3 and 4: two rows, in contact order, equal to the
+    diagnostics' force maps of those links; the other links' diagnostics are NaN / not degenerate."""
+    state = compute_state(robot, data, np.zeros(6), np.zeros(6))
+    contacts = find_contacts(state, np.array([[0.0, -0.005, 1.6]]), R_PHI)
+    rows, diag = contact_force_rows(state, contacts, np.zeros(6), F_SAFE)
+    assert rows.count == 2
+    np.testing.assert_array_equal(rows.A, diag.force_map[0, [2, 3]])
+    np.testing.assert_array_equal(rows.b, [F_SAFE, F_SAFE])
+    for link in (0, 1, 4, 5):
+        assert np.all(np.isnan(diag.force_map[0, link]))
+        assert np.isnan(diag.distance[0, link]) and np.isnan(diag.s[0, link])
+        assert not diag.degenerate[0, link]
+    forces = diag.force(np.ones(6))
+    assert np.all(np.isfinite(forces[0, [2, 3]])) and np.all(np.isnan(forces[0, [0, 1, 4, 5]]))
+
+
+def test_no_contact_no_rows(robot, data):
+    """Without contact there is no row and every diagnostic is NaN (force(tau) too)."""
+    state = compute_state(robot, data, np.zeros(6), np.zeros(6))
+    contacts = find_contacts(state, np.array([[1.0, 1.0, 1.0], [0.0, 0.5, 0.5]]), R_PHI)
+    for formulation in ("torque", "acceleration"):
+        rows, diag = contact_force_rows(state, contacts, np.zeros(6), F_SAFE, formulation)
+        assert rows.count == 0 and rows.A.shape == (0, 6) and rows.variable == formulation
+        assert diag.force_map.shape == (2, 6, 6)
+        assert np.all(np.isnan(diag.force(np.ones(6))))
+        assert not diag.degenerate.any()

@@ -1,0 +1,203 @@
+"""safety/impact.py: effective mass, impact energy, energy limit and the impact row (SPEC section 3)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from safeqp_cli.config import LimitsConfig, SolverConfig
+from safeqp_cli.geometry import points_at
+from safeqp_cli.qp import QPStatus, acceleration_qp, solve, torque_qp
+from safeqp_cli.robot import compute_state
+from safeqp_cli.safety import energy_limit, impact_energy_rows
+
+DT = 0.002  # the paper's time step [s]
+EPS = 0.01  # the paper's QP regularization
+LIMITS = LimitsConfig()
+HAND_TOL = 1e-12  # hand values at q = 0 are products of a few exact decimals and one 6x6 inverse: rounding only
+ROW_TOL = 1e-9  # row slack in m/s: solvers meet unit-norm rows to ~1e-8 N m, times |A| = dt |J_ap M^-1| ~ 1e-3 (measured 2e-12)
+VEL_TOL = 1e-9  # J_ap dq_{k+1} vs its bound [m/s]: the row is the bound rewritten, so only the row's slack remains
+# Accuracy of a QP minimiser [N m]: DAQP (active set) is exact up to rounding; Clarabel stops at a relative
+# duality gap of 1e-8, which can leave the minimiser ~1e-3 N m off (see test_qp.py). Feasibility stays tight.
+SOLUTION_TOL = {"daqp": 1e-6, "clarabel": 5e-3}
+SOLVERS = ("clarabel", "daqp")
+
+
+@pytest.fixture
+def hand_case(robot, data):
+    """q = 0 (straight up), only joint 2 turning at 2 rad/s about +x, obstacle 0.3 m on the -y side of
+    the middle of link 3. Points above joint 2 (z = 0.6 m) move with velocity (0, -w (z - 0.6), 0),
+    so the approaching point is (0, 0, 1.35): link 3, s = 0.5, d = 0.3 m, u = (0, -1, 0),
+    J_ap = u^T J_v = (0, 0.75, 0, 0, 0, 0) and v_ap = 0.75 w."""
+    w = 2.0
+    state = compute_state(robot, data, np.zeros(6), np.array([0.0, w, 0.0, 0.0, 0.0, 0.0]))
+    obstacle = np.array([0.0, -0.3, 1.35])
+    return state, obstacle, w
+
+
+def test_energy_limit_eq14():
+    """E_lim(d) = E_safe = 3 J for d <= d_safe = 0.1 m and 3 + 17.5 (d - 0.1) beyond (eq. 14);
+    kappa_E = (10 - 3)/(0.5 - 0.1), so E_lim(0.5 m) = 10 J."""
+    assert energy_limit(0.05, LIMITS) == 3.0
+    assert energy_limit(0.0, LIMITS) == 3.0
+    assert energy_limit(0.1, LIMITS) == 3.0
+    assert energy_limit(0.3, LIMITS) == pytest.approx(3.0 + 17.5 * 0.2, abs=HAND_TOL)
+    assert energy_limit(0.5, LIMITS) == pytest.approx(10.0, abs=HAND_TOL)
+    np.testing.assert_allclose(energy_limit(np.array([0.05, 0.1, 0.3]), LIMITS), [3.0, 3.0, 6.5], rtol=0, atol=HAND_TOL)
+    custom = LimitsConfig(energy_safe=1.0, distance_safe=0.2, energy_slope=2.0)
+    assert energy_limit(0.7, custom) == pytest.approx(2.0, abs=HAND_TOL)
+
+
+def test_effective_mass_and_energy_by_hand(hand_case):
+    """On the hand configuration the diagnostics give link 3, s = 0.5, d = 0.3 m, J_ap = (0, 0.75, 0, ...),
+    v_ap = 0.75 w, m_ap = 1/(J_ap M^-1 J_ap^T) with M^-1 inverted here from Pinocchio's M,
+    E_imp = 1/2 m_ap v_ap^2 and E_lim(0.3 m) = 6.5 J."""
+    state, obstacle, w = hand_case
+    _, diag = impact_energy_rows(state, obstacle[None], np.zeros(6), DT, LIMITS)
+    j_ap = np.array([0.0, 0.75, 0.0, 0.0, 0.0, 0.0])
+    minv = np.linalg.inv(state.mass_matrix)
+    mass = 1.0 / (0.75**2 * minv[1, 1])
+    velocity = 0.75 * w
+
+    assert diag.link[0] == 3
+    assert diag.s[0] == pytest.approx(0.5, abs=HAND_TOL)
+    assert diag.distance[0] == pytest.approx(0.3, abs=HAND_TOL)
+    np.testing.assert_allclose(diag.row_jacobian[0], j_ap, rtol=0, atol=HAND_TOL)
+    assert diag.jacobian_norm[0] == pytest.approx(0.75, abs=HAND_TOL)
+    assert diag.velocity[0] == pytest.approx(velocity, abs=HAND_TOL)
+    assert diag.mass[0] == pytest.approx(mass, rel=1e-12)
+    assert diag.energy[0] == pytest.approx(0.5 * mass * velocity**2, rel=1e-12)
+    assert diag.limit[0] == pytest.approx(6.5, abs=HAND_TOL)
+
+
+def test_torque_row_by_hand(hand_case):
+    """Torque-form row (24) on the hand configuration: A = dt J_ap M^-1 and
+    b = sqrt(2 E_lim / m_ap) - J_ap (dq + dt M^-1 (tau_e - gamma)) with the '+' of (24), not the '-' of VI-C;
+    the acceleration form (23): A = dt J_ap, b = sqrt(2 E_lim / m_ap) - J_ap dq."""
+    state, obstacle, w = hand_case
+    tau_e = np.array([1.0, -2.0, 3.0, 0.5, 0.0, -1.0])
+    j_ap = np.array([0.0, 0.75, 0.0, 0.0, 0.0, 0.0])
+    minv = np.linalg.inv(state.mass_matrix)
+    mass = 1.0 / (j_ap @ minv @ j_ap)
+    speed_limit = np.sqrt(2 * 6.5 / mass)
+
+    rows, _ = impact_energy_rows(state, obstacle[None], tau_e, DT, LIMITS, "torque")
+    assert rows.count == 1 and rows.variable == "torque"
+    np.testing.assert_allclose(rows.A[0], DT * j_ap @ minv, rtol=1e-12, atol=1e-15)
+    expected_b = speed_limit - j_ap @ (state.dq + DT * minv @ (tau_e - state.gamma))
+    assert rows.b[0] == pytest.approx(expected_b, rel=1e-12)
+    typo_b = speed_limit - j_ap @ (state.dq - DT * minv @ (tau_e - state.gamma))
+    assert abs(rows.b[0] - typo_b) > 1e-4  # the two signs are distinguishable here
+
+    rows, _ = impact_energy_rows(state, obstacle[None], tau_e, DT, LIMITS, "acceleration")
+    assert rows.variable == "acceleration"
+    np.testing.assert_allclose(rows.A[0], DT * j_ap, rtol=0, atol=HAND_TOL)
+    assert rows.b[0] == pytest.approx(speed_limit - 0.75 * w, rel=1e-12)
+
+
+def test_one_row_per_obstacle_with_an_approaching_point(hand_case):
+    """Obstacles without an approaching point (here on the +y side, where everything moves away) add no row
+    and have NaN diagnostics; the others add one row each, in obstacle order."""
+    state, obstacle, _ = hand_case
+    away = np.array([0.0, 0.3, 1.35])
+    obstacles = np.array([away, obstacle, obstacle + [0.0, -0.2, 0.0]])
+    rows, diag = impact_energy_rows(state, obstacles, np.zeros(6), DT, LIMITS)
+    assert rows.count == 2
+    for name in ("energy", "limit", "distance", "velocity", "mass", "jacobian_norm", "link", "s"):
+        values = getattr(diag, name)
+        assert np.isnan(values[0]) and np.all(np.isfinite(values[1:])), name
+    assert np.all(np.isnan(diag.row_jacobian[0]))
+    np.testing.assert_allclose(diag.distance[1:], [0.3, 0.5], rtol=0, atol=HAND_TOL)
+    single, _ = impact_energy_rows(state, obstacles[1:2], np.zeros(6), DT, LIMITS)
+    np.testing.assert_array_equal(rows.A[0], single.A[0])
+    np.testing.assert_array_equal(rows.b[0], single.b[0])
+
+
+def test_no_rows_at_rest(robot, data, random_state):
+    """With dq = 0 nothing approaches: no row, every diagnostic NaN."""
+    q, _ = random_state()
+    state = compute_state(robot, data, q, np.zeros(6))
+    rows, diag = impact_energy_rows(state, np.array([[1.0, 0.5, 1.0]]), np.zeros(6), DT, LIMITS)
+    assert rows.count == 0 and rows.A.shape == (0, 6)
+    assert np.isnan(diag.energy[0]) and np.isnan(diag.mass[0])
+
+
+def _frozen_cases(robot, data, rng, count, near_bound=None):
+    """Random states with an obstacle near a link that has an approaching point, and a random tau_e.
+
+    With ``near_bound`` = c, dq is rescaled so that v_ap = c sqrt(2 E_lim / m_ap): a positive scale keeps
+    the approaching point (the rate f(s) scales with dq), so one step of a moderate torque can reach the bound.
+    """
+    cases = []
+    while len(cases) < count:
+        q, dq = rng.uniform(-np.pi, np.pi, 6), rng.normal(0.0, 1.0, 6)
+        state = compute_state(robot, data, q, dq)
+        link = rng.integers(1, robot.n_links)
+        base = points_at(state.points[link : link + 2], np.array([rng.uniform()]))[0]
+        direction = rng.normal(size=3)
+        obstacle = base + rng.uniform(0.05, 0.5) * direction / np.linalg.norm(direction)
+        tau_e = rng.normal(0.0, 5.0, 6)
+        rows, diag = impact_energy_rows(state, obstacle[None], tau_e, DT, LIMITS, "torque")
+        if not rows.count:
+            continue
+        if near_bound is not None:
+            if not diag.velocity[0] > 1e-3:
+                continue
+            bound = np.sqrt(2.0 * diag.limit[0] / diag.mass[0])
+            state = compute_state(robot, data, q, dq * (near_bound * bound / diag.velocity[0]))
+            before = diag
+            rows, diag = impact_energy_rows(state, obstacle[None], tau_e, DT, LIMITS, "torque")
+            assert diag.link[0] == before.link[0] and diag.s[0] == pytest.approx(before.s[0], abs=1e-9)
+        cases.append((state, obstacle, tau_e, rows, diag))
+    return cases
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_impact_row_bounds_the_next_velocity(robot, data, rng, solver):
+    """From frozen random states with an approaching point: a QP with a large tau* pushing toward the
+    obstacle gives a torque on the row (active) within the torque limit; applied for one step with the
+    paper's integration it gives J_ap dq_{k+1} <= sqrt(2 E_lim / m_ap) (J_ap of step k) to tight tolerance.
+    The acceleration-form row, solved as its own QP, gives the same torque and the same bound."""
+    cfg = SolverConfig(name=solver)
+    checked = 0
+    for state, obstacle, tau_e, rows, diag in _frozen_cases(robot, data, rng, 12, near_bound=0.95):
+        j_ap = diag.row_jacobian[0]
+        bound = np.sqrt(2.0 * diag.limit[0] / diag.mass[0])
+        a, b = rows.A[0], rows.b[0]
+        # x0 = gamma - tau_e keeps v_ap (slack b - a x0 > 0); the target overshoots the row by that slack.
+        x0 = state.gamma - tau_e
+        tau_star = (1.0 + EPS) * (x0 + 2.0 * (b - a @ x0) * a / (a @ a))
+        tau, status = solve(torque_qp(tau_star, EPS, rows), cfg)
+        assert status is QPStatus.SOLVED
+        if np.abs(tau).max() > robot.torque_limit:
+            continue  # clipped case: the row promises nothing about the clipped torque
+        checked += 1
+        assert rows.A @ tau <= rows.b + ROW_TOL
+        optimality = np.linalg.norm(a) * SOLUTION_TOL[solver]  # slack error of an inexact minimiser
+        assert abs(rows.A[0] @ tau - rows.b[0]) <= ROW_TOL + optimality  # active: the check is at the bound
+        ddq = state.mass_matrix_inv @ (tau + tau_e - state.gamma)
+        dq_next = state.dq + DT * ddq
+        assert j_ap @ dq_next <= bound + VEL_TOL
+        assert j_ap @ dq_next >= bound - VEL_TOL - optimality
+
+        acc_rows, _ = impact_energy_rows(state, obstacle[None], tau_e, DT, LIMITS, "acceleration")
+        offset = state.gamma - tau_e
+        ddq_acc, status = solve(acceleration_qp(tau_star, EPS, state.mass_matrix, offset, acc_rows), cfg)
+        assert status is QPStatus.SOLVED
+        assert acc_rows.A @ ddq_acc <= acc_rows.b + ROW_TOL
+        assert j_ap @ (state.dq + DT * ddq_acc) <= bound + VEL_TOL
+        np.testing.assert_allclose(state.mass_matrix @ ddq_acc + offset, tau, rtol=0, atol=SOLUTION_TOL[solver])
+    assert checked >= 6
+
+
+def test_acceleration_row_is_the_torque_row_mapped(robot, data, rng):
+    """For any torque, the acceleration row (23) evaluated at ddq = M^-1 (tau + tau_e - gamma) has the same
+    slack as the torque row (24) at tau: A_tau = A_acc M^-1 and b_tau = b_acc + A_acc M^-1 (gamma - tau_e)."""
+    for state, obstacle, tau_e, rows, _ in _frozen_cases(robot, data, rng, 10):
+        acc, _ = impact_energy_rows(state, obstacle[None], tau_e, DT, LIMITS, "acceleration")
+        minv = state.mass_matrix_inv
+        np.testing.assert_allclose(rows.A, acc.A @ minv, rtol=1e-12, atol=1e-16)
+        np.testing.assert_allclose(rows.b, acc.b + acc.A @ minv @ (state.gamma - tau_e), rtol=1e-10, atol=1e-12)
+        tau = rng.normal(0.0, 100.0, 6)
+        ddq = minv @ (tau + tau_e - state.gamma)
+        np.testing.assert_allclose(acc.A @ ddq - acc.b, rows.A @ tau - rows.b, rtol=0, atol=1e-10)

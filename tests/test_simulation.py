@@ -1,0 +1,287 @@
+"""simulation.py: the time-stepping loop end to end (SPEC sections 3, 5-7) and the trace it records.
+
+Whole simulations are expensive (~0.2 s free, ~1.1 s constrained for 5 s): the paper-scenario runs are
+module-scoped fixtures shared by the tests that read them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from safeqp_cli import TRACE_FIELDS, Config, Scenario, simulate
+from safeqp_cli import load_robot
+from safeqp_cli.config import ConstraintsConfig, RobotConfig, SimulationConfig
+from safeqp_cli.human import find_contacts, human_reaction
+from safeqp_cli.qp import QPStatus
+from safeqp_cli.robot import compute_state, wire_points
+from safeqp_cli.safety import contact_force_rows, impact_energy_rows
+
+Q0 = (1.578662, 2.06186, -0.095958, -1.745759, 0.829282, 2.577516)
+GOAL = (-1.667532, -0.327314, 0.220748)
+OBSTACLE_SAMPLE, OBSTACLE_LINK, OBSTACLE_S = 1000, 4, 0.5  # SPEC section 7 step 4 (link 1-based)
+EPS = 0.01
+R_PHI = 0.01
+GOAL_TOL = 0.01  # SPEC section 7 step 3 [m]
+DYN_TOL = 1e-9  # recomputed M^-1 (tau + tau_e - gamma) vs recorded ddq: same Pinocchio terms, rounding only [rad/s^2]
+ROW_TOL = 1e-7  # recorded torque vs recomputed rows: Clarabel feasibility 1e-8 on unit-norm rows, torques ~1e2 N m
+FORMULATION_TOL = 1e-5  # torque vs acceleration formulation over 1 s: QP accuracy (~1e-8), amplified by the dynamics [N m]
+ROUND_VEL = 1e-12  # approach speed at the root of the rate, zero up to rounding of O(1) products [m/s]
+INACTIVE_TOL = 1e-6  # |tau_qp - tau*/(1 + eps)| above this means a row binds [N m]
+
+
+@pytest.fixture(scope="module")
+def robot_model():
+    return load_robot(Config().robot)
+
+
+@pytest.fixture(scope="module")
+def free_run(robot_model):
+    """The reference scenario without obstacle (SPEC section 7 step 3)."""
+    return simulate(Config(), Scenario(Q0, GOAL), with_constraints=False, robot=robot_model)
+
+
+@pytest.fixture(scope="module")
+def obstacle(robot_model, free_run):
+    """Obstacle on the free trajectory: the point s = 0.5 of link 4 at sample 1000 (SPEC section 7 step 4)."""
+    points = wire_points(robot_model, robot_model.create_data(), free_run.q[OBSTACLE_SAMPLE])
+    i = OBSTACLE_LINK - 1
+    return points[i] + OBSTACLE_S * (points[i + 1] - points[i])
+
+
+@pytest.fixture(scope="module")
+def constrained_run(robot_model, obstacle):
+    return simulate(Config(), Scenario(Q0, GOAL, obstacle[None]), with_constraints=True, robot=robot_model)
+
+
+@pytest.fixture(scope="module")
+def unconstrained_run(robot_model, obstacle):
+    return simulate(Config(), Scenario(Q0, GOAL, obstacle[None]), with_constraints=False, robot=robot_model)
+
+
+def _expected_shape(spec_shape: str, samples: int, nv: int, k: int, links: int) -> tuple[int, ...]:
+    sizes = {"S": samples, "n": nv, "3": 3, "K": k, "L": links}
+    return tuple(sizes[part.strip()] for part in spec_shape.strip("()").split(",") if part.strip())
+
+
+def _assert_trace_layout(trace, samples, k):
+    for spec in TRACE_FIELDS:
+        assert spec.name in trace.arrays, spec.name
+        assert trace[spec.name].shape == _expected_shape(spec.shape, samples, 6, k, 6), spec.name
+    assert set(trace.arrays) == {spec.name for spec in TRACE_FIELDS}
+    assert trace.qp_status.dtype == np.int8 and trace.qp_rows.dtype == np.int16
+    assert trace.contact_degenerate.dtype == np.uint8
+
+
+def test_free_motion_reaches_its_goal(free_run):
+    """The reference scenario without obstacle ends within 1 cm of the goal after 5 s and passes the
+    paper's success test (last 10 samples within 1 cm, approaching at most 1 cm/s); 2501 samples at
+    t = k dt; every TRACE_FIELDS entry present with its documented shape (K = 0)."""
+    trace = free_run
+    assert trace.status == "completed" and trace.message == ""
+    assert trace.samples == 2501
+    np.testing.assert_array_equal(trace.t, np.arange(2501) * 0.002)
+    assert np.linalg.norm(trace.ee[-1] - np.array(GOAL)) < GOAL_TOL
+    assert trace.goal_error[-1] < GOAL_TOL
+    assert np.all(trace.goal_error[-10:] <= GOAL_TOL) and np.all(trace.goal_velocity[-10:] <= 0.01)
+    assert trace.goal_reached is True
+    _assert_trace_layout(trace, 2501, 0)
+    np.testing.assert_allclose(trace.goal_error, np.linalg.norm(trace.ee - np.array(GOAL), axis=1), rtol=0, atol=1e-15)
+    assert np.all(trace.qp_rows == 0) and np.all(trace.qp_status == QPStatus.SOLVED)
+
+
+def test_step_is_the_papers_integration(free_run, robot_model):
+    """Recorded samples obey SPEC section 6 bitwise: q_{k+1} = q_k + dt dq_k + dt^2/2 ddq_k, dq_{k+1} =
+    dq_k + dt ddq_k; tau = clip(tau_qp, +-320); ddq_k = M^-1 (tau + tau_e - gamma) at the recorded state;
+    with no rows tau_qp = tau*/(1 + eps) exactly; the start is at rest at q0."""
+    trace, dt = free_run, 0.002
+    q, dq, ddq = trace.q, trace.dq, trace.ddq
+    np.testing.assert_array_equal(q[0], Q0)
+    np.testing.assert_array_equal(dq[0], np.zeros(6))
+    np.testing.assert_array_equal(q[1:], q[:-1] + dt * dq[:-1] + 0.5 * dt * dt * ddq[:-1])
+    np.testing.assert_array_equal(dq[1:], dq[:-1] + dt * ddq[:-1])
+    np.testing.assert_array_equal(trace.tau, np.clip(trace.tau_qp, -320.0, 320.0))
+    np.testing.assert_array_equal(trace.tau_qp, trace.tau_des / (1 + EPS))
+    data = robot_model.create_data()
+    for k in range(0, 2501, 125):
+        state = compute_state(robot_model, data, q[k], dq[k])
+        expected = state.mass_matrix_inv @ (trace.tau[k] + trace.tau_contact[k] - state.gamma)
+        np.testing.assert_allclose(ddq[k], expected, rtol=0, atol=DYN_TOL)
+        np.testing.assert_allclose(trace.ee[k], state.points[-1], rtol=0, atol=0)
+
+
+def test_identical_reruns_are_bitwise_identical(robot_model, obstacle, constrained_run):
+    """Rerunning the constrained scenario gives bitwise identical arrays (NaN in the same places), and a
+    shorter run is a bitwise prefix of the longer one."""
+    rerun = simulate(Config(), Scenario(Q0, GOAL, obstacle[None]), with_constraints=True, robot=robot_model)
+    for name, values in constrained_run.arrays.items():
+        np.testing.assert_array_equal(rerun[name], values, err_msg=name)
+    assert rerun.goal_reached == constrained_run.goal_reached
+
+    short = simulate(
+        Config(simulation=SimulationConfig(duration=1.0)), Scenario(Q0, GOAL, obstacle[None]),
+        with_constraints=True, robot=robot_model,
+    )
+    assert short.samples == 501
+    for name, values in constrained_run.arrays.items():
+        np.testing.assert_array_equal(short[name], values[:501], err_msg=name)
+
+
+def test_constrained_run_solves_its_rows(constrained_run, robot_model, obstacle):
+    """With the obstacle on the free trajectory the constrained run has safety rows at some samples; every
+    QP with rows is recorded as solved; the recorded torque satisfies the rows rebuilt from the recorded
+    state; samples without rows use the closed form tau*/(1 + eps) bitwise."""
+    trace = constrained_run
+    assert trace.status == "completed"
+    _assert_trace_layout(trace, 2501, 1)
+    with_rows = trace.qp_rows > 0
+    assert with_rows.any()
+    assert np.all(trace.qp_status[with_rows] == QPStatus.SOLVED)
+    assert np.all(trace.qp_status == QPStatus.SOLVED)
+    np.testing.assert_array_equal(trace.tau_qp[~with_rows], trace.tau_des[~with_rows] / (1 + EPS))
+    cfg = Config()
+    data = robot_model.create_data()
+    for k in np.nonzero(with_rows)[0][::20]:
+        state = compute_state(robot_model, data, trace.q[k], trace.dq[k])
+        contacts = find_contacts(state, obstacle[None], R_PHI)
+        tau_e, _ = human_reaction(state, contacts, cfg.human)
+        impact, _ = impact_energy_rows(state, obstacle[None], tau_e, 0.002, cfg.limits)
+        force, _ = contact_force_rows(state, contacts, tau_e, cfg.limits.force_safe)
+        assert impact.count + force.count == trace.qp_rows[k]
+        rows = impact.stack(force)
+        slack = (rows.A @ trace.tau_qp[k] - rows.b) / np.linalg.norm(rows.A, axis=1)
+        assert np.all(slack <= ROW_TOL), f"sample {k}"
+
+
+def test_unconstrained_run_touches_the_obstacle(unconstrained_run, robot_model, obstacle):
+    """Without constraints the robot meets the obstacle: contact_force is recorded (non-NaN) at some
+    samples, the human's torque tau_e is non-zero there, no row enters the QP, and the recorded force is
+    u_cphi^T pinv(J_c^T) tau_{k-1} of the previous step's torque (as the paper's code)."""
+    trace = unconstrained_run
+    contact = np.isfinite(trace.contact_force)
+    assert contact.any()
+    assert np.all(trace.qp_rows == 0)
+    samples = np.nonzero(contact.any(axis=(1, 2)))[0]
+    assert OBSTACLE_SAMPLE in samples
+    assert np.all(np.abs(trace.tau_contact[samples]).max(axis=1) > 0)
+    assert np.all(trace.tau_contact[~contact.any(axis=(1, 2))] == 0)
+    data = robot_model.create_data()
+    for k in samples:
+        state = compute_state(robot_model, data, trace.q[k], trace.dq[k])
+        contacts = find_contacts(state, obstacle[None], R_PHI)
+        tau_e, _ = human_reaction(state, contacts, Config().human)
+        np.testing.assert_allclose(trace.tau_contact[k], tau_e, rtol=0, atol=1e-9)
+        _, diag = contact_force_rows(state, contacts, tau_e, 150.0)
+        previous = trace.tau[k - 1] if k > 0 else np.zeros(6)
+        np.testing.assert_allclose(trace.contact_force[k], diag.force(previous), rtol=1e-12, atol=1e-9)
+
+
+def test_force_rows_enter_at_contact(robot_model, obstacle):
+    """With only the force constraint enabled the robot still meets the obstacle (no impact row slows it):
+    each sample has one force row per link in contact and no other, every QP is solved, and the applied
+    torque satisfies u_cphi^T pinv(J_c^T) tau <= F_safe rebuilt from the recorded state."""
+    cfg = Config(constraints=ConstraintsConfig(enabled_impact=False), simulation=SimulationConfig(duration=2.2))
+    trace = simulate(cfg, Scenario(Q0, GOAL, obstacle[None]), with_constraints=True, robot=robot_model)
+    in_contact = np.isfinite(trace.contact_distance).sum(axis=(1, 2))
+    assert in_contact.sum() > 0
+    np.testing.assert_array_equal(trace.qp_rows, in_contact)
+    assert np.all(trace.qp_status == QPStatus.SOLVED)
+    data = robot_model.create_data()
+    binding = 0
+    for k in np.nonzero(in_contact)[0]:
+        state = compute_state(robot_model, data, trace.q[k], trace.dq[k])
+        contacts = find_contacts(state, obstacle[None], R_PHI)
+        tau_e, _ = human_reaction(state, contacts, cfg.human)
+        np.testing.assert_allclose(trace.tau_contact[k], tau_e, rtol=0, atol=1e-9)
+        rows, _ = contact_force_rows(state, contacts, tau_e, cfg.limits.force_safe)
+        slack = (rows.A @ trace.tau_qp[k] - rows.b) / np.linalg.norm(rows.A, axis=1)
+        assert np.all(slack <= ROW_TOL), f"sample {k}"
+        binding += int(np.any(slack > -1e-6))
+    assert binding > 0  # the force row really shaped the torque at some contact samples
+
+
+def test_torque_limit_clips_the_qp_solution(obstacle):
+    """With a 100 N m actuator limit the impact rows ask for more than the limit at some samples: the applied
+    torque is the QP solution clipped to +-100 N m (eq. 53, not a QP bound) and tau* is clipped too (eq. 43)."""
+    limit = 100.0
+    cfg = Config(robot=RobotConfig(torque_limit=limit), simulation=SimulationConfig(duration=2.0))
+    trace = simulate(cfg, Scenario(Q0, GOAL, obstacle[None]), with_constraints=True, robot=load_robot(cfg.robot))
+    assert np.any(np.abs(trace.tau_qp) > limit)
+    np.testing.assert_array_equal(trace.tau, np.clip(trace.tau_qp, -limit, limit))
+    assert np.all(np.abs(trace.tau_des) <= limit)
+
+
+def test_nan_conventions(constrained_run, unconstrained_run):
+    """approach_* are NaN together exactly where there is no approaching point, finite elsewhere;
+    contact_force and contact_distance are NaN together exactly where there is no contact, the distance is
+    below r_phi where finite, and contact_degenerate is 0 without contact."""
+    approach = ("approach_energy", "approach_energy_limit", "approach_distance", "approach_velocity",
+                "approach_mass", "approach_jacobian_norm", "approach_link", "approach_s")
+    for trace in (constrained_run, unconstrained_run):
+        missing = np.isnan(trace.approach_link)
+        assert missing.any() and (~missing).any()
+        for name in approach:
+            np.testing.assert_array_equal(np.isnan(trace[name]), missing, err_msg=name)
+        present = ~missing
+        assert np.all(trace.approach_energy_limit[present] >= 3.0)
+        # >= 0 on the approaching part; at its cut (often the closest point) the rate is 0 up to rounding.
+        assert np.all(trace.approach_velocity[present] >= -ROUND_VEL)
+        assert np.all(np.isin(trace.approach_link[present], np.arange(1, 7)))
+        assert np.all((trace.approach_s[present] >= 0) & (trace.approach_s[present] <= 1))
+
+        no_contact = np.isnan(trace.contact_distance)
+        np.testing.assert_array_equal(np.isnan(trace.contact_force), no_contact)
+        assert np.all(trace.contact_distance[~no_contact] < R_PHI)
+        assert np.all(trace.contact_degenerate[no_contact] == 0)
+
+
+def test_acceleration_formulation_matches_torque_formulation(robot_model, obstacle):
+    """Over the first second of the obstacle scenario (rows present from the second sample) the QP in the
+    joint acceleration (eq. 23, 26) applies the same torques as the QP in the torque (eq. 24, 25)."""
+    short = SimulationConfig(duration=1.0)
+    scenario = Scenario(Q0, GOAL, obstacle[None])
+    torque = simulate(Config(simulation=short), scenario, with_constraints=True, robot=robot_model)
+    acc = simulate(
+        Config(simulation=short, constraints=ConstraintsConfig(formulation="acceleration")), scenario,
+        with_constraints=True, robot=robot_model,
+    )
+    assert (acc.qp_rows > 0).sum() > 100
+    np.testing.assert_array_equal(acc.qp_rows, torque.qp_rows)
+    assert np.all(acc.qp_status == QPStatus.SOLVED)
+    np.testing.assert_allclose(acc.tau, torque.tau, rtol=0, atol=FORMULATION_TOL)
+
+
+def test_constraints_without_obstacles_change_nothing(robot_model, free_run):
+    """with_constraints=True on a scenario without obstacles has no rows and is bitwise the free run."""
+    trace = simulate(Config(), Scenario(Q0, GOAL), with_constraints=True, robot=robot_model)
+    for name, values in free_run.arrays.items():
+        np.testing.assert_array_equal(trace[name], values, err_msg=name)
+
+
+def test_divergence_is_reported(robot_model):
+    """A joint faster than simulation.max_joint_velocity ends the run as 'diverged' with a message naming
+    the limit; the remaining samples stay NaN and the goal is not reached."""
+    cfg = Config(simulation=SimulationConfig(duration=0.2, max_joint_velocity=0.05))
+    trace = simulate(cfg, Scenario(Q0, GOAL), with_constraints=False, robot=robot_model)
+    assert trace.status == "diverged"
+    assert "max_joint_velocity" in trace.message
+    assert trace.goal_reached is False
+    last = int(np.nonzero(np.isfinite(trace.t))[0].max())
+    assert 0 < last < trace.samples - 1
+    assert np.all(np.isnan(trace.q[last + 1 :])) and np.all(np.isnan(trace.tau[last + 1 :]))
+    assert np.abs(trace.dq[last] + 0.002 * trace.ddq[last]).max() > 0.05
+
+
+def test_wrong_joint_count_is_rejected(robot_model):
+    """A q0 with the wrong number of joints is an error, not a silent broadcast."""
+    with pytest.raises(ValueError, match="6 joints"):
+        simulate(Config(simulation=SimulationConfig(duration=0.01)), Scenario(Q0[:5], GOAL), False, robot=robot_model)
+
+
+def test_inactive_rows_do_not_change_the_motion(free_run, constrained_run):
+    """Until a safety row first binds (tau_qp departs from tau*/(1 + eps)), the constrained run follows
+    the free run: rows that do not bind must not change the motion."""
+    binding = np.abs(constrained_run.tau_qp - constrained_run.tau_des / (1 + EPS)).max(axis=1) > INACTIVE_TOL
+    first = int(np.argmax(binding))
+    assert binding.any() and first > 0
+    np.testing.assert_allclose(constrained_run.tau[:first], free_run.tau[:first], rtol=0, atol=INACTIVE_TOL)
