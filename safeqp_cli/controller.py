@@ -49,7 +49,7 @@ def task_torque(
     if ctrl.spring_wrench == "paper_code":
         tau_spring = tau_spring + state.ee_angular_jacobian.T @ np.cross(p_x, force)
     tau_t = tau_spring - ctrl.damping * state.dq + state.gravity
-    return tau_t, np.clip(tau_t, -torque_limit, torque_limit)
+    return tau_t, np.minimum(np.maximum(tau_t, -torque_limit), torque_limit)
 
 
 def fallback_torque(state: RobotState, ctrl: ControllerConfig, torque_limit: float) -> np.ndarray:

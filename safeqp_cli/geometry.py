@@ -13,23 +13,28 @@ import numpy as np
 ZERO_DISTANCE = 1e-12
 
 
+def projection_parameter(points: np.ndarray, obstacle: np.ndarray) -> np.ndarray:
+    """Unclamped parameter s of the projection of ``obstacle`` on each link's line, (L,).
+
+    The squared distance to a link is convex in s, so its minimum over any interval
+    is this projection clamped to the interval. A zero-length link gives s = 0.
+    """
+    edge = points[1:] - points[:-1]
+    length2 = (edge * edge).sum(1)
+    proj = ((obstacle - points[:-1]) * edge).sum(1)
+    safe = length2 > 0
+    return np.where(safe, proj / np.where(safe, length2, 1.0), 0.0)
+
+
 def segment_parameter(points: np.ndarray, obstacle: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
     """Parameter s in [lower, upper] of the point of each link closest to ``obstacle``.
-
-    The squared distance is convex in s, so the constrained minimum is the
-    projection onto the line clamped to the interval.
 
     Args:
         points: wire points, (L + 1, 3) [m].
         obstacle: obstacle centre, (3,) [m].
         lower, upper: interval per link, (L,) [-].
     """
-    start = points[:-1]
-    edge = points[1:] - start
-    length2 = np.einsum("ij,ij->i", edge, edge)
-    proj = np.einsum("ij,ij->i", obstacle - start, edge)
-    s = np.divide(proj, length2, out=np.zeros_like(proj), where=length2 > 0)
-    return np.clip(s, lower, upper)
+    return np.minimum(np.maximum(projection_parameter(points, obstacle), lower), upper)
 
 
 def points_at(points: np.ndarray, s: np.ndarray) -> np.ndarray:
@@ -37,11 +42,15 @@ def points_at(points: np.ndarray, s: np.ndarray) -> np.ndarray:
     return points[:-1] + s[:, None] * (points[1:] - points[:-1])
 
 
+def _distances(points: np.ndarray, obstacle: np.ndarray, s: np.ndarray) -> np.ndarray:
+    diff = obstacle - points_at(points, s)
+    return np.sqrt((diff * diff).sum(1))
+
+
 def closest_points(points: np.ndarray, obstacle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Closest point of each whole link to ``obstacle``: (s (L,), distance (L,) [m])."""
-    n = len(points) - 1
-    s = segment_parameter(points, obstacle, np.zeros(n), np.ones(n))
-    return s, np.linalg.norm(obstacle - points_at(points, s), axis=1)
+    s = np.minimum(np.maximum(projection_parameter(points, obstacle), 0.0), 1.0)
+    return s, _distances(points, obstacle, s)
 
 
 def approaching_intervals(
@@ -58,11 +67,12 @@ def approaching_intervals(
         (lower, upper, approaching): interval bounds (L,) and a mask of the links
         with a non-empty approaching part.
     """
-    rate = np.einsum("ij,ij->i", obstacle - points, velocities)
+    rate = ((obstacle - points) * velocities).sum(1)
     f0, f1 = rate[:-1], rate[1:]
     pos0, pos1 = f0 > 0, f1 > 0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        root = np.clip(f0 / (f0 - f1), 0.0, 1.0)
+    # Where exactly one end approaches, f0 - f1 is non-zero; elsewhere the root is unused.
+    denom = np.where(pos0 != pos1, f0 - f1, 1.0)
+    root = np.minimum(np.maximum(f0 / denom, 0.0), 1.0)
     lower = np.where(pos0, 0.0, root)
     upper = np.where(pos1, 1.0, root)
     return lower, upper, pos0 | pos1
@@ -83,10 +93,11 @@ def approaching_point(
     if not approaching.any():
         return None
     s = segment_parameter(points, obstacle, lower, upper)
-    dist = np.linalg.norm(obstacle - points_at(points, s), axis=1)
-    dist = np.where(approaching & (dist > ZERO_DISTANCE), dist, np.inf)
-    link = int(np.argmin(dist))
-    if not np.isfinite(dist[link]):
+    dist = np.where(approaching, _distances(points, obstacle, s), np.inf)
+    # A point at the obstacle itself has no direction toward it.
+    dist[dist <= ZERO_DISTANCE] = np.inf
+    link = int(dist.argmin())
+    if dist[link] == np.inf:
         return None
     return link, float(s[link]), float(dist[link])
 

@@ -42,10 +42,17 @@ class QPStatus(IntEnum):
 class QuadraticProgram:
     """min 1/2 x^T H x + f^T x s.t. rows; ``identity_scale`` = h when H = h I (torque form)."""
 
-    H: np.ndarray
+    hessian: np.ndarray | None
     f: np.ndarray
     rows: ConstraintRows
     identity_scale: float | None = None
+
+    @property
+    def H(self) -> np.ndarray:
+        """The Hessian (built on demand for the torque form: most steps never need it)."""
+        if self.hessian is None:
+            return self.identity_scale * np.eye(len(self.f))
+        return self.hessian
 
     def unconstrained_minimizer(self) -> np.ndarray:
         """-H^-1 f."""
@@ -56,9 +63,7 @@ class QuadraticProgram:
 
 def torque_qp(tau_star: np.ndarray, regularization: float, rows: ConstraintRows) -> QuadraticProgram:
     """QP in the torque: x = tau [N m]."""
-    scale = 2.0 * (1.0 + regularization)
-    nv = len(tau_star)
-    return QuadraticProgram(scale * np.eye(nv), -2.0 * tau_star, rows, identity_scale=scale)
+    return QuadraticProgram(None, -2.0 * tau_star, rows, identity_scale=2.0 * (1.0 + regularization))
 
 
 def acceleration_qp(
@@ -96,83 +101,123 @@ _CLARABEL_STATUS = {
 }
 
 
-def _dense_csc(matrix: np.ndarray, upper: bool):
-    """scipy CSC of a small dense matrix, built from its arrays (no format conversion)."""
-    from scipy.sparse import csc_matrix
-
-    m, n = matrix.shape
-    if upper:
-        rows = [np.arange(j + 1) for j in range(n)]
-        data = np.concatenate([matrix[: j + 1, j] for j in range(n)])
-        indices = np.concatenate(rows)
-        indptr = np.concatenate([[0], np.cumsum([j + 1 for j in range(n)])])
-    else:
-        data = matrix.T.ravel()
-        indices = np.tile(np.arange(m), n)
-        indptr = np.arange(0, m * n + 1, m)
-    return csc_matrix((data, indices, indptr), shape=(m, n))
+def _upper_pattern(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """CSC row indices, indptr and column of each entry of the dense upper triangle of (n, n)."""
+    rows = np.concatenate([np.arange(j + 1) for j in range(n)])
+    cols = np.repeat(np.arange(n), np.arange(1, n + 1))
+    indptr = np.concatenate([[0], np.cumsum(np.arange(1, n + 1))])
+    return rows, indptr, cols
 
 
-def _solve_clarabel(qp: QuadraticProgram, a: np.ndarray, b: np.ndarray, cfg: SolverConfig):
-    import clarabel
+class _ClarabelWorkspace:
+    """Clarabel solvers of one simulation, one per row count, updated in place.
 
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    settings.max_iter = cfg.max_iter
-    settings.tol_feas = cfg.tolerance
-    settings.tol_gap_abs = cfg.tolerance
-    settings.tol_gap_rel = cfg.tolerance
-    solver = clarabel.DefaultSolver(
-        _dense_csc(qp.H, upper=True), qp.f, _dense_csc(a, upper=False), b, [clarabel.NonnegativeConeT(len(b))], settings
-    )
-    sol = solver.solve()
-    status = _CLARABEL_STATUS.get(str(sol.status), QPStatus.NUMERICAL_ERROR)
-    return np.array(sol.x), status
+    Dense CSC arrays are built directly (no scipy conversion per step) and a solver
+    whose problem has the same shape is updated rather than set up again.
+    """
+
+    def __init__(self, cfg: SolverConfig):
+        import clarabel
+
+        self._clarabel = clarabel
+        self.settings = clarabel.DefaultSettings()
+        self.settings.verbose = False
+        self.settings.max_iter = cfg.max_iter
+        self.settings.tol_feas = cfg.tolerance
+        self.settings.tol_gap_abs = cfg.tolerance
+        self.settings.tol_gap_rel = cfg.tolerance
+        self.solvers: dict[tuple[int, int], object] = {}
+        self._pattern: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    def solve(self, qp: QuadraticProgram, a: np.ndarray, b: np.ndarray):
+        from scipy.sparse import csc_matrix
+
+        m, n = a.shape
+        if self._pattern is None or len(self._pattern[1]) != n + 1:
+            self._pattern = _upper_pattern(n)
+        p_rows, p_indptr, p_cols = self._pattern
+        p_data = qp.H[p_rows, p_cols]
+        a_data = a.T.ravel()
+        solver = self.solvers.get((m, n))
+        if solver is None:
+            clarabel = self._clarabel
+            p_mat = csc_matrix((p_data, p_rows, p_indptr), shape=(n, n))
+            a_mat = csc_matrix((a_data, np.tile(np.arange(m), n), np.arange(0, m * n + 1, m)), shape=(m, n))
+            solver = clarabel.DefaultSolver(p_mat, qp.f, a_mat, b, [clarabel.NonnegativeConeT(m)], self.settings)
+            self.solvers[(m, n)] = solver
+        else:
+            solver.update(P=p_data, q=qp.f, A=a_data, b=b)
+        sol = solver.solve()
+        return np.array(sol.x), _CLARABEL_STATUS.get(str(sol.status), QPStatus.NUMERICAL_ERROR)
 
 
-def _solve_daqp(qp: QuadraticProgram, a: np.ndarray, b: np.ndarray, cfg: SolverConfig):
-    import daqp
+class _DaqpWorkspace:
+    """DAQP, a dual active-set solver for small dense QPs."""
 
-    lower = np.full(len(b), -1e30)
-    sense = np.zeros(len(b), dtype=np.int32)
-    x, _, exitflag, _ = daqp.solve(
-        np.ascontiguousarray(qp.H), np.ascontiguousarray(qp.f), np.ascontiguousarray(a), b, lower, sense
-    )
-    if exitflag >= 1:
-        return np.asarray(x), QPStatus.SOLVED
-    if exitflag == -1:
-        return np.asarray(x), QPStatus.INFEASIBLE
-    if exitflag == -4:
-        return np.asarray(x), QPStatus.MAX_ITERATIONS
-    return np.asarray(x), QPStatus.NUMERICAL_ERROR
+    def __init__(self, cfg: SolverConfig):
+        import daqp
+
+        self._daqp = daqp
+        self.cfg = cfg
+
+    def solve(self, qp: QuadraticProgram, a: np.ndarray, b: np.ndarray):
+        lower = np.full(len(b), -1e30)
+        sense = np.zeros(len(b), dtype=np.int32)
+        x, _, exitflag, _ = self._daqp.solve(
+            np.ascontiguousarray(qp.H), np.ascontiguousarray(qp.f), np.ascontiguousarray(a), b, lower, sense
+        )
+        x = np.asarray(x)
+        if exitflag >= 1:
+            return x, QPStatus.SOLVED
+        if exitflag == -1:
+            return x, QPStatus.INFEASIBLE
+        if exitflag == -4:
+            return x, QPStatus.MAX_ITERATIONS
+        return x, QPStatus.NUMERICAL_ERROR
 
 
-_SOLVERS = {"clarabel": _solve_clarabel, "daqp": _solve_daqp}
+_WORKSPACES = {"clarabel": _ClarabelWorkspace, "daqp": _DaqpWorkspace}
+
+
+class QPSolver:
+    """Solves the QPs of one simulation with the configured solver.
+
+    Keeps the solver's workspace between steps; create one per simulation so
+    that each scenario's results depend on that scenario alone.
+    """
+
+    def __init__(self, cfg: SolverConfig):
+        self.cfg = cfg
+        self._workspace = _WORKSPACES[cfg.name](cfg)
+
+    def solve(self, qp: QuadraticProgram) -> tuple[np.ndarray, QPStatus]:
+        """Minimiser of ``qp`` and its status; the closed form when no row binds it.
+
+        A solver exception (Clarabel's PanicException derives from BaseException) is
+        reported as ``SOLVER_ERROR`` with a NaN solution, never raised.
+        """
+        unconstrained = qp.unconstrained_minimizer()
+        # The unconstrained minimiser, when it satisfies every row, is the exact optimum; an
+        # iterative solver would only add its tolerance, which the paper's explicit step can
+        # amplify where dt B lambda_max(M^-1) > 2.
+        if qp.rows.count == 0 or np.all(qp.rows.A @ unconstrained <= qp.rows.b):
+            return unconstrained, QPStatus.SOLVED
+        a, b, feasible = _normalized(qp.rows)
+        if not feasible:
+            return np.full(len(qp.f), np.nan), QPStatus.INFEASIBLE
+        if len(b) == 0:
+            return unconstrained, QPStatus.SOLVED
+        try:
+            x, status = self._workspace.solve(qp, a, b)
+        except (KeyboardInterrupt, SystemExit):
+            raise
+        except BaseException:  # noqa: BLE001 - solver panics must not end a batch
+            return np.full(len(qp.f), np.nan), QPStatus.SOLVER_ERROR
+        if status.usable and not np.all(np.isfinite(x)):
+            status = QPStatus.NUMERICAL_ERROR
+        return x, status
 
 
 def solve(qp: QuadraticProgram, cfg: SolverConfig) -> tuple[np.ndarray, QPStatus]:
-    """Minimiser of ``qp`` and its status; the closed form when there are no rows.
-
-    A solver exception (Clarabel's PanicException derives from BaseException) is
-    reported as ``SOLVER_ERROR`` with a NaN solution, never raised.
-    """
-    unconstrained = qp.unconstrained_minimizer()
-    # The unconstrained minimiser, when it satisfies every row, is the exact optimum; an
-    # iterative solver would only add its tolerance, which the paper's explicit step can
-    # amplify where dt B lambda_max(M^-1) > 2.
-    if qp.rows.count == 0 or np.all(qp.rows.A @ unconstrained <= qp.rows.b):
-        return unconstrained, QPStatus.SOLVED
-    a, b, feasible = _normalized(qp.rows)
-    if not feasible:
-        return np.full(len(qp.f), np.nan), QPStatus.INFEASIBLE
-    if len(b) == 0:
-        return unconstrained, QPStatus.SOLVED
-    try:
-        x, status = _SOLVERS[cfg.name](qp, a, b, cfg)
-    except (KeyboardInterrupt, SystemExit):
-        raise
-    except BaseException:  # noqa: BLE001 - solver panics must not end a batch
-        return np.full(len(qp.f), np.nan), QPStatus.SOLVER_ERROR
-    if status.usable and not np.all(np.isfinite(x)):
-        status = QPStatus.NUMERICAL_ERROR
-    return x, status
+    """Solve one QP with a fresh solver (see ``QPSolver.solve``)."""
+    return QPSolver(cfg).solve(qp)

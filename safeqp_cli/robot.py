@@ -33,6 +33,7 @@ class RobotModel:
         torque_limit: actuator limit tau_max [N m], every joint.
         viscous: D_v per joint [N m s/rad].
         coulomb: D_s per joint [N m].
+        lower_triangle: indices of the strictly lower triangle of an (nv, nv) matrix.
     """
 
     model: pin.Model
@@ -41,6 +42,7 @@ class RobotModel:
     torque_limit: float
     viscous: np.ndarray
     coulomb: np.ndarray
+    lower_triangle: tuple[np.ndarray, np.ndarray]
 
     @property
     def nv(self) -> int:
@@ -111,6 +113,7 @@ def load_robot(cfg: RobotConfig) -> RobotModel:
         torque_limit=float(cfg.torque_limit),
         viscous=np.array(cfg.friction.viscous, dtype=float),
         coulomb=np.array(cfg.friction.coulomb, dtype=float),
+        lower_triangle=np.tril_indices(model.nv, -1),
     )
 
 
@@ -126,9 +129,10 @@ class RobotState:
         nonlinear: C(q, dq) dq + g(q) [N m], (nv,).
         gravity: g(q) [N m], (nv,).
         friction: tau_D(dq) [N m], (nv,).
-        points: wire points p_i in world, ``oMf[i].translation`` [m], (P, 3).
+        points: wire points p_i in world, ``oMf[i].translation`` [m], (P, 3); only the
+            end point, (1, 3), when computed with ``wire=False``.
         point_jacobians: J_{i,v}: rows 0..2 of the LOCAL_WORLD_ALIGNED frame Jacobian
-            of each wire point, i.e. d p_i/dt = J_{i,v} dq, world axes [m/rad], (P, 3, nv).
+            of each of those points, i.e. d p_i/dt = J_{i,v} dq, world axes [m/rad], (P, 3, nv).
         point_velocities: d p_i/dt in world [m/s], (P, 3).
         ee_angular_jacobian: rows 3..5 of the end point's LOCAL_WORLD_ALIGNED Jacobian
             [1], (3, nv); used only by the paper-code spring option.
@@ -152,44 +156,43 @@ class RobotState:
         return self.nonlinear + self.friction
 
 
-def _symmetric_from_upper(a: np.ndarray) -> np.ndarray:
-    # crba and computeMinverse fill the upper triangle only.
-    upper = np.triu(a)
-    return upper + np.triu(upper, 1).T
+def _symmetric(a: np.ndarray, lower: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    # crba and computeMinverse are documented to fill the upper triangle only.
+    out = a.copy()
+    out[lower] = a.T[lower]
+    return out
 
 
-def compute_state(robot: RobotModel, data: pin.Data, q: np.ndarray, dq: np.ndarray) -> RobotState:
+def compute_state(
+    robot: RobotModel, data: pin.Data, q: np.ndarray, dq: np.ndarray, wire: bool = True
+) -> RobotState:
     """Evaluate every quantity of ``RobotState`` at (q, dq) with Pinocchio.
 
     One ``computeAllTerms`` pass fills M, nle, g and the joint Jacobians; frame
     Jacobians are read from it in the LOCAL_WORLD_ALIGNED frame (velocity of the
     frame origin, world axes), never WORLD (velocity of the point at the world origin).
+    With ``wire=False`` only the end point is evaluated (free motion needs no more).
     """
     model = robot.model
     pin.computeAllTerms(model, data, q, dq)
-    pin.updateFramePlacements(model, data)
-    n_points = len(robot.point_frames)
-    points = np.empty((n_points, 3))
-    jacobians = np.empty((n_points, 3, model.nv))
-    for i, fid in enumerate(robot.point_frames):
-        points[i] = data.oMf[fid].translation
-        jac6 = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
-        jacobians[i] = jac6[:3]
-    ee_angular = jac6[3:].copy()
-    mass = _symmetric_from_upper(data.M)
-    mass_inv = _symmetric_from_upper(pin.computeMinverse(model, data, q))
+    frames = robot.point_frames if wire else robot.point_frames[-1:]
+    # updateFramePlacement refreshes oMf of just the frames used, and returns it.
+    points = np.array([pin.updateFramePlacement(model, data, f).translation for f in frames])
+    jac6 = np.array([pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED) for f in frames])
+    jacobians = jac6[:, :3]
+    lower = robot.lower_triangle
     return RobotState(
         q=q,
         dq=dq,
-        mass_matrix=mass,
-        mass_matrix_inv=mass_inv,
+        mass_matrix=_symmetric(data.M, lower),
+        mass_matrix_inv=_symmetric(pin.computeMinverse(model, data, q), lower),
         nonlinear=data.nle.copy(),
         gravity=data.g.copy(),
         friction=robot.friction(dq),
         points=points,
         point_jacobians=jacobians,
         point_velocities=jacobians @ dq,
-        ee_angular_jacobian=ee_angular,
+        ee_angular_jacobian=jac6[-1, 3:],
     )
 
 

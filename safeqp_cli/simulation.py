@@ -11,12 +11,14 @@ with tau_k the QP solution clipped to +-tau_max (eq. 53; deliberately not a QP b
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .config import Config
 from .controller import ImpedanceTask, fallback_torque, task_torque
 from .human import find_contacts, human_reaction
-from .qp import QPStatus, acceleration_qp, solve, torque_qp
+from .qp import QPSolver, acceleration_qp, torque_qp
 from .robot import RobotModel, compute_state, end_effector_position, load_robot
 from .safety import ConstraintRows, contact_force_rows, impact_energy_rows
 from .scenarios import Scenario
@@ -64,16 +66,25 @@ def simulate(
     dq = np.zeros(nv)
     task = ImpedanceTask(end_effector_position(robot, data, q), scenario.goal)
     tau_prev = np.zeros(nv)
+    tau_e = np.zeros(nv)
     no_rows = ConstraintRows.empty(nv, formulation)
+    solver = QPSolver(config.solver)
+    speed_limit = sim.max_joint_velocity
+    # Views of the trace arrays, filled one row per sample.
+    t_rec, q_rec, dq_rec, ddq_rec = arr["t"], arr["q"], arr["dq"], arr["ddq"]
+    tau_des_rec, tau_qp_rec, tau_rec, tau_e_rec = arr["tau_des"], arr["tau_qp"], arr["tau"], arr["tau_contact"]
+    ee_rec, err_rec, vel_rec = arr["ee"], arr["goal_error"], arr["goal_velocity"]
+    status_rec, rows_rec = arr["qp_status"], arr["qp_rows"]
 
     for k in range(samples):
         t = k * dt
-        state = compute_state(robot, data, q, dq)
+        # Free motion needs only the end point; the safety geometry needs the whole wire.
+        state = compute_state(robot, data, q, dq, wire=n_obstacles > 0)
         ee = state.points[-1]
         to_goal = task.goal - ee
-        goal_error = np.linalg.norm(to_goal)
-        arr["goal_error"][k] = goal_error
-        arr["goal_velocity"][k] = to_goal @ state.point_velocities[-1] / goal_error if goal_error > 0 else 0.0
+        goal_error = math.sqrt(to_goal @ to_goal)
+        err_rec[k] = goal_error
+        vel_rec[k] = to_goal @ state.point_velocities[-1] / goal_error if goal_error > 0 else 0.0
 
         rows = no_rows
         if n_obstacles:
@@ -87,65 +98,64 @@ def simulate(
                 rows = rows.stack(impact)
             if use_force:
                 rows = rows.stack(force)
-            arr["approach_energy"][k] = idiag.energy
-            arr["approach_energy_limit"][k] = idiag.limit
-            arr["approach_distance"][k] = idiag.distance
-            arr["approach_velocity"][k] = idiag.velocity
-            arr["approach_mass"][k] = idiag.mass
-            arr["approach_jacobian_norm"][k] = idiag.jacobian_norm
-            arr["approach_link"][k] = idiag.link
-            arr["approach_s"][k] = idiag.s
-            # The force checked at k is the one of the torque applied over the previous step.
-            arr["contact_force"][k] = fdiag.force(tau_prev)
-            arr["contact_distance"][k] = fdiag.distance
-            arr["contact_degenerate"][k] = fdiag.degenerate
-        else:
-            tau_e = np.zeros(nv)
+            _record_diagnostics(arr, k, idiag, fdiag, tau_prev)
 
         _, tau_star = task_torque(state, task, t, ctrl, limit)
         gamma = state.gamma
         if formulation == "torque":
-            x, status = solve(torque_qp(tau_star, ctrl.regularization, rows), config.solver)
-            tau_qp = x
+            tau_qp, status = solver.solve(torque_qp(tau_star, ctrl.regularization, rows))
         else:
             offset = gamma - tau_e
-            qp = acceleration_qp(tau_star, ctrl.regularization, state.mass_matrix, offset, rows)
-            x, status = solve(qp, config.solver)
+            x, status = solver.solve(acceleration_qp(tau_star, ctrl.regularization, state.mass_matrix, offset, rows))
             tau_qp = state.mass_matrix @ x + offset
         if not status.usable:
             tau_qp = fallback_torque(state, ctrl, limit)
-        tau = np.clip(tau_qp, -limit, limit)
+        tau = np.minimum(np.maximum(tau_qp, -limit), limit)
         ddq = state.mass_matrix_inv @ (tau + tau_e - gamma)
 
-        arr["t"][k] = t
-        arr["q"][k] = q
-        arr["dq"][k] = dq
-        arr["ddq"][k] = ddq
-        arr["tau_des"][k] = tau_star
-        arr["tau_qp"][k] = tau_qp
-        arr["tau"][k] = tau
-        arr["tau_contact"][k] = tau_e
-        arr["ee"][k] = ee
-        arr["qp_status"][k] = int(status)
-        arr["qp_rows"][k] = rows.count
+        t_rec[k] = t
+        q_rec[k] = q
+        dq_rec[k] = dq
+        ddq_rec[k] = ddq
+        tau_des_rec[k] = tau_star
+        tau_qp_rec[k] = tau_qp
+        tau_rec[k] = tau
+        tau_e_rec[k] = tau_e
+        ee_rec[k] = ee
+        status_rec[k] = status
+        rows_rec[k] = rows.count
 
-        q_next = q + dt * dq + 0.5 * dt * dt * ddq
         dq_next = dq + dt * ddq
-        if not (np.all(np.isfinite(q_next)) and np.all(np.isfinite(dq_next))):
-            trace.status, trace.message = "diverged", f"non-finite state after t = {t:.4f} s"
-            break
-        fastest = float(np.max(np.abs(dq_next)))
-        if fastest > sim.max_joint_velocity:
+        # NaN compares false, so one test catches both a non-finite and a runaway state.
+        fastest = np.abs(dq_next).max()
+        if not fastest <= speed_limit:
             trace.status = "diverged"
             trace.message = (
+                f"non-finite state after t = {t:.4f} s" if not np.isfinite(fastest) else
                 f"joint speed {fastest:.1f} rad/s exceeds simulation.max_joint_velocity "
-                f"({sim.max_joint_velocity} rad/s) after t = {t:.4f} s"
+                f"({speed_limit} rad/s) after t = {t:.4f} s"
             )
             break
-        q, dq, tau_prev = q_next, dq_next, tau
+        q = q + dt * dq + (0.5 * dt * dt) * ddq
+        dq, tau_prev = dq_next, tau
 
     sc = config.scenarios
     trace.goal_reached = trace.status == "completed" and reached_goal(
         arr["goal_error"], arr["goal_velocity"], sc.success_tolerance, sc.success_velocity, sc.success_samples
     )
     return trace
+
+
+def _record_diagnostics(arr: dict, k: int, idiag, fdiag, tau_prev: np.ndarray) -> None:
+    arr["approach_energy"][k] = idiag.energy
+    arr["approach_energy_limit"][k] = idiag.limit
+    arr["approach_distance"][k] = idiag.distance
+    arr["approach_velocity"][k] = idiag.velocity
+    arr["approach_mass"][k] = idiag.mass
+    arr["approach_jacobian_norm"][k] = idiag.jacobian_norm
+    arr["approach_link"][k] = idiag.link
+    arr["approach_s"][k] = idiag.s
+    # The force checked at k is the one of the torque applied over the previous step.
+    arr["contact_force"][k] = fdiag.force(tau_prev)
+    arr["contact_distance"][k] = fdiag.distance
+    arr["contact_degenerate"][k] = fdiag.degenerate

@@ -39,7 +39,7 @@ TRACE_FIELDS: tuple[FieldSpec, ...] = (
     FieldSpec("approach_distance", "m", "(S, K)", "distance from the approaching point to the obstacle"),
     FieldSpec("approach_velocity", "m/s", "(S, K)", "speed of the approaching point toward the obstacle"),
     FieldSpec("approach_mass", "kg", "(S, K)", "effective mass m_ap toward the obstacle"),
-    FieldSpec("approach_jacobian_norm", "m/rad", "(S, K)", "|J_ap|, norm of the projected point Jacobian"),
+    FieldSpec("approach_jacobian_norm", "m/rad", "(S, K)", "norm of J_ap = u^T J_a,v, the point Jacobian projected on the direction to the obstacle"),
     FieldSpec("approach_link", "1", "(S, K)", "link of the approaching point, 1-based"),
     FieldSpec("approach_s", "1", "(S, K)", "position s in [0, 1] of the approaching point on its link"),
     FieldSpec(

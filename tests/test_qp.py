@@ -143,7 +143,7 @@ def test_solver_exception_is_reported_not_raised(monkeypatch):
     def panicking(*_args):
         raise Panic("boom")
 
-    monkeypatch.setitem(qp_module._SOLVERS, "clarabel", panicking)
+    monkeypatch.setattr(qp_module._ClarabelWorkspace, "solve", panicking)
     # A binding row (the unconstrained minimiser 0 violates x_1 <= -10), so the solver must be called.
     rows = ConstraintRows(np.eye(6)[:1], np.array([-10.0]), "torque")
     x, status = solve(torque_qp(np.zeros(6), EPS, rows), SolverConfig(name="clarabel"))

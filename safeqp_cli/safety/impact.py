@@ -19,12 +19,13 @@ effective mass gives 0 instead of a division by zero.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..config import LimitsConfig
-from ..geometry import approaching_point, point_jacobian, points_at
+from ..geometry import approaching_point, point_jacobian
 from ..robot import RobotState
 from .rows import ConstraintRows, Formulation
 
@@ -64,10 +65,8 @@ class ImpactDiagnostics:
     @staticmethod
     def none(n_obstacles: int, nv: int) -> ImpactDiagnostics:
         """Diagnostics for K obstacles without any approaching point."""
-        nan = np.full(n_obstacles, np.nan)
-        return ImpactDiagnostics(
-            *(nan.copy() for _ in range(8)), row_jacobian=np.full((n_obstacles, nv), np.nan)
-        )
+        rows = np.full((8, n_obstacles), np.nan)
+        return ImpactDiagnostics(*rows, row_jacobian=np.full((n_obstacles, nv), np.nan))
 
 
 def impact_energy_rows(
@@ -95,32 +94,37 @@ def impact_energy_rows(
     nv = len(state.dq)
     diag = ImpactDiagnostics.none(len(obstacles), nv)
     rows_a, rows_b = [], []
-    free_acceleration = state.mass_matrix_inv @ (tau_external - state.gamma)
+    free_acceleration = None
     for k, obstacle in enumerate(obstacles):
         found = approaching_point(state.points, state.point_velocities, obstacle)
         if found is None:
             continue
         link, s, distance = found
-        point = points_at(state.points[link : link + 2], np.array([s]))[0]
-        u = (obstacle - point) / distance
+        start = state.points[link]
+        u = (obstacle - (start + s * (state.points[link + 1] - start))) / distance
         j_ap = u @ point_jacobian(state.point_jacobians, link, s)
         minv_jt = state.mass_matrix_inv @ j_ap
         inv_mass = float(j_ap @ minv_jt)
         velocity = float(j_ap @ state.dq)
         e_lim = float(energy_limit(distance, limits))
-        mass = 1.0 / inv_mass if inv_mass > 0 else np.inf
-        speed_limit = np.sqrt(2.0 * e_lim * max(inv_mass, 0.0))
-        # J_ap = 0 (a point on a joint axis): infinite mass but zero speed, so no energy.
-        diag.energy[k] = 0.5 * velocity**2 / inv_mass if inv_mass > 0 else 0.0
+        speed_limit = math.sqrt(2.0 * e_lim * max(inv_mass, 0.0))
         diag.limit[k] = e_lim
         diag.distance[k] = distance
         diag.velocity[k] = velocity
-        diag.mass[k] = mass
-        diag.jacobian_norm[k] = np.linalg.norm(j_ap)
+        if inv_mass > 0:
+            diag.mass[k] = 1.0 / inv_mass
+            diag.energy[k] = 0.5 * velocity * velocity / inv_mass
+        else:
+            # J_ap = 0 (a point on a joint axis): infinite mass but zero speed, so no energy.
+            diag.mass[k] = np.inf
+            diag.energy[k] = 0.0
+        diag.jacobian_norm[k] = math.sqrt(j_ap @ j_ap)
         diag.link[k] = link + 1
         diag.s[k] = s
         diag.row_jacobian[k] = j_ap
         if formulation == "torque":
+            if free_acceleration is None:
+                free_acceleration = state.mass_matrix_inv @ (tau_external - state.gamma)
             # M^-1 is symmetric, so J_ap M^-1 = (M^-1 J_ap^T)^T.
             rows_a.append(dt * minv_jt)
             rows_b.append(speed_limit - j_ap @ (state.dq + dt * free_acceleration))
