@@ -122,8 +122,13 @@ def find_scenarios_cmd(
         _check_output(out_path, overwrite)
         from .robot import load_robot
 
-        load_robot(config.robot)  # report a bad URDF before any work
+        robot = load_robot(config.robot)  # report a bad URDF before any work
         sc = config.scenarios
+        for i, e in enumerate(sc.explicit):
+            if len(e.q0) != robot.nv:
+                raise UsageError(
+                    f"{config_path}: scenarios.explicit.{i}.q0 has {len(e.q0)} values, the robot has {robot.nv} joints"
+                )
         started = time.perf_counter()
         if sc.explicit:
             sset = explicit_scenarios(config)
@@ -186,7 +191,12 @@ def run_cmd(
         config = load_config(config_path) if config_path else stored_config
         from .robot import load_robot
 
-        load_robot(config.robot)
+        robot = load_robot(config.robot)
+        widths = {len(sc.q0) for sc in sset.scenarios}
+        if widths and widths != {robot.nv}:
+            raise UsageError(
+                f"{scenarios_path}: scenarios have q0 of {sorted(widths)} values, the robot has {robot.nv} joints"
+            )
         writer = RunWriter(out_path, sset, digest, config)
         if out_path.exists() and not overwrite:
             old_digest, old_text, present = stored_arms(out_path)
@@ -195,6 +205,8 @@ def run_cmd(
                     f"{out_path}: holds a run of other scenarios or another config; pass --overwrite or choose another --out"
                 )
             clash = [a for a in arms if a in present]
+            if clash and resume and not _complete(out_path):
+                clash = []  # an interrupted run: --resume finishes its arms from the checkpoints
             if clash:
                 raise UsageError(
                     f"{out_path}: already holds the arm(s) {', '.join(clash)}; pass --overwrite to replace them"
@@ -224,6 +236,26 @@ def run_cmd(
                 raise typer.Exit(130) from None
         writer.finish(arms)
     out.print(f"{sset.accepted} scenarios x {len(arms)} arm(s) in {time.perf_counter() - started:.1f} s -> {out_path}")
+
+
+def _complete(path: Path) -> bool:
+    """Whether a run file is marked complete (an interrupted run is not)."""
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        return bool(f.attrs.get("complete", False))
+
+
+def _common_scenarios(path: Path, arms: dict) -> dict:
+    """The traces of the scenarios present in every non-empty arm of an interrupted run."""
+    import h5py
+
+    from .store import scenario_index
+
+    with h5py.File(path, "r") as f:  # read_run lists an arm's traces in this order
+        held = {arm: dict(zip(sorted(f[arm], key=scenario_index), traces)) for arm, traces in arms.items() if traces}
+    common = sorted(set.intersection(*(set(h) for h in held.values())), key=scenario_index) if held else []
+    return {arm: [h[name] for name in common] for arm, h in held.items()} if common else {}
 
 
 def _print_tables(tables: dict) -> None:
@@ -259,12 +291,18 @@ def analyze_cmd(
         run = read_run(run_path)
         if not run.arms:
             raise UsageError(f"{run_path}: holds no arm; run 'safeqp run' first")
+        arms = run.arms
         if not run.complete:
-            console.print(f"[yellow]note:[/] {run_path} is an interrupted run; analysing the scenarios it holds")
-        tables = build_tables(run.arms, run.config)
+            arms = _common_scenarios(run_path, run.arms)
+            if not arms:
+                raise UsageError(f"{run_path}: an interrupted run with no scenario finished in every arm it holds; "
+                                 "continue it with 'safeqp run --resume'")
+            console.print(f"[yellow]note:[/] {run_path} is an interrupted run; analysing the "
+                          f"{len(next(iter(arms.values())))} scenarios finished in arm(s) {', '.join(arms)}")
+        tables = build_tables(arms, run.config)
         (out_dir / "tables.json").write_text(json.dumps(tables, indent=2, allow_nan=False) + "\n")
         (out_dir / "tables.md").write_text(tables_markdown(tables))
-        figures = make_figures(run.arms, run.config, out_dir)
+        figures = make_figures(arms, run.config, out_dir)
     _print_tables(tables)
     if tables["excluded_degenerate"]:
         out.print(DEGENERATE_REASON)
@@ -280,6 +318,43 @@ def analyze_cmd(
         )
     out.print(f"tables: {out_dir / 'tables.md'}, {out_dir / 'tables.json'}")
     out.print(f"figures: {len(figures)} PNG files in {out_dir}/ (fig05a.png ... fig14.png)")
+
+
+@app.command("bench")
+def bench_cmd(
+    config_path: Annotated[
+        Optional[Path], typer.Option("--config", "-c", help="YAML config [default: the paper's setup]")
+    ] = None,
+    repeats: Annotated[int, typer.Option(min=1, help="repeats of each step benchmark")] = 5,
+    study: Annotated[bool, typer.Option("--study/--no-study", help="also time the whole paper study (about a minute)")] = True,
+    as_json: Annotated[bool, typer.Option("--json", help="print the results as JSON instead of a table")] = False,
+    profile: Annotated[bool, typer.Option("--profile", help="also print where a constrained step's time goes")] = False,
+) -> None:
+    """Measure the cost of a time step, the 1 -> 2 worker scaling and the whole paper study.
+
+    Medians over repeats on a fixed, seeded set of scenarios, with the interquartile range, against the
+    project's targets; a missed target says by how much. Timings depend on the machine and its load.
+    """
+    from .bench import profile_step, run_benchmarks
+
+    with _user_errors():
+        config = load_config(config_path) if config_path else Config()
+        rows, stages = run_benchmarks(config, repeats=repeats, study=study,
+                                      on_stage=lambda name: console.print(f"[dim]measuring {name} ...[/]"))
+    if as_json:
+        out.print_json(json.dumps({"rows": [r.as_dict() for r in rows], "study_stages_s": stages}))
+    else:
+        table = Table(title="safeqp bench (median, interquartile range)", title_justify="left")
+        for column in ("what", "median", "IQR", "target", "verdict"):
+            table.add_column(column, justify="left" if column in ("what", "verdict") else "right")
+        for r in rows:
+            target = "" if r.target is None else (f">= {r.target:g} {r.unit}" if r.higher_is_better else f"<= {r.target:g} {r.unit}")
+            table.add_row(r.name, f"{r.median:.3g} {r.unit}", f"{r.q25:.3g} - {r.q75:.3g}", target, r.verdict)
+        out.print(table)
+        if stages:
+            out.print("study stages: " + ", ".join(f"{k} {v:.1f} s" for k, v in stages.items()))
+    if profile:
+        out.print(profile_step(config))
 
 
 def main() -> None:  # pragma: no cover - console entry point

@@ -1,11 +1,15 @@
 """Closed-form geometry of the wire model: closest points and approaching segments.
 
 Link i is the segment p_i -> p_{i+1}; a point on it is p_i + s (p_{i+1} - p_i),
-s in [0, 1]. All functions work on every link at once (arrays of shape (L, ...)).
-Positions in world [m], velocities in world [m/s].
+s in [0, 1]. Positions in world [m], velocities in world [m/s].
+
+The per-link work runs on Python floats: for the handful of links of a manipulator
+this is several times faster than numpy calls on arrays of six elements.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -13,28 +17,39 @@ import numpy as np
 ZERO_DISTANCE = 1e-12
 
 
-def projection_parameter(points: np.ndarray, obstacle: np.ndarray) -> np.ndarray:
-    """Unclamped parameter s of the projection of ``obstacle`` on each link's line, (L,).
+def nearest_on_segment(a, b, o, lower: float, upper: float) -> tuple[float, float]:
+    """(s, distance) of the point of a + s (b - a), s in [lower, upper], nearest to o.
 
-    The squared distance to a link is convex in s, so its minimum over any interval
-    is this projection clamped to the interval. A zero-length link gives s = 0.
+    The squared distance is convex in s, so the constrained minimum is the
+    projection onto the line clamped to the interval (s = lower on a zero-length link).
     """
-    edge = points[1:] - points[:-1]
-    length2 = (edge * edge).sum(1)
-    proj = ((obstacle - points[:-1]) * edge).sum(1)
-    safe = length2 > 0
-    return np.where(safe, proj / np.where(safe, length2, 1.0), 0.0)
+    ex, ey, ez = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+    rx, ry, rz = o[0] - a[0], o[1] - a[1], o[2] - a[2]
+    length2 = ex * ex + ey * ey + ez * ez
+    s = (rx * ex + ry * ey + rz * ez) / length2 if length2 > 0.0 else lower
+    s = lower if s < lower else (upper if s > upper else s)
+    dx, dy, dz = rx - s * ex, ry - s * ey, rz - s * ez
+    return s, math.sqrt(dx * dx + dy * dy + dz * dz)
 
 
-def segment_parameter(points: np.ndarray, obstacle: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
-    """Parameter s in [lower, upper] of the point of each link closest to ``obstacle``.
+def _approach_interval(f0: float, f1: float) -> tuple[float, float] | None:
+    """Sub-interval of [0, 1] where the linear rate f(s) = f0 + s (f1 - f0) approaches.
 
-    Args:
-        points: wire points, (L + 1, 3) [m].
-        obstacle: obstacle centre, (3,) [m].
-        lower, upper: interval per link, (L,) [-].
+    As in the paper, an end approaches when its rate is strictly positive; where one
+    end approaches and the other does not, the interval is cut at the root f0 / (f0 - f1).
     """
-    return np.minimum(np.maximum(projection_parameter(points, obstacle), lower), upper)
+    if f0 > 0.0:
+        return (0.0, 1.0) if f1 > 0.0 else (0.0, min(f0 / (f0 - f1), 1.0))
+    if f1 > 0.0:
+        return max(f0 / (f0 - f1), 0.0), 1.0
+    return None
+
+
+def _approach_rates(points: list, velocities: list, o) -> list[float]:
+    """f = (o - p_i) . v_i at every wire point, the sign of p_i's velocity toward o."""
+    return [
+        (o[0] - p[0]) * v[0] + (o[1] - p[1]) * v[1] + (o[2] - p[2]) * v[2] for p, v in zip(points, velocities)
+    ]
 
 
 def points_at(points: np.ndarray, s: np.ndarray) -> np.ndarray:
@@ -42,15 +57,12 @@ def points_at(points: np.ndarray, s: np.ndarray) -> np.ndarray:
     return points[:-1] + s[:, None] * (points[1:] - points[:-1])
 
 
-def _distances(points: np.ndarray, obstacle: np.ndarray, s: np.ndarray) -> np.ndarray:
-    diff = obstacle - points_at(points, s)
-    return np.sqrt((diff * diff).sum(1))
-
-
 def closest_points(points: np.ndarray, obstacle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Closest point of each whole link to ``obstacle``: (s (L,), distance (L,) [m])."""
-    s = np.minimum(np.maximum(projection_parameter(points, obstacle), 0.0), 1.0)
-    return s, _distances(points, obstacle, s)
+    pts, o = points.tolist(), obstacle.tolist()
+    nearest = [nearest_on_segment(pts[i], pts[i + 1], o, 0.0, 1.0) for i in range(len(pts) - 1)]
+    s, dist = zip(*nearest)
+    return np.array(s), np.array(dist)
 
 
 def approaching_intervals(
@@ -60,22 +72,17 @@ def approaching_intervals(
 
     The approach rate f(s) = (o - p(s)) . v(s) has the sign of the velocity of
     p(s) toward o. On a rigid link (p_{i+1} - p_i) . (v_{i+1} - v_i) = 0, so f is
-    linear in s and its root is f(0) / (f(0) - f(1)). As in the paper, an end
-    approaches when its rate is strictly positive.
+    linear in s and the approaching part is an interval cut at its root.
 
     Returns:
         (lower, upper, approaching): interval bounds (L,) and a mask of the links
-        with a non-empty approaching part.
+        with a non-empty approaching part (bounds are NaN where it is empty).
     """
-    rate = ((obstacle - points) * velocities).sum(1)
-    f0, f1 = rate[:-1], rate[1:]
-    pos0, pos1 = f0 > 0, f1 > 0
-    # Where exactly one end approaches, f0 - f1 is non-zero; elsewhere the root is unused.
-    denom = np.where(pos0 != pos1, f0 - f1, 1.0)
-    root = np.minimum(np.maximum(f0 / denom, 0.0), 1.0)
-    lower = np.where(pos0, 0.0, root)
-    upper = np.where(pos1, 1.0, root)
-    return lower, upper, pos0 | pos1
+    rates = _approach_rates(points.tolist(), velocities.tolist(), obstacle.tolist())
+    intervals = [_approach_interval(rates[i], rates[i + 1]) for i in range(len(rates) - 1)]
+    lower = np.array([iv[0] if iv else np.nan for iv in intervals])
+    upper = np.array([iv[1] if iv else np.nan for iv in intervals])
+    return lower, upper, np.array([iv is not None for iv in intervals])
 
 
 def approaching_point(
@@ -89,17 +96,19 @@ def approaching_point(
     Returns:
         (link index 0-based, s, distance [m]), or None when no point approaches.
     """
-    lower, upper, approaching = approaching_intervals(points, velocities, obstacle)
-    if not approaching.any():
-        return None
-    s = segment_parameter(points, obstacle, lower, upper)
-    dist = np.where(approaching, _distances(points, obstacle, s), np.inf)
-    # A point at the obstacle itself has no direction toward it.
-    dist[dist <= ZERO_DISTANCE] = np.inf
-    link = int(dist.argmin())
-    if dist[link] == np.inf:
-        return None
-    return link, float(s[link]), float(dist[link])
+    pts, o = points.tolist(), obstacle.tolist()
+    rates = _approach_rates(pts, velocities.tolist(), o)
+    best = None
+    best_distance = math.inf
+    for i in range(len(pts) - 1):
+        interval = _approach_interval(rates[i], rates[i + 1])
+        if interval is None:
+            continue
+        s, distance = nearest_on_segment(pts[i], pts[i + 1], o, *interval)
+        # A point at the obstacle itself has no direction toward it.
+        if ZERO_DISTANCE < distance < best_distance:
+            best, best_distance = (i, s, distance), distance
+    return best
 
 
 def point_jacobian(jacobians: np.ndarray, link: int, s: float) -> np.ndarray:

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import HumanConfig
-from .geometry import ZERO_DISTANCE, closest_points, point_jacobian, points_at
+from .geometry import ZERO_DISTANCE, nearest_on_segment, point_jacobian
 from .robot import RobotState
 
 
@@ -55,22 +55,27 @@ class Contacts:
 def find_contacts(state: RobotState, obstacles: np.ndarray, radius: float) -> Contacts:
     """Contact points of ``state``'s wire model with each obstacle (K, 3) [m] within ``radius`` [m]."""
     obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 3)
-    n_links = len(state.points) - 1
     nv = len(state.dq)
-    distance_map = np.empty((len(obstacles), n_links))
-    s_map = np.empty((len(obstacles), n_links))
-    for k, obstacle in enumerate(obstacles):
-        s_map[k], distance_map[k] = closest_points(state.points, obstacle)
-    obs_idx, link_idx = np.nonzero(distance_map < radius)
+    pts = state.points.tolist()
+    n_links = len(pts) - 1
+    nearest = [
+        [nearest_on_segment(pts[i], pts[i + 1], o, 0.0, 1.0) for i in range(n_links)] for o in obstacles.tolist()
+    ]
+    s_map = np.array([[s for s, _ in row] for row in nearest]).reshape(len(obstacles), n_links)
+    distance_map = np.array([[d for _, d in row] for row in nearest]).reshape(len(obstacles), n_links)
+    found = [(k, i) for k, row in enumerate(nearest) for i, (_, d) in enumerate(row) if d < radius]
+    obs_idx = np.array([k for k, _ in found], dtype=int)
+    link_idx = np.array([i for _, i in found], dtype=int)
     s = s_map[obs_idx, link_idx]
     distance = distance_map[obs_idx, link_idx]
-    normal = np.zeros((len(s), 3))
-    jacobian = np.empty((len(s), 3, nv))
-    for n, (k, link) in enumerate(zip(obs_idx, link_idx)):
-        point = points_at(state.points[link : link + 2], s[n : n + 1])[0]
-        if distance[n] > ZERO_DISTANCE:
-            normal[n] = (point - obstacles[k]) / distance[n]
-        jacobian[n] = point_jacobian(state.point_jacobians, link, s[n])
+    normal = np.zeros((len(found), 3))
+    jacobian = np.empty((len(found), 3, nv))
+    for c, (k, link) in enumerate(found):
+        start = state.points[link]
+        point = start + s[c] * (state.points[link + 1] - start)
+        if distance[c] > ZERO_DISTANCE:
+            normal[c] = (point - obstacles[k]) / distance[c]
+        jacobian[c] = point_jacobian(state.point_jacobians, link, s[c])
     return Contacts(distance_map, s_map, obs_idx, link_idx, s, distance, normal, jacobian)
 
 

@@ -215,7 +215,41 @@ class QPSolver:
             return np.full(len(qp.f), np.nan), QPStatus.SOLVER_ERROR
         if status.usable and not np.all(np.isfinite(x)):
             status = QPStatus.NUMERICAL_ERROR
+        if status.usable:
+            x = _polish(qp, a, b, x)
         return x, status
+
+
+#: A unit-norm row whose slack is below this times (1 + max |x|) is a candidate active row for
+#: polishing; a wrong candidate shows as a negative multiplier and the polish is not used.
+ACTIVE_SLACK = 1e-5
+
+
+def _polish(qp: QuadraticProgram, a: np.ndarray, b: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Exact optimum on the active set of an interior-point solution, when it checks out.
+
+    Solves the KKT system of min 1/2 x^T H x + f^T x s.t. the active rows hold with
+    equality; kept only if its multipliers are >= 0 and it satisfies every row, i.e.
+    it is the true optimum. Otherwise the solver's solution stands.
+    """
+    active = (b - a @ x) <= ACTIVE_SLACK * (1.0 + np.abs(x).max())
+    if not active.any():
+        return x
+    a_act, b_act = a[active], b[active]
+    n, m = len(x), len(b_act)
+    kkt = np.zeros((n + m, n + m))
+    kkt[:n, :n] = qp.H
+    kkt[:n, n:] = a_act.T
+    kkt[n:, :n] = a_act
+    try:
+        sol = np.linalg.solve(kkt, np.concatenate([-qp.f, b_act]))
+    except np.linalg.LinAlgError:
+        return x
+    polished, multipliers = sol[:n], sol[n:]
+    scale = 1.0 + np.abs(b).max()
+    if np.all(multipliers >= 0) and np.all(a @ polished - b <= 1e-12 * scale):
+        return polished
+    return x
 
 
 def solve(qp: QuadraticProgram, cfg: SolverConfig) -> tuple[np.ndarray, QPStatus]:

@@ -33,7 +33,8 @@ class RobotModel:
         torque_limit: actuator limit tau_max [N m], every joint.
         viscous: D_v per joint [N m s/rad].
         coulomb: D_s per joint [N m].
-        lower_triangle: indices of the strictly lower triangle of an (nv, nv) matrix.
+        lower_triangle: indices of the strictly lower triangle of an (nv, nv) matrix, or None
+            when this Pinocchio fills both triangles of M and M^-1 (checked once at load).
     """
 
     model: pin.Model
@@ -42,7 +43,7 @@ class RobotModel:
     torque_limit: float
     viscous: np.ndarray
     coulomb: np.ndarray
-    lower_triangle: tuple[np.ndarray, np.ndarray]
+    lower_triangle: tuple[np.ndarray, np.ndarray] | None
 
     @property
     def nv(self) -> int:
@@ -113,7 +114,7 @@ def load_robot(cfg: RobotConfig) -> RobotModel:
         torque_limit=float(cfg.torque_limit),
         viscous=np.array(cfg.friction.viscous, dtype=float),
         coulomb=np.array(cfg.friction.coulomb, dtype=float),
-        lower_triangle=np.tril_indices(model.nv, -1),
+        lower_triangle=None if _fills_both_triangles(model) else np.tril_indices(model.nv, -1),
     )
 
 
@@ -156,10 +157,24 @@ class RobotState:
         return self.nonlinear + self.friction
 
 
-def _symmetric(a: np.ndarray, lower: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-    # crba and computeMinverse are documented to fill the upper triangle only.
+def _fills_both_triangles(model: pin.Model) -> bool:
+    """Whether computeAllTerms and computeMinverse return full symmetric matrices here.
+
+    crba and computeMinverse are documented to fill the upper triangle only; recent
+    Pinocchio versions fill both. One evaluation at a generic state tells which.
+    """
+    data = model.createData()
+    q = np.linspace(0.3, 1.1, model.nq)
+    pin.computeAllTerms(model, data, q, np.zeros(model.nv))
+    mass, mass_inv = data.M.copy(), pin.computeMinverse(model, data, q).copy()
+    lower = np.tril_indices(model.nv, -1)
+    return all(np.array_equal(a, a.T) and np.any(a[lower] != 0) for a in (mass, mass_inv))
+
+
+def _symmetric(a: np.ndarray, lower: tuple[np.ndarray, np.ndarray] | None) -> np.ndarray:
     out = a.copy()
-    out[lower] = a.T[lower]
+    if lower is not None:
+        out[lower] = a.T[lower]
     return out
 
 

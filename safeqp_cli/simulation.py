@@ -12,6 +12,7 @@ with tau_k the QP solution clipped to +-tau_max (eq. 53; deliberately not a QP b
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -19,10 +20,41 @@ from .config import Config
 from .controller import ImpedanceTask, fallback_torque, task_torque
 from .human import find_contacts, human_reaction
 from .qp import QPSolver, acceleration_qp, torque_qp
-from .robot import RobotModel, compute_state, end_effector_position, load_robot
-from .safety import ConstraintRows, contact_force_rows, impact_energy_rows
+from .robot import RobotModel, RobotState, compute_state, end_effector_position, load_robot
+from .safety import ConstraintRows, ContactDiagnostics, ImpactDiagnostics, contact_force_rows, impact_energy_rows
 from .scenarios import Scenario
 from .trace import Trace, reached_goal
+
+
+@dataclass
+class SafetyStep:
+    """Contact torque, safety rows and diagnostics of one step with obstacles."""
+
+    tau_external: np.ndarray
+    rows: ConstraintRows
+    impact: ImpactDiagnostics
+    contact: ContactDiagnostics
+
+
+def safety_step(state: RobotState, obstacles: np.ndarray, config: Config, use_impact: bool, use_force: bool) -> SafetyStep:
+    """Contacts, the human's torque tau_e and the enabled safety rows at ``state``.
+
+    Diagnostics are computed whether or not the rows are used, so that both arms of
+    a study record the same quantities.
+    """
+    cons = config.constraints
+    contacts = find_contacts(state, obstacles, config.human.radius)
+    tau_e, _ = human_reaction(state, contacts, config.human)
+    impact, idiag = impact_energy_rows(state, obstacles, tau_e, config.simulation.dt, config.limits, cons.formulation)
+    force, fdiag = contact_force_rows(
+        state, contacts, tau_e, config.limits.force_safe, cons.formulation, cons.degenerate_jacobian_norm
+    )
+    rows = ConstraintRows.empty(len(state.dq), cons.formulation)
+    if use_impact:
+        rows = rows.stack(impact)
+    if use_force:
+        rows = rows.stack(force)
+    return SafetyStep(tau_e, rows, idiag, fdiag)
 
 
 def _check_scenario(robot: RobotModel, scenario: Scenario) -> None:
@@ -51,7 +83,7 @@ def simulate(
     robot = robot or load_robot(config.robot)
     _check_scenario(robot, scenario)
     data = robot.create_data()
-    sim, ctrl, human, cons = config.simulation, config.controller, config.human, config.constraints
+    sim, ctrl, cons = config.simulation, config.controller, config.constraints
     dt, samples, nv = sim.dt, sim.samples, robot.nv
     obstacles = scenario.obstacles
     n_obstacles = len(obstacles)
@@ -88,17 +120,9 @@ def simulate(
 
         rows = no_rows
         if n_obstacles:
-            contacts = find_contacts(state, obstacles, human.radius)
-            tau_e, _ = human_reaction(state, contacts, human)
-            impact, idiag = impact_energy_rows(state, obstacles, tau_e, dt, config.limits, formulation)
-            force, fdiag = contact_force_rows(
-                state, contacts, tau_e, config.limits.force_safe, formulation, cons.degenerate_jacobian_norm
-            )
-            if use_impact:
-                rows = rows.stack(impact)
-            if use_force:
-                rows = rows.stack(force)
-            _record_diagnostics(arr, k, idiag, fdiag, tau_prev)
+            step = safety_step(state, obstacles, config, use_impact, use_force)
+            rows, tau_e = step.rows, step.tau_external
+            _record_diagnostics(arr, k, step.impact, step.contact, tau_prev)
 
         _, tau_star = task_torque(state, task, t, ctrl, limit)
         gamma = state.gamma

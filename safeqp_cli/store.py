@@ -204,6 +204,11 @@ def scenario_name(index: int) -> str:
     return f"s{index:03d}"
 
 
+def scenario_index(name: str) -> int:
+    """Index of the scenario group ``name`` (s000 -> 0, s1000 -> 1000); sort names by it, not as text."""
+    return int(name[1:])
+
+
 @dataclass
 class RunData:
     """A run file's content: config, scenarios and the traces of each arm present."""
@@ -237,7 +242,7 @@ def read_run(path: Path, arms: tuple[str, ...] = ARMS) -> RunData:
         data = {}
         for arm in arms:
             if arm in f:
-                names = sorted(f[arm])
+                names = sorted(f[arm], key=scenario_index)
                 data[arm] = [_read_trace(f[arm][n]) for n in names]
         return RunData(config, sset, str(f.attrs.get("scenarios_sha256", "")), data,
                        bool(f.attrs.get("complete", False)))
@@ -304,7 +309,7 @@ class RunWriter:
         with atomic_h5(self.out) as f:
             f.attrs.update(provenance())
             f.attrs.update(kind=RUN_KIND, seed=sset.seed, tries=sset.tries, accepted=sset.accepted,
-                           scenarios_sha256=self.scenarios_sha256, complete=complete)
+                           scenarios_sha256=self.scenarios_sha256)
             f.create_dataset("config", data=self.config_text)
             _write_scenarios_group(f, sset.arrays())
             if keep:
@@ -316,6 +321,10 @@ class RunWriter:
                 for index in sorted(self.done(arm)):
                     with h5py.File(self._part(arm, index), "r") as part:
                         part.copy(part["trace"], g, name=scenario_name(index))
+            # Complete only if every arm in the file holds every scenario (an arm kept from an
+            # interrupted run may not).
+            complete = bool(complete and all(len(f[a]) == sset.accepted for a in ARMS if a in f))
+            f.attrs["complete"] = complete
         if complete:
             shutil.rmtree(self.parts, ignore_errors=True)
         return self.out

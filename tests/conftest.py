@@ -48,3 +48,104 @@ def random_state(rng):
         return rng.uniform(-np.pi, np.pi, 6), rng.normal(0.0, speed, 6)
 
     return sample
+
+
+# ----------------------------------------------------------------------------- CLI, store, search, study
+# Fixtures of tests/test_cli.py, test_store.py, test_scenarios.py and test_study.py: small studies that
+# run in a fraction of a second, and an HDF5 dump for comparing result files.
+
+#: Start and goal of configs/quick.yaml [rad], [m].
+QUICK_Q0 = (1.578662, 2.06186, -0.095958, -1.745759, 0.829282, 2.577516)
+QUICK_GOAL = (-1.667532, -0.327314, 0.220748)
+#: Duration of the small explicit studies [s]: 151 samples at the paper's dt = 0.002 s.
+SHORT_DURATION = 0.3
+#: Where the obstacles of ``wire_scenarios`` sit on the free motion: (sample, link, s) per obstacle.
+WIRE_PLACEMENTS = (((50, 6, 0.5),), ((100, 4, 0.3), (120, 3, 0.7)), ())
+
+
+@pytest.fixture(scope="session")
+def wire_scenarios(robot):
+    """Three explicit scenarios (configs/quick.yaml's start and goal) with 1, 2 and 0 obstacles.
+
+    Every obstacle is a point of the free motion's wire within SHORT_DURATION (WIRE_PLACEMENTS), so
+    the robot touches it. Returned as plain lists, ready for a YAML ``scenarios.explicit``.
+    """
+    from safeqp_cli import Scenario, simulate
+    from safeqp_cli.config import with_overrides
+    from safeqp_cli.robot import wire_points
+
+    config = with_overrides(Config(), "simulation", duration=SHORT_DURATION)
+    free = simulate(config, Scenario(QUICK_Q0, QUICK_GOAL), with_constraints=False, robot=robot)
+    data = robot.create_data()
+
+    def on_wire(sample: int, link: int, s: float) -> list[float]:
+        p = wire_points(robot, data, free.q[sample])
+        return [float(x) for x in p[link - 1] + s * (p[link] - p[link - 1])]
+
+    return [
+        {"q0": list(QUICK_Q0), "goal": list(QUICK_GOAL), "obstacles": [on_wire(*place) for place in places]}
+        for places in WIRE_PLACEMENTS
+    ]
+
+
+@pytest.fixture(scope="session")
+def write_config():
+    """Writer of small YAML configs.
+
+    ``write_config(path, duration=SHORT_DURATION, explicit=None, sections=None, **scenarios)`` writes
+    ``simulation.duration``, the ``scenarios`` keys given (and ``explicit`` if not None) and any other
+    ``sections`` (a dict of section -> keys) to ``path`` and returns ``path``.
+    """
+    import yaml
+
+    def write(path, duration=SHORT_DURATION, explicit=None, sections=None, **scenarios):
+        doc = {"simulation": {"duration": duration}}
+        for name, keys in (sections or {}).items():
+            doc[name] = {**doc.get(name, {}), **keys}
+        if explicit is not None:
+            scenarios["explicit"] = explicit
+        if scenarios:
+            doc["scenarios"] = scenarios
+        path.write_text(yaml.safe_dump(doc, sort_keys=False))
+        return path
+
+    return write
+
+
+@pytest.fixture(scope="session")
+def h5_dump():
+    """``h5_dump(path)``: {name: value} of every dataset of an HDF5 file, and {name: attrs} of every object."""
+    import h5py
+
+    def dump(path):
+        datasets, attrs = {}, {}
+        with h5py.File(path, "r") as f:
+            attrs["/"] = dict(f.attrs)
+
+            def visit(name, obj):
+                attrs[name] = dict(obj.attrs)
+                if isinstance(obj, h5py.Dataset):
+                    datasets[name] = obj[()]
+
+            f.visititems(visit)
+        return datasets, attrs
+
+    return dump
+
+
+@pytest.fixture(scope="session")
+def assert_same_datasets():
+    """``assert_same_datasets(a, b)``: the two {name: value} dumps hold the same names and bitwise equal values."""
+
+    def check(a: dict, b: dict) -> None:
+        assert sorted(a) == sorted(b)
+        for name in a:
+            x, y = a[name], b[name]
+            if isinstance(x, np.ndarray):
+                assert isinstance(y, np.ndarray), name
+                assert (x.dtype, x.shape) == (y.dtype, y.shape), name
+                assert x.tobytes() == y.tobytes(), name
+            else:
+                assert type(x) is type(y) and x == y, name
+
+    return check

@@ -7,7 +7,7 @@ import pytest
 
 from safeqp_cli import qp as qp_module
 from safeqp_cli.config import SolverConfig
-from safeqp_cli.qp import QPStatus, acceleration_qp, solve, torque_qp
+from safeqp_cli.qp import QPSolver, QPStatus, acceleration_qp, solve, torque_qp
 from safeqp_cli.robot import compute_state
 from safeqp_cli.safety import ConstraintRows
 
@@ -149,3 +149,36 @@ def test_solver_exception_is_reported_not_raised(monkeypatch):
     x, status = solve(torque_qp(np.zeros(6), EPS, rows), SolverConfig(name="clarabel"))
     assert status is QPStatus.SOLVER_ERROR and not status.usable
     assert np.all(np.isnan(x))
+
+
+SOLVER_AGREEMENT = 1e-6  # Clarabel (tol 1e-8 on unit-norm rows) and DAQP (exact active set) on torques ~1e2 N m [N m]
+
+
+def test_clarabel_and_daqp_agree_on_recorded_qps(robot):
+    """The QPs a constrained run actually solved, rebuilt from its trace, give the same torque with
+    Clarabel and DAQP (and the recorded torque)."""
+    from safeqp_cli import Scenario, simulate
+    from safeqp_cli.config import Config, with_overrides
+    from safeqp_cli.robot import compute_state, wire_points
+    from safeqp_cli.simulation import safety_step
+
+    q0 = (1.578662, 2.06186, -0.095958, -1.745759, 0.829282, 2.577516)
+    goal = (-1.667532, -0.327314, 0.220748)
+    config = with_overrides(Config(), "simulation", duration=1.6)
+    free = simulate(config, Scenario(q0, goal), False, robot=robot)
+    points = wire_points(robot, robot.create_data(), free.q[500])
+    obstacle = points[3] + 0.5 * (points[4] - points[3])
+    trace = simulate(config, Scenario(q0, goal, [obstacle]), True, robot=robot)
+    binding = np.flatnonzero(np.abs(trace.tau_qp - trace.tau_des / (1 + EPS)).max(axis=1) > 1e-6)
+    assert len(binding) >= 10, "the scenario must exercise the solver"
+    data = robot.create_data()
+    clarabel, daqp = QPSolver(SolverConfig(name="clarabel")), QPSolver(SolverConfig(name="daqp"))
+    for k in binding:
+        state = compute_state(robot, data, trace.q[k], trace.dq[k])
+        rows = safety_step(state, np.array([obstacle]), config, True, True).rows
+        qp = torque_qp(trace.tau_des[k], EPS, rows)
+        x_c, s_c = clarabel.solve(qp)
+        x_d, s_d = daqp.solve(qp)
+        assert s_c.usable and s_d.usable
+        np.testing.assert_allclose(x_c, x_d, rtol=0, atol=SOLVER_AGREEMENT)
+        np.testing.assert_allclose(x_c, trace.tau_qp[k], rtol=0, atol=SOLVER_AGREEMENT)

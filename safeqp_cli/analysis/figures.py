@@ -17,7 +17,7 @@ Conventions:
   unsafe (above 0) regions shaded; the others show the "with" arm (else the only arm).
 - Contact figures (12-14) leave out the degenerate-Jacobian scenarios, as Table II.
   First contact: a link's first sample of a contact episode.
-- Non-finite values (e.g. the infinite E_imp of a zero J_ap) cannot be drawn; each
+- Non-finite values (e.g. the infinite m_ap of a zero J_ap) cannot be drawn; each
   legend entry counts the points drawn and those left out.
 - Axes switch to log scale when positive data span more than two decades, and to
   symlog when signed (or zero-containing) data exceed 100x the axis' linear threshold.

@@ -69,12 +69,13 @@ def contact_force_rows(
     """
     nv = len(state.dq)
     shape = contacts.distance_map.shape
+    maps = np.full((3,) + shape, np.nan)
     diag = ContactDiagnostics(
         force_map=np.full(shape + (nv,), np.nan),
-        distance=np.full(shape, np.nan),
-        s=np.full(shape, np.nan),
+        distance=maps[0],
+        s=maps[1],
         degenerate=np.zeros(shape, dtype=bool),
-        jacobian_norm=np.full(shape, np.nan),
+        jacobian_norm=maps[2],
     )
     if contacts.count == 0:
         return ConstraintRows.empty(nv, formulation), diag

@@ -38,6 +38,10 @@ class ConstraintRows:
         """These rows followed by ``other``'s."""
         if other.variable != self.variable:
             raise ValueError(f"cannot stack {self.variable} rows with {other.variable} rows")
+        if other.count == 0:
+            return self
+        if self.count == 0:
+            return other
         return ConstraintRows(np.vstack([self.A, other.A]), np.concatenate([self.b, other.b]), self.variable)
 
     def violation(self, x: np.ndarray) -> np.ndarray:

@@ -1,0 +1,507 @@
+"""The ``safeqp`` command line through typer's CliRunner: every command and option, and the file layout.
+
+One small explicit study (3 scenarios with 1, 2 and 0 obstacles placed on the free motion, 0.3 s)
+goes through find-scenarios -> run -> analyze once for the module; the other tests copy its files.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import importlib.metadata
+import json
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+import typer
+from typer.testing import CliRunner
+
+import safeqp_cli.study
+from safeqp_cli import cli
+from safeqp_cli.analysis import FIGURE_NAMES
+from safeqp_cli.cli import app
+from safeqp_cli.config import Config, config_from_text, load_config
+from safeqp_cli.scenarios import Scenario, ScenarioSet
+from safeqp_cli.simulation import simulate
+from safeqp_cli.store import read_run, read_scenarios, write_scenarios
+from safeqp_cli.trace import FIELD_NAMES, FIELD_UNITS, TRACE_FIELDS
+
+ARMS = ("without", "with")
+N_LINKS = 6
+FIGURES = ["fig05a.png", "fig05b.png", "fig06.png", "fig07.png", "fig08.png", "fig09.png", "fig10.png",
+           "fig11.png", "fig12.png", "fig13.png", "fig14.png"]
+TABLE1_KEYS = {"samples", "positive_error_pct", "mean_positive_error", "std_positive_error"}
+TABLE2_KEYS = {"scenarios_with_contact", "contact_seconds"} | TABLE1_KEYS
+#: Seed written into the study's config (not the default 0, so that the stored seed can be told apart).
+STUDY_SEED = 5
+#: Relative tolerance of contact seconds recomputed from the run file (a sum of dt's).
+SECONDS_RTOL = 1e-12
+_ANSI = re.compile(r"\x1b\[[0-9;]*[A-Za-z]")
+
+
+def invoke(*args: str):
+    """Run ``safeqp ARGS`` with a wide terminal; the result's ``text`` is its output without colour codes.
+
+    The help is drawn for COLUMNS; the command line's own consoles were made at import and are widened
+    for the call, so that messages holding long tmp_path paths are not wrapped.
+    """
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(cli.console, "width", 1000)
+        mp.setattr(cli.out, "width", 1000)
+        result = CliRunner(env={"COLUMNS": "240", "NO_COLOR": "1"}).invoke(app, [str(a) for a in args])
+    result.text = _ANSI.sub("", result.output)
+    return result
+
+
+def assert_usage_error(result, *fragments: str) -> None:
+    """Exit code 2, a message holding every fragment, no traceback."""
+    assert result.exit_code == 2, result.text
+    assert isinstance(result.exception, SystemExit), result.exception
+    assert "Traceback" not in result.text
+    for fragment in fragments:
+        assert fragment in result.text, (fragment, result.text)
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory, write_config, wire_scenarios):
+    """explicit scenarios -> find-scenarios -> run (both arms, 2 workers) -> analyze, once."""
+    folder = tmp_path_factory.mktemp("cli_study")
+    config = write_config(folder / "study.yaml", explicit=wire_scenarios, seed=STUDY_SEED)
+    scen, run, analysis = folder / "scenarios.h5", folder / "run.h5", folder / "analysis"
+    started = dt.datetime.now(dt.timezone.utc).replace(microsecond=0)
+    results = {
+        "find_result": invoke("find-scenarios", config, "--out", scen),
+        "run_result": invoke("run", "--scenarios", scen, "--out", run, "--workers", "2"),
+        "analyze_result": invoke("analyze", run, "--out", analysis),
+    }
+    for name, result in results.items():
+        assert result.exit_code == 0, (name, result.text)
+    return dict(folder=folder, config=config, scenarios=scen, run=run, analysis=analysis,
+                explicit=wire_scenarios, started=started, **results)
+
+
+def _bytes(path):
+    return path.read_bytes()
+
+
+def _copy(study, tmp_path, *names: str):
+    return [shutil.copy(study[name], tmp_path / study[name].name) for name in names]
+
+
+# ----------------------------------------------------------------------------- help
+
+
+def _commands():
+    return typer.main.get_command(app).commands
+
+
+def test_main_help_lists_every_command():
+    result = invoke("--help")
+    assert result.exit_code == 0
+    assert "Usage: safeqp" in result.text and "--help" in result.text
+    assert {"find-scenarios", "run", "analyze"} <= set(_commands())
+    for name, command in _commands().items():
+        assert re.search(rf"(?<![\w-]){re.escape(name)}(?![\w-])", result.text), name
+        assert command.help.split("\n")[0][:40] in result.text
+
+
+#: Options whose default is decided at run time: the help says what it is.
+DOCUMENTED_DEFAULTS = {
+    ("find-scenarios", "workers"): "[default: the machine's cores]",
+    ("run", "workers"): "[default: the machine's cores]",
+    ("run", "with_constraints"): "[default: both arms]",
+    ("bench", "config_path"): "[default: the paper's setup]",
+}
+EXPECTED_DEFAULTS = {
+    "find-scenarios": ["[default: results/scenarios.h5]"],
+    "run": ["[default: results/scenarios.h5]", "[default: results/run.h5]"],
+    "analyze": ["[default: results/analysis]"],
+}
+
+
+@pytest.mark.parametrize("name", sorted(_commands()))
+def test_command_help_lists_every_option_with_its_default(name):
+    result = invoke(name, "--help")
+    assert result.exit_code == 0, result.text
+    text = result.text
+    assert f"Usage: safeqp {name}" in text
+    for param in _commands()[name].params:
+        if isinstance(param, typer.core.TyperArgument):
+            assert param.metavar in text
+            continue
+        for opt in param.opts + param.secondary_opts:
+            assert re.search(rf"(?<![\w-]){re.escape(opt)}(?![\w-])", text), opt
+        if (name, param.name) in DOCUMENTED_DEFAULTS:
+            assert DOCUMENTED_DEFAULTS[name, param.name] in text, param.name
+        elif param.default is True and param.secondary_opts:  # --x/--no-x: the help names the side
+            assert f"[default: {param.opts[0].lstrip('-')}]" in text, param.name
+        elif param.default not in (None, False):
+            assert f"[default: {param.default}]" in text, param.name
+    for default in EXPECTED_DEFAULTS.get(name, []):
+        assert default in text
+    assert "--help" in text
+
+
+def test_workers_must_be_positive(tmp_path, study):
+    result = invoke("find-scenarios", study["config"], "--out", tmp_path / "s.h5", "--workers", "0")
+    assert result.exit_code == 2 and not (tmp_path / "s.h5").exists()
+
+
+# ----------------------------------------------------------------------------- find-scenarios
+
+
+def test_find_scenarios_stores_explicit_scenarios(study):
+    assert "3 scenarios from 3 tries" in study["find_result"].text
+    sset, config, digest = read_scenarios(study["scenarios"])
+    assert config == load_config(study["config"])
+    assert (sset.seed, sset.tries, sset.accepted) == (STUDY_SEED, 3, 3)
+    with h5py.File(study["scenarios"]) as f:
+        assert (f.attrs["seed"], f.attrs["tries"], f.attrs["accepted"]) == (STUDY_SEED, 3, 3)
+        assert f.attrs["content_sha256"] == digest
+        obstacles = f["scenarios/obstacles"][()]
+    assert obstacles.shape == (3, 2, 3)
+    for i, given in enumerate(study["explicit"]):
+        got = sset.scenarios[i]
+        assert got.q0.tolist() == given["q0"] and got.goal.tolist() == given["goal"]
+        assert got.obstacles.tolist() == given["obstacles"]
+        assert np.isnan(obstacles[i, len(given["obstacles"]):]).all()
+
+
+def test_find_scenarios_seed_and_count_overrides_explicit(tmp_path, study):
+    out = tmp_path / "s.h5"
+    result = invoke("find-scenarios", study["config"], "-o", out, "--seed", "11", "--count", "4")
+    assert result.exit_code == 0, result.text
+    with h5py.File(out) as f:
+        assert f.attrs["seed"] == 11
+        stored = config_from_text(f["config"][()].decode())
+        assert f.attrs["accepted"] == 3  # explicit scenarios are stored as given, whatever the count
+    assert (stored.scenarios.seed, stored.scenarios.count) == (11, 4)
+
+
+def test_find_scenarios_search_seed_and_count_overrides(tmp_path, write_config):
+    # A success test that every try passes, on 0.2 s simulations: a cheap search.
+    cfg = write_config(tmp_path / "search.yaml", duration=0.2, count=5, seed=1, success_tolerance=100.0,
+                       success_velocity=1e3)
+    out = tmp_path / "s.h5"
+    result = invoke("find-scenarios", cfg, "--out", out, "--seed", "42", "--count", "2", "-j", "1")
+    assert result.exit_code == 0, result.text
+    assert "2 scenarios from 2 tries" in result.text
+    with h5py.File(out) as f:
+        assert (f.attrs["seed"], f.attrs["tries"], f.attrs["accepted"]) == (42, 2, 2)
+        stored = config_from_text(f["config"][()].decode())
+        assert f["scenarios/contact_link"].shape == (2,)
+    assert (stored.scenarios.seed, stored.scenarios.count) == (42, 2)
+
+
+def test_find_scenarios_refuses_an_existing_out(tmp_path, study):
+    out = tmp_path / "s.h5"
+    assert invoke("find-scenarios", study["config"], "--out", out).exit_code == 0
+    before = _bytes(out)
+    result = invoke("find-scenarios", study["config"], "--out", out, "--seed", "9")
+    assert_usage_error(result, "--overwrite", str(out))
+    assert _bytes(out) == before
+    result = invoke("find-scenarios", study["config"], "--out", out, "--seed", "9", "--overwrite")
+    assert result.exit_code == 0, result.text
+    with h5py.File(out) as f:
+        assert f.attrs["seed"] == 9
+
+
+def test_find_scenarios_missing_config(tmp_path):
+    missing = tmp_path / "no-such-config.yaml"
+    result = invoke("find-scenarios", missing, "--out", tmp_path / "s.h5")
+    assert_usage_error(result, str(missing), "cannot read config file")
+    assert not (tmp_path / "s.h5").exists()
+
+
+def test_find_scenarios_bad_yaml(tmp_path):
+    cfg = tmp_path / "bad.yaml"
+    cfg.write_text("simulation:\n  duration: [0.3\n")
+    result = invoke("find-scenarios", cfg, "--out", tmp_path / "s.h5")
+    assert_usage_error(result, str(cfg), "not valid YAML")
+    assert not (tmp_path / "s.h5").exists()
+
+
+def test_find_scenarios_unknown_key(tmp_path):
+    cfg = tmp_path / "typo.yaml"
+    cfg.write_text("simulation:\n  durration: 0.3\n")
+    assert_usage_error(invoke("find-scenarios", cfg, "--out", tmp_path / "s.h5"), "simulation.durration")
+
+
+def test_find_scenarios_explicit_q0_of_the_wrong_size(tmp_path, write_config, wire_scenarios):
+    short = {**wire_scenarios[0], "q0": wire_scenarios[0]["q0"][:5]}
+    cfg = write_config(tmp_path / "five.yaml", explicit=[wire_scenarios[1], short])
+    result = invoke("find-scenarios", cfg, "--out", tmp_path / "s.h5")
+    assert_usage_error(result, "scenarios.explicit.1.q0 has 5 values", "6 joints")
+    assert not (tmp_path / "s.h5").exists()
+
+
+def test_find_scenarios_gives_up_after_max_tries(tmp_path, write_config):
+    cfg = write_config(tmp_path / "hopeless.yaml", duration=0.2, count=1, max_tries=2, success_tolerance=1e-6)
+    result = invoke("find-scenarios", cfg, "--out", tmp_path / "s.h5", "-j", "1")
+    assert_usage_error(result, "scenarios.max_tries = 2")
+    assert not (tmp_path / "s.h5").exists()
+
+
+# ----------------------------------------------------------------------------- run: the file layout
+
+
+def test_run_file_root_attributes(study):
+    with h5py.File(study["run"]) as f, h5py.File(study["scenarios"]) as s:
+        attrs = dict(f.attrs)
+        scen_digest = s.attrs["content_sha256"]
+    assert attrs["kind"] == "safeqp-run"
+    assert attrs["safeqp_version"] == importlib.metadata.version("safeqp")
+    in_git = subprocess.run(["git", "-C", str(Path(safeqp_cli.__file__).parent), "rev-parse", "HEAD"],
+                            capture_output=True).returncode == 0
+    assert re.fullmatch(r"[0-9a-f]{40}" if in_git else "unknown", attrs["git_commit"]), attrs["git_commit"]
+    created = dt.datetime.fromisoformat(attrs["created"])
+    assert created.tzinfo is not None
+    assert study["started"] <= created <= dt.datetime.now(dt.timezone.utc)
+    assert (attrs["seed"], attrs["tries"], attrs["accepted"]) == (STUDY_SEED, 3, 3)
+    assert attrs["scenarios_sha256"] == scen_digest == read_scenarios(study["scenarios"])[2]
+    assert bool(attrs["complete"])
+    assert not study["run"].with_name("run.h5.parts").exists()
+
+
+def test_run_file_config_is_the_yaml_text(study):
+    with h5py.File(study["run"]) as f:
+        text = f["config"][()].decode()
+    assert config_from_text(text) == load_config(study["config"])
+    assert text == load_config(study["config"]).to_yaml()
+
+
+def _shape(spec: str, samples: int, n_obstacles: int) -> tuple[int, ...]:
+    return {"(S,)": (samples,), "(S, n)": (samples, 6), "(S, 3)": (samples, 3), "(S, K)": (samples, n_obstacles),
+            "(S, K, L)": (samples, n_obstacles, N_LINKS)}[spec]
+
+
+def test_run_file_arms_hold_every_trace_field(study):
+    config = load_config(study["config"])
+    samples = int(round(config.simulation.duration / config.simulation.dt)) + 1
+    assert samples == 151
+    with h5py.File(study["run"]) as f:
+        assert {"with", "without", "config", "scenarios"} <= set(f)
+        for arm in ARMS:
+            assert sorted(f[arm]) == ["s000", "s001", "s002"]
+            for i, given in enumerate(study["explicit"]):
+                g = f[arm][f"s{i:03d}"]
+                assert sorted(g) == sorted(FIELD_NAMES)
+                for spec in TRACE_FIELDS:
+                    ds = g[spec.name]
+                    assert ds.shape == _shape(spec.shape, samples, len(given["obstacles"])), (arm, i, spec.name)
+                    assert ds.attrs["unit"] == FIELD_UNITS[spec.name]
+                assert isinstance(g.attrs["goal_reached"], (bool, np.bool_))
+                assert g.attrs["status"] == "completed" and g.attrs["message"] == ""
+
+
+def test_run_file_traces_are_the_simulated_arms(study, robot):
+    """Each arm holds the simulation of its own scenario with its own constraint flag."""
+    run = read_run(study["run"])
+    for arm, flag in (("without", False), ("with", True)):
+        for scenario, stored in zip(run.scenarios.scenarios, run.arms[arm], strict=True):
+            fresh = simulate(run.config, scenario, with_constraints=flag, robot=robot)
+            for name in FIELD_NAMES:
+                assert stored.arrays[name].tobytes() == fresh.arrays[name].tobytes(), (arm, name)
+            assert stored.goal_reached == fresh.goal_reached
+    assert not any(t.qp_rows.any() for t in run.arms["without"])
+    assert run.arms["with"][0].qp_rows.any()
+
+
+# ----------------------------------------------------------------------------- run: arms, refusals, overrides
+
+
+def test_run_one_arm_then_the_other(tmp_path, study, h5_dump, assert_same_datasets):
+    (scen,) = _copy(study, tmp_path, "scenarios")
+    out = tmp_path / "run.h5"
+    result = invoke("run", "-s", scen, "-o", out, "--with-constraints", "-j", "1")
+    assert result.exit_code == 0, result.text
+    assert "3 scenarios x 1 arm(s)" in result.text
+    with h5py.File(out) as f:
+        assert "with" in f and "without" not in f
+    first, _ = h5_dump(out)
+
+    result = invoke("run", "-s", scen, "-o", out, "--without-constraints", "-j", "1")
+    assert result.exit_code == 0, result.text
+    both, _ = h5_dump(out)
+    assert_same_datasets({k: v for k, v in first.items() if k.startswith("with/")},
+                         {k: v for k, v in both.items() if k.startswith("with/")})
+    # Together they are the two-arm run of the same scenarios and config.
+    full, _ = h5_dump(study["run"])
+    assert_same_datasets(full, both)
+    assert read_run(out).complete
+
+
+def test_run_refuses_an_arm_already_present(tmp_path, study):
+    scen, run = _copy(study, tmp_path, "scenarios", "run")
+    before = _bytes(run)
+    for flag in ("--with-constraints", "--without-constraints", None):
+        args = ["run", "-s", scen, "-o", run, "-j", "1"] + ([flag] if flag else [])
+        assert_usage_error(invoke(*args), "already holds the arm", "--overwrite")
+        assert _bytes(run) == before
+    result = invoke("run", "-s", scen, "-o", run, "--with-constraints", "-j", "1", "--overwrite")
+    assert result.exit_code == 0, result.text
+    assert "with" in read_run(run).arms
+
+
+def test_run_refuses_a_run_file_of_other_scenarios(tmp_path, study):
+    scen, run = _copy(study, tmp_path, "scenarios", "run")
+    other = tmp_path / "other.h5"
+    assert invoke("find-scenarios", study["config"], "-o", other, "--seed", "6").exit_code == 0
+    before = _bytes(run)
+    result = invoke("run", "-s", other, "-o", run, "--without-constraints", "-j", "1")
+    assert_usage_error(result, str(run), "other scenarios", "--overwrite")
+    assert _bytes(run) == before
+    # The same config (an override) with other scenarios is refused too.
+    override = study["config"]
+    assert invoke("run", "-s", scen, "-c", override, "-o", tmp_path / "r2.h5", "--with-constraints",
+                  "-j", "1").exit_code == 0
+    before = _bytes(tmp_path / "r2.h5")
+    result = invoke("run", "-s", other, "-c", override, "-o", tmp_path / "r2.h5", "--without-constraints", "-j", "1")
+    assert_usage_error(result, "other scenarios")
+    assert _bytes(tmp_path / "r2.h5") == before
+
+
+def test_run_missing_scenarios_file(tmp_path):
+    missing = tmp_path / "none.h5"
+    assert_usage_error(invoke("run", "-s", missing, "-o", tmp_path / "run.h5"), str(missing), "file not found")
+    assert not (tmp_path / "run.h5").exists()
+
+
+def test_run_scenarios_file_not_hdf5(tmp_path, study):
+    text = tmp_path / "scenarios.h5"
+    text.write_text("not an HDF5 file\n")
+    assert_usage_error(invoke("run", "-s", text, "-o", tmp_path / "run.h5"), str(text), "not a readable HDF5 file")
+    # A run file is not a scenarios file either.
+    assert_usage_error(invoke("run", "-s", study["run"], "-o", tmp_path / "run.h5"), "not a safeqp-scenarios file")
+    assert not (tmp_path / "run.h5").exists()
+
+
+def test_run_scenarios_for_another_robot(tmp_path):
+    scen = tmp_path / "five_joints.h5"
+    write_scenarios(scen, ScenarioSet([Scenario(np.zeros(5), (1.5, 0.0, 0.5))], seed=0, tries=1), Config())
+    result = invoke("run", "-s", scen, "-o", tmp_path / "run.h5", "-j", "1")
+    assert_usage_error(result, str(scen), "q0 of [5] values", "6 joints")
+    assert not (tmp_path / "run.h5").exists()
+
+
+def test_run_config_override(tmp_path, study, write_config, wire_scenarios):
+    (scen,) = _copy(study, tmp_path, "scenarios")
+    override = write_config(tmp_path / "override.yaml", duration=0.2, sections={"limits": {"force_safe": 120.0}})
+    out = tmp_path / "run.h5"
+    result = invoke("run", "--scenarios", scen, "--config", override, "--out", out, "--without-constraints", "-j", "1")
+    assert result.exit_code == 0, result.text
+    with h5py.File(out) as f:
+        text = f["config"][()].decode()
+        samples = f["without/s000/t"].shape[0]
+    assert text == load_config(override).to_yaml()
+    assert config_from_text(text).limits.force_safe == 120.0
+    assert samples == 101  # simulated with the override's 0.2 s, not the stored 0.3 s
+    # The other arm under the stored config would mix configs: refused.
+    assert_usage_error(invoke("run", "-s", scen, "-o", out, "--with-constraints", "-j", "1"), "another config")
+
+
+def test_run_interrupted_then_resumed(tmp_path, study, monkeypatch, h5_dump, assert_same_datasets):
+    (scen,) = _copy(study, tmp_path, "scenarios")
+    out = tmp_path / "run.h5"
+    real = safeqp_cli.study.run_arms
+
+    def interrupted(*args, on_done, **kwargs):
+        count = []
+
+        def done(arm, index, trace):
+            on_done(arm, index, trace)
+            count.append(index)
+            if len(count) == 2:
+                raise KeyboardInterrupt
+
+        return real(*args, on_done=done, **kwargs)
+
+    monkeypatch.setattr(safeqp_cli.study, "run_arms", interrupted)
+    result = invoke("run", "-s", scen, "-o", out, "-j", "1")
+    assert result.exit_code == 130, result.text
+    assert "interrupted" in result.text and "--resume" in result.text
+    parts = tmp_path / "run.h5.parts"
+    assert sorted(p.name for p in (parts / "without").iterdir()) == ["s000.h5", "s001.h5"]
+    partial = read_run(out)
+    assert not partial.complete and len(partial.arms["without"]) == 2 and partial.arms["with"] == []
+
+    # The partial file can be analysed: the arm that has scenarios.
+    analysis = tmp_path / "analysis"
+    result = invoke("analyze", out, "-o", analysis)
+    assert result.exit_code == 0, result.text
+    assert "interrupted run" in result.text
+    tables = json.loads((analysis / "tables.json").read_text())
+    assert list(tables["table1"]) == ["without"]
+
+    calls = []
+
+    def spy(*args, on_done, **kwargs):
+        def done(arm, index, trace):
+            calls.append((arm, index, trace is None))
+            on_done(arm, index, trace)
+
+        return real(*args, on_done=done, **kwargs)
+
+    monkeypatch.setattr(safeqp_cli.study, "run_arms", spy)
+    result = invoke("run", "-s", scen, "-o", out, "-j", "1", "--resume")
+    assert result.exit_code == 0, result.text
+    assert calls == [("without", 0, True), ("without", 1, True), ("without", 2, False),
+                     ("with", 0, False), ("with", 1, False), ("with", 2, False)]
+    assert read_run(out).complete and not parts.exists()
+    assert_same_datasets(h5_dump(study["run"])[0], h5_dump(out)[0])
+    # A complete file is not resumed over.
+    assert_usage_error(invoke("run", "-s", scen, "-o", out, "-j", "1", "--resume"), "already holds the arm")
+
+
+# ----------------------------------------------------------------------------- analyze
+
+
+def test_analyze_writes_tables_and_figures(study):
+    folder = study["analysis"]
+    assert sorted(p.name for p in folder.iterdir()) == sorted(FIGURES + ["tables.md", "tables.json"])
+    assert [f"{name}.png" for name in FIGURE_NAMES] == FIGURES
+    for name in FIGURES:
+        assert (folder / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
+    md = (folder / "tables.md").read_text()
+    assert "Positive error (E_imp - E_lim > 0)" in md and "Positive error (F - F_safe > 0)" in md
+    text = study["analyze_result"].text
+    assert "Table I" in text and "Table II" in text and "11 PNG files" in text
+
+
+def test_analyze_tables_json(study):
+    tables = json.loads((study["analysis"] / "tables.json").read_text())
+    assert {"table1", "table2"} <= set(tables)
+    assert set(tables["table1"]) == set(ARMS) and set(tables["table2"]) == set(ARMS)
+    for arm in ARMS:
+        assert set(tables["table1"][arm]) == TABLE1_KEYS
+        assert set(tables["table2"][arm]) == TABLE2_KEYS
+    # The counts are those of the stored traces.
+    run = read_run(study["run"])
+    assert tables["excluded_degenerate"] == []
+    dt_ = run.config.simulation.dt
+    for arm, traces in run.arms.items():
+        energy = sum(int(np.isfinite(t.approach_energy - t.approach_energy_limit).sum()) for t in traces)
+        force = sum(int((~np.isnan(t.contact_force)).sum()) for t in traces)
+        touching = [int((~np.isnan(t.contact_force)).reshape(t.samples, -1).any(axis=1).sum()) for t in traces]
+        assert tables["table1"][arm]["samples"] == energy > 0
+        assert tables["table2"][arm]["samples"] == force > 0
+        assert tables["table2"][arm]["scenarios_with_contact"] == sum(n > 0 for n in touching) == 2
+        assert tables["table2"][arm]["contact_seconds"] == pytest.approx(sum(touching) * dt_, rel=SECONDS_RTOL)
+
+
+def test_analyze_missing_file(tmp_path):
+    missing = tmp_path / "none.h5"
+    assert_usage_error(invoke("analyze", missing, "-o", tmp_path / "a"), str(missing), "file not found")
+
+
+def test_analyze_not_a_run_file(tmp_path, study):
+    assert_usage_error(invoke("analyze", study["scenarios"], "-o", tmp_path / "a"), str(study["scenarios"]),
+                       "not a safeqp-run file")
+    text = tmp_path / "run.h5"
+    text.write_text("hello\n")
+    assert_usage_error(invoke("analyze", text, "-o", tmp_path / "a"), str(text), "not a readable HDF5 file")
+    assert not (tmp_path / "a" / "tables.json").exists()

@@ -1,0 +1,385 @@
+"""The HDF5 result store: scenario files, run files, per-scenario checkpoints, atomic writes.
+
+Synthetic traces and scenarios only (nothing is simulated), so every test runs in milliseconds.
+"""
+
+from __future__ import annotations
+
+import h5py
+import numpy as np
+import pytest
+
+from safeqp_cli import store
+from safeqp_cli.config import Config, with_overrides
+from safeqp_cli.scenarios import Scenario, ScenarioSet
+from safeqp_cli.store import (
+    RUN_KIND,
+    SCENARIOS_KIND,
+    RunWriter,
+    StoreError,
+    atomic_h5,
+    content_hash,
+    read_run,
+    read_scenarios,
+    run_arms,
+    write_scenarios,
+)
+from safeqp_cli.trace import FIELD_NAMES, FIELD_UNITS, Trace
+
+N_LINKS = 6
+
+
+def _scenario_set(rng, obstacle_counts=(1, 3, 0), searched=True) -> ScenarioSet:
+    """Random scenarios with the given numbers of obstacles; contact data as the search records it."""
+    scenarios = [Scenario(rng.uniform(-np.pi, np.pi, 6), rng.uniform(-2, 2, 3), rng.uniform(-1, 1, (k, 3)))
+                 for k in obstacle_counts]
+    n = len(scenarios)
+    if not searched:
+        return ScenarioSet(scenarios, seed=7, tries=n)
+    return ScenarioSet(scenarios, seed=7, tries=5 * n, contact_time=rng.uniform(0, 5, n),
+                       contact_link=rng.integers(2, 7, n).astype(float), contact_s=rng.random(n))
+
+
+def _trace(rng, samples: int = 9, n_obstacles: int = 2, status: str = "completed") -> Trace:
+    """A trace of the right shapes and dtypes filled with random values, NaN scattered in the floats."""
+    trace = Trace.allocate(samples, 6, n_obstacles, N_LINKS)
+    for name, values in trace.arrays.items():
+        if values.dtype.kind == "f":
+            values[...] = rng.normal(size=values.shape)
+            values.reshape(-1)[::4] = np.nan
+        elif name == "contact_degenerate":
+            values[...] = rng.integers(0, 2, values.shape)
+        else:
+            values[...] = rng.integers(-1, 6, values.shape)
+    trace.status = status
+    trace.message = "" if status == "completed" else "joint speed too high"
+    trace.goal_reached = bool(rng.integers(0, 2))
+    return trace
+
+
+def _assert_same_trace(read: Trace, written: Trace) -> None:
+    assert sorted(read.arrays) == sorted(FIELD_NAMES)
+    for name in FIELD_NAMES:
+        a, b = read.arrays[name], written.arrays[name]
+        assert (a.dtype, a.shape) == (b.dtype, b.shape), name
+        assert a.tobytes() == b.tobytes(), name
+    assert (read.status, read.message, read.goal_reached) == (written.status, written.message, written.goal_reached)
+
+
+@pytest.fixture
+def sset(rng):
+    return _scenario_set(rng)
+
+
+@pytest.fixture
+def traces(rng, sset):
+    """{arm: [trace per scenario of ``sset``]}; the second "without" trace diverged."""
+    return {arm: [_trace(rng, n_obstacles=len(s.obstacles), status="diverged" if (arm, i) == ("without", 1)
+                         else "completed") for i, s in enumerate(sset.scenarios)]
+            for arm in ("without", "with")}
+
+
+# ----------------------------------------------------------------------------- scenario files
+
+
+def test_scenarios_round_trip(tmp_path, sset, monkeypatch):
+    config = with_overrides(Config(), "scenarios", seed=7, count=3)
+    # Two writes of the same content at different times.
+    stamps = iter(["2024-01-01T00:00:00+00:00", "2024-06-01T12:00:00+00:00"])
+    real = store.provenance
+    monkeypatch.setattr(store, "provenance", lambda: {**real(), "created": next(stamps)})
+    d1 = write_scenarios(tmp_path / "a.h5", sset, config)
+    d2 = write_scenarios(tmp_path / "b.h5", sset, config)
+
+    with h5py.File(tmp_path / "a.h5") as fa, h5py.File(tmp_path / "b.h5") as fb:
+        assert fa.attrs["created"] != fb.attrs["created"]
+        assert fa.attrs["content_sha256"] == fb.attrs["content_sha256"] == d1
+        assert fa.attrs["kind"] == SCENARIOS_KIND
+        assert (fa.attrs["seed"], fa.attrs["tries"], fa.attrs["accepted"]) == (7, 15, 3)
+        assert fa["config"][()].decode() == config.to_yaml()
+        assert fa["scenarios/q0"].attrs["unit"] == "rad" and fa["scenarios/obstacles"].attrs["unit"] == "m"
+    assert d1 == d2
+
+    back, back_config, digest = read_scenarios(tmp_path / "b.h5")
+    assert digest == d1
+    assert back_config == config
+    assert (back.seed, back.tries, back.accepted) == (sset.seed, sset.tries, sset.accepted)
+    for name, values in sset.arrays().items():
+        np.testing.assert_array_equal(back.arrays()[name], values, err_msg=name)
+    for got, want in zip(back.scenarios, sset.scenarios):
+        assert got.q0.tobytes() == want.q0.tobytes() and got.goal.tobytes() == want.goal.tobytes()
+
+
+def test_content_hash_changes_with_content(sset):
+    config = Config()
+    arrays = sset.arrays()
+    base = content_hash(arrays, config.to_yaml())
+    assert content_hash(dict(arrays), config.to_yaml()) == base
+    moved = {**arrays, "q0": arrays["q0"] + np.finfo(float).eps * 4}
+    assert content_hash(moved, config.to_yaml()) != base
+    assert content_hash(arrays, with_overrides(config, "scenarios", seed=1).to_yaml()) != base
+
+
+def test_scenarios_with_different_numbers_of_obstacles(tmp_path, rng):
+    sset = _scenario_set(rng, obstacle_counts=(0, 1, 3, 2), searched=False)
+    write_scenarios(tmp_path / "s.h5", sset, Config())
+    with h5py.File(tmp_path / "s.h5") as f:
+        obstacles = f["scenarios/obstacles"][()]
+        assert "contact_time" not in f["scenarios"]  # explicit scenarios: no placement recorded
+    assert obstacles.shape == (4, 3, 3)
+    for i, k in enumerate((0, 1, 3, 2)):
+        assert np.isnan(obstacles[i, k:]).all()
+        assert np.isfinite(obstacles[i, :k]).all()
+    back, _, _ = read_scenarios(tmp_path / "s.h5")
+    for got, want in zip(back.scenarios, sset.scenarios):
+        assert got.obstacles.shape == want.obstacles.shape
+        assert got.obstacles.tobytes() == want.obstacles.tobytes()
+    assert np.isnan(back.contact_time).all() and len(back.contact_time) == 4
+
+
+def test_scenarios_without_any_obstacle(tmp_path, rng):
+    sset = _scenario_set(rng, obstacle_counts=(0, 0), searched=False)
+    write_scenarios(tmp_path / "s.h5", sset, Config())
+    back, _, _ = read_scenarios(tmp_path / "s.h5")
+    assert [s.obstacles.shape for s in back.scenarios] == [(0, 3), (0, 3)]
+
+
+# ----------------------------------------------------------------------------- run files
+
+
+def _writer(tmp_path, sset, config=None, digest="d" * 64) -> RunWriter:
+    return RunWriter(tmp_path / "run.h5", sset, digest, config or Config())
+
+
+def test_run_round_trip(tmp_path, sset, traces):
+    writer = _writer(tmp_path, sset)
+    writer.prepare(resume=False)
+    for arm, arm_traces in traces.items():
+        for i, trace in enumerate(arm_traces):
+            writer.save(arm, i, trace)
+    assert writer.finish(("without", "with")) == tmp_path / "run.h5"
+    assert not writer.parts.exists()  # checkpoints removed once the run file is complete
+
+    run = read_run(tmp_path / "run.h5")
+    assert run.complete
+    assert run.scenarios_sha256 == "d" * 64
+    assert run.config == Config()
+    assert sorted(run.arms) == ["with", "without"]
+    for arm, arm_traces in traces.items():
+        assert len(run.arms[arm]) == len(arm_traces)
+        for got, want in zip(run.arms[arm], arm_traces):
+            _assert_same_trace(got, want)
+    for got, want in zip(run.scenarios.scenarios, sset.scenarios):
+        assert got.obstacles.tobytes() == want.obstacles.tobytes()
+    with h5py.File(tmp_path / "run.h5") as f:
+        assert f.attrs["kind"] == RUN_KIND
+        assert sorted(f["with"]) == ["s000", "s001", "s002"]
+        for name in FIELD_NAMES:
+            assert f["with/s001"][name].attrs["unit"] == FIELD_UNITS[name]
+    assert run_arms(tmp_path / "run.h5") == ("d" * 64, Config().to_yaml(), {"without": 3, "with": 3})
+
+
+def test_checkpoints_resume_or_discard(tmp_path, sset, traces):
+    first = _writer(tmp_path, sset)
+    first.prepare(resume=False)
+    first.save("with", 0, traces["with"][0])
+    first.save("with", 2, traces["with"][2])
+
+    again = _writer(tmp_path, sset)  # a new process of the same run
+    again.prepare(resume=True)
+    assert again.done("with") == {0, 2}
+    assert again.done("without") == set()
+    again.finish(("with",), complete=False)
+    run = read_run(tmp_path / "run.h5")
+    _assert_same_trace(run.arms["with"][1], traces["with"][2])  # stored under s002, second in order
+    with h5py.File(tmp_path / "run.h5") as f:
+        assert sorted(f["with"]) == ["s000", "s002"]
+
+    fresh = _writer(tmp_path, sset)
+    fresh.prepare(resume=False)
+    assert fresh.done("with") == set()
+    assert fresh.parts.is_dir()
+
+
+@pytest.mark.parametrize("change", ["config", "scenarios"])
+def test_checkpoints_of_another_run_refuse_resume(tmp_path, sset, traces, change):
+    writer = _writer(tmp_path, sset)
+    writer.prepare(resume=False)
+    writer.save("without", 0, traces["without"][0])
+    other = (_writer(tmp_path, sset, config=with_overrides(Config(), "limits", force_safe=100.0)) if change == "config"
+             else _writer(tmp_path, sset, digest="e" * 64))
+    with pytest.raises(StoreError, match="checkpoints of another run") as err:
+        other.prepare(resume=True)
+    assert str(other.parts) in str(err.value)
+    assert writer.done("without") == {0}  # the refused resume left the checkpoints alone
+    other.prepare(resume=False)  # without --resume the old checkpoints are discarded
+    assert other.done("without") == set()
+
+
+def test_finish_incomplete_keeps_parts(tmp_path, sset, traces):
+    writer = _writer(tmp_path, sset)
+    writer.prepare(resume=False)
+    writer.save("without", 0, traces["without"][0])
+    writer.finish(("without", "with"), complete=False)
+    assert writer.done("without") == {0}
+    run = read_run(tmp_path / "run.h5")
+    assert not run.complete
+    assert len(run.arms["without"]) == 1 and run.arms["with"] == []
+    _assert_same_trace(run.arms["without"][0], traces["without"][0])
+    with h5py.File(tmp_path / "run.h5") as f:
+        assert not f.attrs["complete"]
+
+
+def test_finish_keeps_compatible_arm_only(tmp_path, sset, traces):
+    writer = _writer(tmp_path, sset)
+    writer.prepare(resume=False)
+    for i, trace in enumerate(traces["without"]):
+        writer.save("without", i, trace)
+    writer.finish(("without",))
+
+    same = _writer(tmp_path, sset)  # the other arm of the same run
+    same.prepare(resume=False)
+    for i, trace in enumerate(traces["with"]):
+        same.save("with", i, trace)
+    same.finish(("with",))
+    run = read_run(tmp_path / "run.h5")
+    assert sorted(run.arms) == ["with", "without"] and run.complete
+    for got, want in zip(run.arms["without"], traces["without"]):
+        _assert_same_trace(got, want)
+
+    other = _writer(tmp_path, sset, config=with_overrides(Config(), "limits", force_safe=100.0))
+    other.prepare(resume=False)
+    for i, trace in enumerate(traces["with"]):
+        other.save("with", i, trace)
+    other.finish(("with",))
+    assert sorted(read_run(tmp_path / "run.h5").arms) == ["with"]  # arms of another config are dropped
+
+
+def test_finish_is_incomplete_while_a_kept_arm_is_partial(tmp_path, sset, traces):
+    """An interrupted two-arm run finished for one arm only is still incomplete (the other arm is partial)."""
+    writer = _writer(tmp_path, sset)
+    writer.prepare(resume=False)
+    writer.save("without", 0, traces["without"][0])
+    writer.finish(("without", "with"), complete=False)
+
+    resumed = _writer(tmp_path, sset)
+    resumed.prepare(resume=True)
+    for i, trace in enumerate(traces["with"]):
+        resumed.save("with", i, trace)
+    resumed.finish(("with",))
+    run = read_run(tmp_path / "run.h5")
+    assert len(run.arms["with"]) == 3 and len(run.arms["without"]) == 1
+    assert not run.complete
+    assert resumed.parts.is_dir()
+
+
+def test_read_run_orders_scenarios_by_index_past_999(tmp_path, rng):
+    """Group names s999, s1000 sort wrongly as text; the traces must follow the scenario index."""
+    n = 1002
+    sset = ScenarioSet([Scenario(np.zeros(6), np.ones(3)) for _ in range(n)], seed=0, tries=n)
+    writer = _writer(tmp_path, sset)
+    writer.prepare(resume=False)
+    indices = [9, 10, 100, 999, 1000, 1001]
+    for index in indices:
+        trace = _trace(rng, samples=2, n_obstacles=0)
+        trace.arrays["t"][:] = index
+        writer.save("with", index, trace)
+    writer.finish(("with",), complete=False)
+    run = read_run(tmp_path / "run.h5")
+    assert [int(t.t[0]) for t in run.arms["with"]] == indices
+    with h5py.File(tmp_path / "run.h5") as f:
+        assert {"s999", "s1000", "s1001"} <= set(f["with"])
+
+
+def test_read_run_selected_arms(tmp_path, sset, traces):
+    writer = _writer(tmp_path, sset)
+    writer.prepare(resume=False)
+    for arm in traces:
+        for i, trace in enumerate(traces[arm]):
+            writer.save(arm, i, trace)
+    writer.finish(("without", "with"))
+    assert list(read_run(tmp_path / "run.h5", arms=("with",)).arms) == ["with"]
+
+
+# ----------------------------------------------------------------------------- bad files
+
+
+def test_missing_file(tmp_path):
+    path = tmp_path / "nothing.h5"
+    for read in (read_scenarios, read_run, run_arms):
+        with pytest.raises(StoreError, match="file not found") as err:
+            read(path)
+        assert str(path) in str(err.value)
+
+
+def test_not_hdf5(tmp_path):
+    path = tmp_path / "notes.h5"
+    path.write_text("q0, goal\n1, 2\n")
+    for read in (read_scenarios, read_run, run_arms):
+        with pytest.raises(StoreError, match="not a readable HDF5 file") as err:
+            read(path)
+        assert str(path) in str(err.value)
+
+
+def test_wrong_kind(tmp_path, sset, traces):
+    scen = tmp_path / "scenarios.h5"
+    write_scenarios(scen, sset, Config())
+    writer = _writer(tmp_path, sset)
+    writer.prepare(resume=False)
+    writer.save("with", 0, traces["with"][0])
+    run = writer.finish(("with",), complete=False)
+    bare = tmp_path / "bare.h5"
+    with h5py.File(bare, "w") as f:
+        f["x"] = 1
+
+    for read in (read_run, run_arms):
+        with pytest.raises(StoreError, match=f"not a {RUN_KIND} file") as err:
+            read(scen)
+        assert str(scen) in str(err.value) and SCENARIOS_KIND in str(err.value)
+    with pytest.raises(StoreError, match=f"not a {SCENARIOS_KIND} file") as err:
+        read_scenarios(run)
+    assert str(run) in str(err.value)
+    for read in (read_scenarios, read_run):
+        with pytest.raises(StoreError, match="no 'kind' attribute") as err:
+            read(bare)
+        assert str(bare) in str(err.value)
+
+
+def test_scenarios_file_without_config(tmp_path, sset):
+    path = tmp_path / "s.h5"
+    write_scenarios(path, sset, Config())
+    with h5py.File(path, "a") as f:
+        del f["config"]
+    with pytest.raises(StoreError, match="no 'config' dataset") as err:
+        read_scenarios(path)
+    assert str(path) in str(err.value)
+
+
+# ----------------------------------------------------------------------------- atomic writes
+
+
+def test_atomic_writer_leaves_nothing_when_the_body_raises(tmp_path):
+    target = tmp_path / "out.h5"
+    with pytest.raises(RuntimeError, match="boom"):
+        with atomic_h5(target) as f:
+            f["x"] = np.arange(3)
+            raise RuntimeError("boom")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_atomic_writer_keeps_the_old_file_when_the_body_raises(tmp_path):
+    target = tmp_path / "out.h5"
+    with atomic_h5(target) as f:
+        f["x"] = np.arange(3)
+    before = target.read_bytes()
+    with pytest.raises(KeyError):
+        with atomic_h5(target) as f:
+            f["x"] = np.arange(5)
+            raise KeyError("late failure")
+    assert target.read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir()] == ["out.h5"]
+    with atomic_h5(target) as f:  # a successful write replaces it
+        f["x"] = np.arange(5)
+    with h5py.File(target) as f:
+        np.testing.assert_array_equal(f["x"][()], np.arange(5))
+    assert [p.name for p in tmp_path.iterdir()] == ["out.h5"]

@@ -1,0 +1,118 @@
+"""Running a study: every scenario in both arms, on one or two workers, interrupted and resumed."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from safeqp_cli.config import load_config
+from safeqp_cli.scenarios import explicit_scenarios
+from safeqp_cli.store import RunWriter, read_run, write_scenarios
+from safeqp_cli.study import run_arms
+from safeqp_cli.trace import FIELD_NAMES
+
+ARMS = ("without", "with")
+#: Provenance attributes, which differ between two writes of the same run.
+PROVENANCE = {"created", "git_commit", "git_dirty"}
+
+
+class Interrupt(Exception):
+    """Stands for a Ctrl-C after some scenarios were checkpointed."""
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory, write_config, wire_scenarios):
+    """Config, scenarios and digest of the small explicit study (1, 2 and 0 obstacles, 0.3 s)."""
+    folder = tmp_path_factory.mktemp("study")
+    config = load_config(write_config(folder / "config.yaml", explicit=wire_scenarios))
+    sset = explicit_scenarios(config)
+    digest = write_scenarios(folder / "scenarios.h5", sset, config)
+    return config, sset, digest
+
+
+def _run(folder, study, workers=1, resume=False, on_done=None):
+    config, sset, digest = study
+    writer = RunWriter(folder / "run.h5", sset, digest, config)
+    todo = run_arms(config, sset, ARMS, writer, workers=workers, resume=resume, on_done=on_done)
+    return writer, todo
+
+
+@pytest.fixture(scope="module")
+def serial_run(tmp_path_factory, study):
+    """The uninterrupted run on one worker: its file and every on_done call."""
+    folder = tmp_path_factory.mktemp("serial")
+    calls = []
+    writer, todo = _run(folder, study, on_done=lambda arm, i, trace: calls.append((arm, i, trace)))
+    writer.finish(ARMS)
+    return writer.out, todo, calls
+
+
+def test_run_arms_simulates_every_scenario_in_every_arm(serial_run, study):
+    path, todo, calls = serial_run
+    expected = [(arm, i) for arm in ARMS for i in range(3)]
+    assert todo == expected
+    assert [(arm, i) for arm, i, _ in calls] == expected
+    assert all(trace is not None for *_, trace in calls)
+    run = read_run(path)
+    assert run.complete
+    # The arms are what they say: safety rows only in the constrained arm, and it changes the motion
+    # of the scenario whose obstacle sits on the arm's path.
+    for trace in run.arms["without"]:
+        assert not trace.qp_rows.any()
+    with_rows = [int(t.qp_rows.max()) for t in run.arms["with"]]
+    assert with_rows[0] >= 1 and with_rows[1] >= 1 and with_rows[2] == 0
+    assert run.arms["with"][2].q.tobytes() == run.arms["without"][2].q.tobytes()  # no obstacle: same motion
+
+
+def test_two_workers_give_bitwise_identical_traces(tmp_path, serial_run, study, h5_dump, assert_same_datasets):
+    path, _, calls = serial_run
+    writer, todo = _run(tmp_path, study, workers=2)
+    writer.finish(ARMS)
+    serial, parallel = read_run(path), read_run(writer.out)
+    for arm in ARMS:
+        for i, (a, b) in enumerate(zip(serial.arms[arm], parallel.arms[arm], strict=True)):
+            for name in FIELD_NAMES:
+                assert a.arrays[name].tobytes() == b.arrays[name].tobytes(), (arm, i, name)
+            assert (a.status, a.goal_reached) == (b.status, b.goal_reached)
+    assert_same_datasets(h5_dump(path)[0], h5_dump(writer.out)[0])
+
+
+def test_resume_skips_checkpointed_scenarios(tmp_path, serial_run, study, h5_dump, assert_same_datasets):
+    path, _, _ = serial_run
+    saved = []
+
+    def stop_after_three(arm, index, trace):
+        saved.append((arm, index))
+        if len(saved) == 3:
+            raise Interrupt
+
+    with pytest.raises(Interrupt):
+        _run(tmp_path, study, on_done=stop_after_three)
+    writer = RunWriter(tmp_path / "run.h5", study[1], study[2], study[0])
+    assert writer.done("without") == {0, 1, 2} and writer.done("with") == set()
+    writer.finish(ARMS, complete=False)  # what the command line does on Ctrl-C
+
+    calls = []
+    writer, todo = _run(tmp_path, study, resume=True, on_done=lambda arm, i, trace: calls.append((arm, i, trace)))
+    assert todo == [("with", 0), ("with", 1), ("with", 2)]
+    assert [(arm, i, trace is None) for arm, i, trace in calls] == (
+        [("without", i, True) for i in range(3)] + [("with", i, False) for i in range(3)])
+    writer.finish(ARMS)
+    resumed = read_run(writer.out)
+    assert resumed.complete and not writer.parts.exists()
+
+    (d_full, a_full), (d_res, a_res) = h5_dump(path), h5_dump(writer.out)
+    assert_same_datasets(d_full, d_res)
+    assert sorted(a_full) == sorted(a_res)
+    for name in a_full:
+        keys = set(a_full[name]) - PROVENANCE
+        assert keys == set(a_res[name]) - PROVENANCE, name
+        for key in keys:
+            assert np.array_equal(a_full[name][key], a_res[name][key]), (name, key)
+
+
+def test_without_resume_everything_is_simulated_again(tmp_path, study):
+    writer, _ = _run(tmp_path, study)
+    calls = []
+    writer, todo = _run(tmp_path, study, resume=False, on_done=lambda arm, i, trace: calls.append(trace))
+    assert len(todo) == 6 and all(trace is not None for trace in calls)
