@@ -22,7 +22,7 @@ test: $(STAMP)
 paper: $(STAMP)
 	$(BIN)/safeqp find-scenarios configs/paper.yaml --out results/scenarios.h5 --overwrite
 	$(BIN)/safeqp run --scenarios results/scenarios.h5 --out results/run.h5 --overwrite
-	$(BIN)/safeqp analyze results/run.h5 --out results/analysis
+	$(BIN)/safeqp analyze results/run.h5 --out results/analysis --overwrite
 
 bench: $(STAMP)
 	$(BIN)/safeqp bench

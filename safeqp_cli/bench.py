@@ -77,7 +77,8 @@ def bench_scenarios(config: Config) -> tuple[Scenario, list[Scenario]]:
     data = robot.create_data()
     placed = []
     for sample, link, s in BENCH_PLACEMENTS:
-        p = wire_points(robot, data, trace.q[sample])
+        # A config with a shorter duration puts the obstacle on the last sample it has.
+        p = wire_points(robot, data, trace.q[min(sample, trace.samples - 1)])
         placed.append(Scenario(BENCH_Q0, BENCH_GOAL, [p[link - 1] + s * (p[link] - p[link - 1])]))
     return free, placed
 
@@ -119,7 +120,7 @@ def _search_time(config: Config, tries: int, workers: int) -> float:
     return time.perf_counter() - started
 
 
-def bench_scaling(config: Config, tries: int = 48, repeats: int = 3) -> BenchRow:
+def bench_scaling(config: Config, tries: int = 64, repeats: int = 3) -> BenchRow:
     """Throughput ratio of the scenario search on 2 workers over 1 (same tries, pool start-up included)."""
     ratios = [_search_time(config, tries, 1) / _search_time(config, tries, 2) for _ in range(repeats)]
     return _row(f"workers 1 -> 2 throughput ({tries} search tries)", "x", ratios, 1.8, higher=True)
@@ -138,9 +139,10 @@ def run_paper_study(config: Config, workers: int, folder: Path) -> dict[str, flo
     digest = write_scenarios(folder / "scenarios.h5", sset, config)
     times["find-scenarios"] = time.perf_counter() - started
     mark = time.perf_counter()
-    writer = RunWriter(folder / "run.h5", sset, digest, config)
+    writer = RunWriter(folder / "run.h5", sset, digest, config, ("without", "with"))
+    writer.open()
     run_arms(config, sset, ("without", "with"), writer, workers=workers)
-    writer.finish(("without", "with"))
+    writer.finish()
     times["run"] = time.perf_counter() - mark
     mark = time.perf_counter()
     run = read_run(folder / "run.h5")
@@ -173,14 +175,18 @@ def profile_step(config: Config, top: int = 15) -> str:
 
 
 def run_benchmarks(
-    config: Config, repeats: int = 5, study: bool = True, on_stage: Callable[[str], None] | None = None
+    config: Config,
+    repeats: int = 5,
+    study: bool = True,
+    on_stage: Callable[[str], None] | None = None,
+    scaling_tries: int = 64,
 ) -> tuple[list[BenchRow], dict[str, float]]:
     """Every benchmark row; ``study=False`` skips the minute-long whole-study row."""
     say = on_stage or (lambda _: None)
     say("step costs")
     rows = bench_steps(config, repeats)
     say("worker scaling")
-    rows.append(bench_scaling(config))
+    rows.append(bench_scaling(config, tries=scaling_tries, repeats=min(repeats, 3)))
     stages: dict[str, float] = {}
     if study:
         say("whole paper study")

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import sys
 import time
 from contextlib import contextmanager
@@ -53,7 +54,7 @@ def _user_errors() -> Iterator[None]:
     try:
         yield
     except (ConfigError, StoreError, RobotModelError, UsageError) as exc:
-        console.print(f"[bold red]error:[/] {exc}", highlight=False)
+        console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
         raise typer.Exit(EXIT_USAGE) from None
 
 
@@ -74,6 +75,30 @@ def _check_folder(folder: Path) -> None:
         raise UsageError(f"{folder}: cannot write there ({exc.strerror})") from None
 
 
+def _load_robot(config: Config, source: str):
+    """The robot of ``config``; a bad URDF or robot key is reported with the config it came from."""
+    from .robot import load_robot
+
+    try:
+        return load_robot(config.robot)
+    except RobotModelError as exc:
+        raise RobotModelError(f"{source}: {exc}") from None
+
+
+@contextmanager
+def _interruptible() -> Iterator[None]:
+    """Treat SIGTERM like Ctrl-C, so that a terminated command ends as cleanly as an interrupted one."""
+
+    def raise_interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, raise_interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def _progress() -> Progress:
     return Progress(
         TextColumn("[bold]{task.description}"),
@@ -92,6 +117,28 @@ WorkersOpt = Annotated[
     Optional[int], typer.Option("--workers", "-j", min=1, help="worker processes [default: the machine's cores]")
 ]
 OverwriteOpt = Annotated[bool, typer.Option("--overwrite", help="replace an existing output file")]
+ExecutorOpt = Annotated[
+    str,
+    typer.Option("--executor", help="'local' worker processes, or 'dask' to send the tasks to a Dask cluster"),
+]
+SchedulerOpt = Annotated[
+    Optional[str], typer.Option("--scheduler", help="Dask scheduler address (tcp://HOST:PORT) for --executor dask")
+]
+
+
+def _executor(kind: str, workers: int | None, scheduler: str | None):
+    from .parallel import Executor
+
+    if kind not in ("local", "dask"):
+        raise UsageError(f"--executor must be 'local' or 'dask', not {kind!r}")
+    if kind == "dask" and not scheduler:
+        raise UsageError("--executor dask needs --scheduler tcp://HOST:PORT")
+    if kind == "dask":
+        try:
+            import dask.distributed  # noqa: F401
+        except ImportError:
+            raise UsageError("--executor dask needs the cluster extra: pip install 'safeqp[cluster]'") from None
+    return Executor(kind, workers or default_workers(), scheduler)
 
 
 @app.command("find-scenarios")
@@ -101,6 +148,9 @@ def find_scenarios_cmd(
     seed: Annotated[Optional[int], typer.Option(help="override scenarios.seed")] = None,
     count: Annotated[Optional[int], typer.Option(help="override scenarios.count")] = None,
     workers: WorkersOpt = None,
+    executor: ExecutorOpt = "local",
+    scheduler: SchedulerOpt = None,
+    resume: Annotated[bool, typer.Option("--resume", help="continue an interrupted search in --out")] = False,
     overwrite: OverwriteOpt = False,
 ) -> None:
     """Find randomized scenarios whose free motion reaches its goal, and place an obstacle on each path.
@@ -110,32 +160,40 @@ def find_scenarios_cmd(
     the robot's wire at a random sample, link and position. Scenarios listed under scenarios.explicit are
     stored as given instead. The same seed and config give the same scenarios, with any --workers.
     """
-    from .scenarios import explicit_scenarios, search_scenarios
-    from .store import write_scenarios
+    from .scenarios import check_scenarios, explicit_scenarios, search_scenarios
+    from .store import read_scenarios, write_scenarios
 
     with _user_errors():
         config = load_config(config_path)
         if seed is not None:
             config = with_overrides(config, "scenarios", seed=seed)
         if count is not None:
+            if config.scenarios.explicit:
+                raise UsageError(f"{config_path}: --count does not apply to scenarios.explicit (all are stored)")
             config = with_overrides(config, "scenarios", count=count)
-        _check_output(out_path, overwrite)
-        from .robot import load_robot
-
-        robot = load_robot(config.robot)  # report a bad URDF before any work
+        previous = None
+        if resume and out_path.exists():
+            previous, stored, _ = read_scenarios(out_path)
+            if stored.to_yaml() != config.to_yaml():
+                raise UsageError(f"{out_path}: a search with another config; --resume needs the same config and options")
+            if previous.complete:
+                out.print(f"{out_path}: the search is already complete ({previous.accepted} scenarios)")
+                return
+        else:
+            _check_output(out_path, overwrite)
+        robot = _load_robot(config, str(config_path))  # report a bad URDF before any work
         sc = config.scenarios
-        for i, e in enumerate(sc.explicit):
-            if len(e.q0) != robot.nv:
-                raise UsageError(
-                    f"{config_path}: scenarios.explicit.{i}.q0 has {len(e.q0)} values, the robot has {robot.nv} joints"
-                )
+        if not sc.explicit and sc.obstacle_links[1] > robot.n_links:
+            raise UsageError(f"{config_path}: scenarios.obstacle_links {list(sc.obstacle_links)} goes past the "
+                             f"robot's {robot.n_links} links (robot.points)")
         started = time.perf_counter()
         if sc.explicit:
             sset = explicit_scenarios(config)
+            check_scenarios(sset.scenarios, robot, source=str(config_path), key="scenarios.explicit")
             console.print(f"{sset.accepted} explicit scenarios from {config_path}")
         else:
-            jobs = workers or default_workers()
-            with _progress() as progress:
+            jobs = _executor(executor, workers, scheduler)
+            with _progress() as progress, _interruptible():
                 task = progress.add_task("scenarios", total=sc.count, info="")
 
                 def on_try(result, accepted: int) -> None:
@@ -144,9 +202,15 @@ def find_scenarios_cmd(
                                     info=f"tries {tries}  accepted {accepted}  rate {100 * accepted / tries:.1f} %")
 
                 try:
-                    sset = search_scenarios(config, workers=jobs, on_try=on_try)
+                    sset = search_scenarios(config, workers=jobs, on_try=on_try, resume_from=previous,
+                                            on_checkpoint=lambda partial: write_scenarios(out_path, partial, config))
                 except RuntimeError as exc:
-                    raise UsageError(str(exc)) from None
+                    raise UsageError(f"{config_path}: {exc}") from None
+                except KeyboardInterrupt:
+                    progress.stop()
+                    console.print(f"[yellow]interrupted:[/] {out_path} holds the search so far (marked incomplete); "
+                                  "continue with --resume", soft_wrap=True)
+                    raise typer.Exit(130) from None
         write_scenarios(out_path, sset, config)
     elapsed = time.perf_counter() - started
     out.print(
@@ -173,6 +237,8 @@ def run_cmd(
     ] = None,
     out_path: Annotated[Path, typer.Option("--out", "-o", help="run file to write")] = Path("results/run.h5"),
     workers: WorkersOpt = None,
+    executor: ExecutorOpt = "local",
+    scheduler: SchedulerOpt = None,
     resume: Annotated[bool, typer.Option("--resume", help="continue an interrupted run from its checkpoints")] = False,
     overwrite: OverwriteOpt = False,
 ) -> None:
@@ -182,40 +248,26 @@ def run_cmd(
     holds it for the same scenarios and config. Every finished scenario is checkpointed in OUT.parts/,
     so an interrupted run continues with --resume.
     """
-    from .store import RunWriter, read_scenarios, run_arms as stored_arms
+    from .scenarios import check_scenarios
+    from .store import RunWriter, read_scenarios
     from .study import run_arms
 
     arms = ("without", "with") if with_constraints is None else (("with",) if with_constraints else ("without",))
     with _user_errors():
         sset, stored_config, digest = read_scenarios(scenarios_path)
+        if not sset.complete:
+            raise UsageError(f"{scenarios_path}: an interrupted scenario search ({sset.accepted} found so far); "
+                             "finish it with 'safeqp find-scenarios CONFIG --resume'")
         config = load_config(config_path) if config_path else stored_config
-        from .robot import load_robot
-
-        robot = load_robot(config.robot)
-        widths = {len(sc.q0) for sc in sset.scenarios}
-        if widths and widths != {robot.nv}:
-            raise UsageError(
-                f"{scenarios_path}: scenarios have q0 of {sorted(widths)} values, the robot has {robot.nv} joints"
-            )
-        writer = RunWriter(out_path, sset, digest, config)
-        if out_path.exists() and not overwrite:
-            old_digest, old_text, present = stored_arms(out_path)
-            if old_digest != digest or old_text != writer.config_text:
-                raise UsageError(
-                    f"{out_path}: holds a run of other scenarios or another config; pass --overwrite or choose another --out"
-                )
-            clash = [a for a in arms if a in present]
-            if clash and resume and not _complete(out_path):
-                clash = []  # an interrupted run: --resume finishes its arms from the checkpoints
-            if clash:
-                raise UsageError(
-                    f"{out_path}: already holds the arm(s) {', '.join(clash)}; pass --overwrite to replace them"
-                )
+        robot = _load_robot(config, str(config_path) if config_path else f"{scenarios_path}:/config")
+        check_scenarios(sset.scenarios, robot, source=str(scenarios_path))
         _check_folder(out_path.parent)
-        jobs = workers or default_workers()
+        writer = RunWriter(out_path, sset, digest, config, arms)
+        jobs = _executor(executor, workers, scheduler)
+        writer.open(resume=resume, overwrite=overwrite)
         started = time.perf_counter()
         reached = {arm: 0 for arm in arms}
-        with _progress() as progress:
+        with _progress() as progress, _interruptible():
             task = progress.add_task("scenarios", total=sset.accepted * len(arms), info="")
 
             def on_done(arm: str, index: int, trace) -> None:
@@ -228,34 +280,16 @@ def run_cmd(
                 run_arms(config, sset, arms, writer, workers=jobs, resume=resume, on_done=on_done)
             except KeyboardInterrupt:
                 progress.stop()
-                writer.finish(arms, complete=False)
+                writer.sync()  # the signal may have come between a checkpoint and its index
                 console.print(
-                    f"[yellow]interrupted:[/] finished scenarios are in {out_path} (marked incomplete) and "
-                    f"{writer.parts}; continue with --resume"
+                    f"[yellow]interrupted:[/] {out_path} holds the finished scenarios (marked incomplete); "
+                    "continue with --resume",
+                    soft_wrap=True,
                 )
                 raise typer.Exit(130) from None
-        writer.finish(arms)
-    out.print(f"{sset.accepted} scenarios x {len(arms)} arm(s) in {time.perf_counter() - started:.1f} s -> {out_path}")
-
-
-def _complete(path: Path) -> bool:
-    """Whether a run file is marked complete (an interrupted run is not)."""
-    import h5py
-
-    with h5py.File(path, "r") as f:
-        return bool(f.attrs.get("complete", False))
-
-
-def _common_scenarios(path: Path, arms: dict) -> dict:
-    """The traces of the scenarios present in every non-empty arm of an interrupted run."""
-    import h5py
-
-    from .store import scenario_index
-
-    with h5py.File(path, "r") as f:  # read_run lists an arm's traces in this order
-        held = {arm: dict(zip(sorted(f[arm], key=scenario_index), traces)) for arm, traces in arms.items() if traces}
-    common = sorted(set.intersection(*(set(h) for h in held.values())), key=scenario_index) if held else []
-    return {arm: [h[name] for name in common] for arm, h in held.items()} if common else {}
+        complete = writer.finish()
+    note = "" if complete else " (incomplete: an arm kept from the earlier file is partial)"
+    out.print(f"{sset.accepted} scenarios x {len(arms)} arm(s) in {time.perf_counter() - started:.1f} s -> {out_path}{note}")
 
 
 def _print_tables(tables: dict) -> None:
@@ -277,6 +311,7 @@ def _print_tables(tables: dict) -> None:
 def analyze_cmd(
     run_path: Annotated[Path, typer.Argument(metavar="RUN.h5", help="run file from 'safeqp run'")],
     out_dir: Annotated[Path, typer.Option("--out", "-o", help="folder for tables and figures")] = Path("results/analysis"),
+    overwrite: OverwriteOpt = False,
 ) -> None:
     """Tables I and II and Figures 5-14 of the paper from the stored traces (nothing is re-simulated).
 
@@ -287,18 +322,18 @@ def analyze_cmd(
     from .store import read_run
 
     with _user_errors():
-        _check_folder(out_dir)
         run = read_run(run_path)
         if not run.arms:
             raise UsageError(f"{run_path}: holds no arm; run 'safeqp run' first")
-        arms = run.arms
+        arms = run.finished_in_every_arm()
+        if not arms:
+            raise UsageError(f"{run_path}: an interrupted run with no scenario finished in every arm it holds; "
+                             "continue it with 'safeqp run --resume'")
+        _check_output(out_dir / "tables.json", overwrite, "analysis")
         if not run.complete:
-            arms = _common_scenarios(run_path, run.arms)
-            if not arms:
-                raise UsageError(f"{run_path}: an interrupted run with no scenario finished in every arm it holds; "
-                                 "continue it with 'safeqp run --resume'")
             console.print(f"[yellow]note:[/] {run_path} is an interrupted run; analysing the "
-                          f"{len(next(iter(arms.values())))} scenarios finished in arm(s) {', '.join(arms)}")
+                          f"{len(next(iter(arms.values())))} scenarios finished in arm(s) {', '.join(arms)}",
+                          soft_wrap=True)
         tables = build_tables(arms, run.config)
         (out_dir / "tables.json").write_text(json.dumps(tables, indent=2, allow_nan=False) + "\n")
         (out_dir / "tables.md").write_text(tables_markdown(tables))

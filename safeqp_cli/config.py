@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
 
 #: The robot shipped with safeqp (the paper's Appendix E manipulator).
 DEFAULT_URDF = Path(__file__).resolve().parent.parent / "urdf" / "myrobot.urdf"
@@ -22,8 +22,22 @@ DEFAULT_URDF = Path(__file__).resolve().parent.parent / "urdf" / "myrobot.urdf"
 DEFAULT_POINTS = ("link01", "link02", "link03", "link04", "link05", "link06", "endeffector")
 
 
+def _holds_bool(value: object) -> bool:
+    if isinstance(value, bool):
+        return True
+    return isinstance(value, (list, tuple)) and any(_holds_bool(v) for v in value)
+
+
 class _Section(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+
+    @field_validator("*", mode="before")
+    @classmethod
+    def _no_bool_for_numbers(cls, value: object, info: ValidationInfo) -> object:
+        # pydantic's lax mode reads true/false as 1/0 for numbers: `seed: true` would silently be seed 1.
+        if cls.model_fields[info.field_name].annotation is not bool and _holds_bool(value):
+            raise ValueError("true/false given where a number is expected")
+        return value
 
 
 class Friction(_Section):
@@ -121,11 +135,15 @@ class SimulationConfig(_Section):
         1000.0, gt=0, description="a joint faster than this ends the scenario as diverged [rad/s]"
     )
 
-    @model_validator(mode="after")
-    def _duration_covers_a_step(self) -> SimulationConfig:
-        if self.duration < self.dt:
-            raise ValueError("duration must be at least one time step dt")
-        return self
+    @field_validator("duration")
+    @classmethod
+    def _duration_covers_a_step(cls, duration: float, info: ValidationInfo) -> float:
+        # A field validator (dt is declared first, so it is in info.data when valid): the
+        # error then names simulation.duration, not just the section.
+        dt = info.data.get("dt")
+        if dt is not None and duration < dt:
+            raise ValueError(f"duration must be at least one time step dt = {dt}")
+        return duration
 
     @property
     def samples(self) -> int:
@@ -167,6 +185,20 @@ class ScenariosConfig(_Section):
     success_samples: int = Field(10, ge=1, description="the success test holds at this many last samples")
     obstacle_links: tuple[int, int] = Field((2, 6), description="obstacle link drawn uniformly in [lo, hi] (1-based)")
     explicit: tuple[ExplicitScenario, ...] = Field((), description="scenarios given by hand; replaces the search")
+
+    @field_validator("goal_radius")
+    @classmethod
+    def _radius_band(cls, v: tuple[float, float]) -> tuple[float, float]:
+        if not 0 <= v[0] < v[1]:
+            raise ValueError("needs 0 <= lo < hi (no goal lies in an empty band)")
+        return v
+
+    @field_validator("obstacle_links")
+    @classmethod
+    def _link_range(cls, v: tuple[int, int]) -> tuple[int, int]:
+        if not 1 <= v[0] <= v[1]:
+            raise ValueError("needs 1 <= lo <= hi (links are numbered from 1)")
+        return v
 
 
 class Config(_Section):

@@ -1,16 +1,18 @@
-"""Running independent per-scenario tasks on local worker processes.
+"""Running independent per-scenario tasks on local worker processes or a Dask cluster.
 
 Tasks are pure functions of (config, robot, context, item): results do not depend
-on the number of workers or the order in which they finish. Each worker process loads the robot
-model once and keeps it for its tasks; BLAS threads are pinned to 1 so low bits do
-not change with thread counts.
+on the number of workers, the executor or the order in which tasks finish. Each
+worker process loads the robot model once and keeps it for its tasks; BLAS threads
+are pinned to 1 so low bits do not change with thread counts.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import signal
 from collections import deque
+from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Iterator, TypeVar
 
 from .config import Config, config_from_text
@@ -26,6 +28,8 @@ _worker_context: tuple[Config, RobotModel, Any] | None = None
 
 def _init_worker(config_text: str, context: Any) -> None:
     global _worker_context
+    # Ctrl-C reaches the whole process group: the parent handles it and ends the pool.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     config = config_from_text(config_text)
     _worker_context = (config, load_robot(config.robot), context)
 
@@ -42,11 +46,20 @@ def default_workers() -> int:
     return os.cpu_count() or 1
 
 
+@dataclass(frozen=True)
+class Executor:
+    """Where tasks run: ``local`` worker processes, or a Dask ``scheduler`` address."""
+
+    kind: str = "local"
+    workers: int = 1
+    scheduler: str | None = None
+
+
 def map_tasks(
     fn: Callable[[Config, RobotModel, Any, Any], T],
     config: Config,
     items: Iterable[Any],
-    workers: int,
+    workers: int | Executor,
     context: Any = None,
 ) -> Iterator[T]:
     """Yield ``fn(config, robot, context, item)`` for each item, in order.
@@ -54,9 +67,15 @@ def map_tasks(
     ``items`` may be endless (the scenario search stops consuming when it has
     enough); at most a few tasks per worker are in flight. ``context`` (read-only
     data shared by all tasks, e.g. the scenarios) is sent once per worker. ``fn``
-    must be a module-level function. With ``workers == 1`` everything runs in this process;
-    otherwise in a pool of spawned processes, which is closed when the consumer stops.
+    must be a module-level function. ``workers`` is a count of local processes or an
+    ``Executor``. With one local worker everything runs in this process; otherwise in a
+    pool of spawned processes (or on the Dask cluster), closed when the consumer stops.
     """
+    executor = workers if isinstance(workers, Executor) else Executor("local", workers)
+    if executor.kind == "dask":
+        yield from _map_dask(fn, config, items, executor, context)
+        return
+    workers = executor.workers
     if workers <= 1:
         robot = load_robot(config.robot)
         for item in items:
@@ -79,3 +98,40 @@ def map_tasks(
     finally:
         pool.terminate()
         pool.join()
+
+
+# ----------------------------------------------------------------------------- Dask
+
+# Robot models loaded on a Dask worker process, by config text (a string: immutable).
+_dask_robots: dict[str, tuple[Config, RobotModel]] = {}
+
+
+def _dask_call(fn: Callable, config_text: str, context: Any, item: Any):
+    if config_text not in _dask_robots:
+        config = config_from_text(config_text)
+        _dask_robots[config_text] = (config, load_robot(config.robot))
+    config, robot = _dask_robots[config_text]
+    return fn(config, robot, context, item)
+
+
+def _map_dask(fn: Callable, config: Config, items: Iterable[Any], executor: Executor, context: Any) -> Iterator:
+    try:
+        from dask.distributed import Client
+    except ImportError:  # pragma: no cover - depends on the optional extra
+        raise RuntimeError("the dask executor needs the cluster extra: pip install 'safeqp[cluster]'") from None
+    if not executor.scheduler:
+        raise ValueError("the dask executor needs a scheduler address (--scheduler tcp://HOST:PORT)")
+    client = Client(executor.scheduler, set_as_default=False)
+    try:
+        text = config.to_yaml()
+        shared = client.scatter(context, broadcast=True) if context is not None else None
+        window = 4 * max(sum(client.nthreads().values()), 1)
+        pending: deque = deque()
+        for item in items:
+            pending.append(client.submit(_dask_call, fn, text, shared, item, pure=False))
+            if len(pending) >= window:
+                yield pending.popleft().result()
+        while pending:
+            yield pending.popleft().result()
+    finally:
+        client.close()

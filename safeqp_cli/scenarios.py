@@ -33,7 +33,9 @@ class ScenarioSet:
     """Scenarios and how they were found.
 
     ``contact_time`` [s], ``contact_link`` (1-based) and ``contact_s`` describe where the
-    obstacle was placed on the free-motion trajectory; NaN for explicit scenarios.
+    obstacle was placed on the free-motion trajectory (empty for explicit scenarios).
+    ``tries`` counts the tries evaluated, all of 0 .. tries-1; ``complete`` is False
+    for the checkpoint of a search still under way or interrupted.
     """
 
     scenarios: list[Scenario]
@@ -42,6 +44,7 @@ class ScenarioSet:
     contact_time: np.ndarray = field(default_factory=lambda: np.zeros(0))
     contact_link: np.ndarray = field(default_factory=lambda: np.zeros(0))
     contact_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    complete: bool = True
 
     @property
     def accepted(self) -> int:
@@ -54,8 +57,12 @@ class ScenarioSet:
         obstacles = np.full((len(self.scenarios), k, 3), np.nan)
         for i, s in enumerate(self.scenarios):
             obstacles[i, : len(s.obstacles)] = s.obstacles
+        # A search checkpoint may hold no scenario yet: q0 is then (0, 0).
+        q0 = np.zeros((0, 0))
+        if self.scenarios:
+            q0 = np.array([s.q0 for s in self.scenarios]).reshape(len(self.scenarios), -1)
         out = {
-            "q0": np.array([s.q0 for s in self.scenarios]).reshape(len(self.scenarios), -1),
+            "q0": q0,
             "goal": np.array([s.goal for s in self.scenarios]).reshape(-1, 3),
             "obstacles": obstacles,
         }
@@ -91,26 +98,47 @@ def try_generator(seed: int, index: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(index,)))
 
 
+#: Rejection draws of a goal or a start before the config is declared impossible (an acceptable
+#: draw of the paper's config takes a few; a config that no draw can satisfy would loop forever).
+MAX_DRAWS = 100_000
+
+
 def draw_goal(rng: np.random.Generator, sc) -> np.ndarray:
-    """Goal with |goal_xy| > goal_min_xy and lo < |goal| < hi, by rejection [m]."""
-    while True:
+    """Goal with |goal_xy| > goal_min_xy and lo < |goal| < hi, by rejection [m].
+
+    Raises:
+        RuntimeError: no goal found in ``MAX_DRAWS`` draws (the config's goal region is empty).
+    """
+    for _ in range(MAX_DRAWS):
         xy = rng.uniform(-sc.goal_box_xy, sc.goal_box_xy, 2)
         z = rng.uniform(*sc.goal_box_z)
         goal = np.array([xy[0], xy[1], z])
         radius = np.linalg.norm(goal)
         if np.linalg.norm(xy) > sc.goal_min_xy and sc.goal_radius[0] < radius < sc.goal_radius[1]:
             return goal
+    raise RuntimeError(
+        f"no goal in {MAX_DRAWS} draws satisfies scenarios.goal_min_xy and scenarios.goal_radius "
+        "within scenarios.goal_box_xy and goal_box_z; the goal region is empty or tiny"
+    )
 
 
 def draw_start(rng: np.random.Generator, sc, robot, data, goal: np.ndarray) -> np.ndarray:
-    """q0 with the end-effector off the base axis and far enough from the goal, by rejection [rad]."""
+    """q0 with the end-effector off the base axis and far enough from the goal, by rejection [rad].
+
+    Raises:
+        RuntimeError: no start found in ``MAX_DRAWS`` draws.
+    """
     from .robot import end_effector_position
 
-    while True:
+    for _ in range(MAX_DRAWS):
         q0 = rng.uniform(-sc.joint_range, sc.joint_range, robot.nv)
         ee = end_effector_position(robot, data, q0)
         if np.linalg.norm(ee[:2]) > sc.start_min_xy and np.linalg.norm(goal - ee) >= sc.start_goal_distance:
             return q0
+    raise RuntimeError(
+        f"no start in {MAX_DRAWS} draws satisfies scenarios.start_min_xy and scenarios.start_goal_distance "
+        f"for the goal {np.round(goal, 3).tolist()} m; the robot cannot reach such starts"
+    )
 
 
 def evaluate_try(config, robot, context, index: int) -> TryResult:
@@ -144,13 +172,34 @@ def explicit_scenarios(config) -> ScenarioSet:
     return ScenarioSet(given, config.scenarios.seed, len(given))
 
 
+def check_scenarios(scenarios: list[Scenario], robot, source: str, key: str = "scenarios") -> None:
+    """Raise ``ConfigError`` naming ``source`` and ``key.i.q0`` if a start does not fit the robot."""
+    from .config import ConfigError
+
+    for i, scenario in enumerate(scenarios):
+        if len(scenario.q0) != robot.nv:
+            raise ConfigError(f"{source}: {key}.{i}.q0 has {len(scenario.q0)} values, the robot has {robot.nv} joints")
+
+
+#: A search under way is checkpointed after every accepted try and at least every this many tries.
+CHECKPOINT_TRIES = 64
+
+
 def search_scenarios(
-    config, workers: int = 1, on_try: Callable[[TryResult, int], None] | None = None
+    config,
+    workers=1,
+    on_try: Callable[[TryResult, int], None] | None = None,
+    resume_from: ScenarioSet | None = None,
+    on_checkpoint: Callable[[ScenarioSet], None] | None = None,
 ) -> ScenarioSet:
     """Tries 0, 1, 2, ... until ``scenarios.count`` are accepted (SPEC section 7).
 
-    The accepted set is the first ``count`` accepted tries in try order, whatever
-    the number of workers. ``on_try(result, accepted_so_far)`` is called per try.
+    ``workers`` is a count of local processes or a ``parallel.Executor``. The accepted
+    set is the first ``count`` accepted tries in try order, whatever the executor. ``on_try(result, accepted_so_far)`` is called per try.
+    ``on_checkpoint(partial)`` receives the search so far (``complete=False``) after
+    every accepted try, every ``CHECKPOINT_TRIES`` tries and on an interruption;
+    ``resume_from`` such a checkpoint continues at its next try and ends with the
+    same set as an uninterrupted search.
 
     Raises:
         RuntimeError: ``scenarios.max_tries`` tries did not yield ``count`` scenarios.
@@ -160,23 +209,43 @@ def search_scenarios(
     sc = config.scenarios
     accepted: list[TryResult] = []
     tries = 0
-    for result in map_tasks(evaluate_try, config, range(sc.max_tries), workers):
-        tries += 1
-        if result.accepted:
-            accepted.append(result)
-        if on_try is not None:
-            on_try(result, len(accepted))
-        if len(accepted) == sc.count:
-            break
-    else:
-        raise RuntimeError(
-            f"only {len(accepted)} of {sc.count} scenarios after scenarios.max_tries = {sc.max_tries} tries"
+    if resume_from is not None:
+        tries = resume_from.tries
+        accepted = [
+            TryResult(-1, scen, float(t), int(link), float(s))
+            for scen, t, link, s in zip(
+                resume_from.scenarios, resume_from.contact_time, resume_from.contact_link, resume_from.contact_s
+            )
+        ]
+
+    def snapshot(complete: bool) -> ScenarioSet:
+        return ScenarioSet(
+            [r.scenario for r in accepted],
+            sc.seed,
+            tries,
+            np.array([r.contact_time for r in accepted]),
+            np.array([r.contact_link for r in accepted], dtype=float),
+            np.array([r.contact_s for r in accepted]),
+            complete,
         )
-    return ScenarioSet(
-        [r.scenario for r in accepted],
-        sc.seed,
-        tries,
-        np.array([r.contact_time for r in accepted]),
-        np.array([r.contact_link for r in accepted], dtype=float),
-        np.array([r.contact_s for r in accepted]),
+
+    if len(accepted) >= sc.count:
+        return snapshot(True)
+    try:
+        for result in map_tasks(evaluate_try, config, range(tries, sc.max_tries), workers):
+            tries += 1
+            if result.accepted:
+                accepted.append(result)
+            if on_try is not None:
+                on_try(result, len(accepted))
+            if len(accepted) == sc.count:
+                return snapshot(True)
+            if on_checkpoint is not None and (result.accepted or tries % CHECKPOINT_TRIES == 0):
+                on_checkpoint(snapshot(False))
+    except KeyboardInterrupt:
+        if on_checkpoint is not None:
+            on_checkpoint(snapshot(False))
+        raise
+    raise RuntimeError(
+        f"only {len(accepted)} of {sc.count} scenarios after scenarios.max_tries = {sc.max_tries} tries"
     )

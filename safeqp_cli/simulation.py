@@ -156,7 +156,7 @@ def simulate(
             trace.status = "diverged"
             trace.message = (
                 f"non-finite state after t = {t:.4f} s" if not np.isfinite(fastest) else
-                f"joint speed {fastest:.1f} rad/s exceeds simulation.max_joint_velocity "
+                f"joint speed {fastest:.6g} rad/s exceeds simulation.max_joint_velocity "
                 f"({speed_limit} rad/s) after t = {t:.4f} s"
             )
             break

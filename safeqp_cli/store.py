@@ -16,7 +16,7 @@ import os
 import shutil
 import subprocess
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterator
 
@@ -86,19 +86,24 @@ def atomic_h5(path: Path) -> Iterator[h5py.File]:
             tmp.unlink()
 
 
-def _open(path: Path, kind: str) -> h5py.File:
+@contextmanager
+def _open(path: Path, kind: str) -> Iterator[h5py.File]:
+    """The file ``path`` of ``kind``, open for reading; any HDF5 read error in the body is a StoreError."""
     path = Path(path)
     if not path.is_file():
         raise StoreError(f"{path}: file not found")
     try:
         f = h5py.File(path, "r")
-    except OSError as exc:
+    except (OSError, RuntimeError) as exc:
         raise StoreError(f"{path}: not a readable HDF5 file ({exc})") from None
-    if f.attrs.get("kind") != kind:
-        found = f.attrs.get("kind", "no 'kind' attribute")
-        f.close()
-        raise StoreError(f"{path}: not a {kind} file (found {found})")
-    return f
+    with f:
+        if f.attrs.get("kind") != kind:
+            found = f.attrs.get("kind", "no 'kind' attribute")
+            raise StoreError(f"{path}: not a {kind} file (found {found})")
+        try:
+            yield f
+        except (OSError, RuntimeError) as exc:  # damaged data or metadata: h5py raises either
+            raise StoreError(f"{path}: damaged HDF5 file, a dataset cannot be read ({exc})") from None
 
 
 def _config_of(f: h5py.File, path: Path) -> Config:
@@ -135,14 +140,14 @@ def _write_scenarios_group(f: h5py.File, arrays: dict[str, np.ndarray]) -> None:
 
 
 def write_scenarios(path: Path, scenario_set: ScenarioSet, config: Config) -> str:
-    """Write a scenarios file; returns its content hash."""
+    """Write a scenarios file (a search checkpoint when ``scenario_set.complete`` is False); returns its content hash."""
     arrays = scenario_set.arrays()
     text = config.to_yaml()
     digest = content_hash(arrays, text)
     with atomic_h5(path) as f:
         f.attrs.update(provenance())
         f.attrs.update(kind=SCENARIOS_KIND, seed=scenario_set.seed, tries=scenario_set.tries,
-                       accepted=scenario_set.accepted, content_sha256=digest)
+                       accepted=scenario_set.accepted, content_sha256=digest, complete=scenario_set.complete)
         f.create_dataset("config", data=text)
         _write_scenarios_group(f, arrays)
     return digest
@@ -169,10 +174,11 @@ def read_scenarios(path: Path) -> tuple[ScenarioSet, Config, str]:
         except KeyError as exc:
             raise StoreError(f"{path}: missing dataset {exc}") from None
         digest = content_hash(arrays, f["config"][()].decode())
-        nan = np.full(len(scenarios), np.nan)
+        empty = np.zeros(0)
         sset = ScenarioSet(
             scenarios, int(f.attrs.get("seed", 0)), int(f.attrs.get("tries", len(scenarios))),
-            arrays.get("contact_time", nan), arrays.get("contact_link", nan), arrays.get("contact_s", nan),
+            arrays.get("contact_time", empty), arrays.get("contact_link", empty), arrays.get("contact_s", empty),
+            bool(f.attrs.get("complete", True)),
         )
     return sset, config, digest
 
@@ -218,6 +224,19 @@ class RunData:
     scenarios_sha256: str
     arms: dict[str, list[Trace]]
     complete: bool
+    indices: dict[str, list[int]] = field(default_factory=dict)
+
+    def finished_in_every_arm(self) -> dict[str, list[Trace]]:
+        """The traces of the scenarios present in every non-empty arm, in scenario order.
+
+        For a complete run this is ``arms``; for an interrupted one, the part that the
+        arms can be compared on.
+        """
+        held = {arm: dict(zip(self.indices[arm], traces)) for arm, traces in self.arms.items() if traces}
+        if not held:
+            return {}
+        common = sorted(set.intersection(*(set(h) for h in held.values())))
+        return {arm: [h[i] for i in common] for arm, h in held.items()} if common else {}
 
 
 def run_arms(path: Path) -> tuple[str, str, dict[str, int]]:
@@ -235,96 +254,188 @@ def read_run(path: Path, arms: tuple[str, ...] = ARMS) -> RunData:
         if "scenarios" not in f:
             raise StoreError(f"{path}: has no 'scenarios' group")
         arrays = {name: f["scenarios"][name][()] for name in f["scenarios"]}
-        nan = np.full(len(arrays["q0"]), np.nan)
+        empty = np.zeros(0)
         sset = ScenarioSet(_scenarios_from_group(f["scenarios"]), int(f.attrs.get("seed", 0)),
-                           int(f.attrs.get("tries", 0)), arrays.get("contact_time", nan),
-                           arrays.get("contact_link", nan), arrays.get("contact_s", nan))
-        data = {}
+                           int(f.attrs.get("tries", 0)), arrays.get("contact_time", empty),
+                           arrays.get("contact_link", empty), arrays.get("contact_s", empty))
+        data, indices = {}, {}
         for arm in arms:
             if arm in f:
                 names = sorted(f[arm], key=scenario_index)
-                data[arm] = [_read_trace(f[arm][n]) for n in names]
+                try:
+                    data[arm] = [_read_trace(f[arm][n]) for n in names]
+                except KeyError as exc:  # an external link whose checkpoint file is gone
+                    raise StoreError(f"{path}:/{arm}: a scenario cannot be read ({exc})") from None
+                indices[arm] = [scenario_index(n) for n in names]
         return RunData(config, sset, str(f.attrs.get("scenarios_sha256", "")), data,
-                       bool(f.attrs.get("complete", False)))
+                       bool(f.attrs.get("complete", False)), indices)
 
 
 class RunWriter:
-    """Writes a run file from per-scenario checkpoints in ``<out>.parts/``.
+    """Writes a run file that is valid at every moment of a run.
 
     Every finished scenario is saved at once as ``<out>.parts/<arm>/sNNN.h5`` (by
-    rename, so it is whole or absent). ``finish`` assembles the run file: the arms
-    already in an existing compatible ``out`` (same scenarios and config) are kept.
+    rename, so it is whole or absent), and ``out`` is then rewritten, again by rename,
+    as a small index whose scenario groups are HDF5 external links to those files:
+    a run killed at any point leaves a readable ``out`` (``complete = False``) that
+    holds every finished scenario. ``finish`` assembles the self-contained file and
+    removes the checkpoints. Arms already in a compatible ``out`` (same scenarios and
+    config) that this writer does not write are kept.
     """
 
-    def __init__(self, out: Path, scenario_set: ScenarioSet, scenarios_sha256: str, config: Config):
+    def __init__(self, out: Path, scenario_set: ScenarioSet, scenarios_sha256: str, config: Config,
+                 arms: tuple[str, ...] = ARMS):
         self.out = Path(out)
         self.parts = self.out.with_name(self.out.name + ".parts")
         self.scenario_set = scenario_set
         self.scenarios_sha256 = scenarios_sha256
         self.config_text = config.to_yaml()
+        self.arms = tuple(arms)
         self.signature = hashlib.sha256((scenarios_sha256 + self.config_text).encode()).hexdigest()
+        self.kept: tuple[str, ...] = ()
 
     def _part(self, arm: str, index: int) -> Path:
         return self.parts / arm / f"{scenario_name(index)}.h5"
 
-    def prepare(self, resume: bool) -> None:
-        """Create the checkpoint folder; without ``resume`` discard earlier checkpoints."""
-        if self.parts.exists() and not resume:
-            shutil.rmtree(self.parts)
-        self.parts.mkdir(parents=True, exist_ok=True)
+    @property
+    def _previous(self) -> Path:
+        return self.parts / "previous.h5"
+
+    def open(self, resume: bool = False, overwrite: bool = False) -> None:
+        """Check ``out`` and the checkpoints against this run, then write the first index.
+
+        Raises:
+            StoreError: ``out`` holds other scenarios or config, or already holds an arm
+                of this run (without ``overwrite``); checkpoints exist without ``resume``
+                or ``overwrite``, or belong to another run.
+        """
         sig = self.parts / "signature"
-        if sig.exists() and sig.read_text() != self.signature:
-            raise StoreError(
-                f"{self.parts}: checkpoints of another run (other scenarios or config); "
-                "remove the folder or run without --resume"
-            )
+        if self.parts.exists():
+            if not (resume or overwrite):
+                raise StoreError(
+                    f"{self.parts}: checkpoints of an interrupted run; pass --resume to continue it "
+                    "or --overwrite to discard them"
+                )
+            if not resume or (sig.exists() and sig.read_text() != self.signature):
+                if resume:
+                    raise StoreError(
+                        f"{self.parts}: checkpoints of another run (other scenarios or config); "
+                        "run without --resume and with --overwrite to discard them"
+                    )
+                shutil.rmtree(self.parts)
+        present: dict[str, int] = {}
+        complete = True
+        if self.out.exists():
+            try:
+                digest, text, present = run_arms(self.out)
+                complete = run_complete(self.out)
+            except StoreError:
+                if not overwrite:
+                    raise
+                digest, text, present = "", "", {}
+            compatible = digest == self.scenarios_sha256 and text == self.config_text
+            if not compatible and not overwrite:
+                raise StoreError(
+                    f"{self.out}: holds a run of other scenarios or another config; "
+                    "pass --overwrite or choose another --out"
+                )
+            clash = [a for a in self.arms if a in present]
+            if clash and not overwrite and not (resume and not complete):
+                raise StoreError(f"{self.out}: already holds the arm(s) {', '.join(clash)}; pass --overwrite to replace them")
+            if compatible:
+                self.kept = tuple(a for a in ARMS if a in present and a not in self.arms)
+        self.parts.mkdir(parents=True, exist_ok=True)
         sig.write_text(self.signature)
+        if self.kept and not self._previous_holds(self.kept):
+            # Keep the arms of the file being replaced where the index can link to them.
+            with h5py.File(self.out, "r") as old, atomic_h5(self._previous) as prev:
+                for arm in self.kept:
+                    old.copy(old[arm], prev, name=arm, expand_external=True)
+        self._write_index()
+
+    def _previous_holds(self, arms: tuple[str, ...]) -> bool:
+        """Whether previous.h5 (from an earlier resume) already holds every arm in ``arms``."""
+        if not self._previous.exists():
+            return False
+        with h5py.File(self._previous, "r") as prev:
+            return all(arm in prev for arm in arms)
 
     def done(self, arm: str) -> set[int]:
         """Indices of scenarios of ``arm`` already checkpointed."""
         folder = self.parts / arm
         if not folder.is_dir():
             return set()
-        return {int(p.stem[1:]) for p in folder.glob("s*.h5")}
+        return {scenario_index(p.stem) for p in folder.glob("s*.h5")}
 
     def save(self, arm: str, index: int, trace: Trace) -> None:
-        """Checkpoint one finished scenario."""
+        """Checkpoint one finished scenario and update the index file."""
         path = self._part(arm, index)
         path.parent.mkdir(parents=True, exist_ok=True)
         with atomic_h5(path) as f:
             f.attrs["signature"] = self.signature
             _write_trace(f.create_group("trace"), trace)
+        self._write_index()
 
-    def finish(self, arms: tuple[str, ...], complete: bool = True) -> Path:
-        """Assemble the run file from the checkpoints of ``arms`` plus compatible arms already in ``out``."""
-        keep: list[str] = []
-        if self.out.exists():
-            try:
-                digest, text, present = run_arms(self.out)
-            except StoreError:
-                present, digest, text = {}, "", ""
-            if digest == self.scenarios_sha256 and text == self.config_text:
-                keep = [a for a in present if a not in arms]
+    def sync(self) -> None:
+        """Rewrite the index from the checkpoints on disk.
+
+        After an interruption the last checkpoint may be newer than the index (the
+        signal arrived between the two renames); this makes ``out`` list it too.
+        """
+        self._write_index()
+
+    def _write_header(self, f: h5py.File) -> None:
+        sset = self.scenario_set
+        f.attrs.update(provenance())
+        f.attrs.update(kind=RUN_KIND, seed=sset.seed, tries=sset.tries, accepted=sset.accepted,
+                       scenarios_sha256=self.scenarios_sha256)
+        f.create_dataset("config", data=self.config_text)
+        _write_scenarios_group(f, sset.arrays())
+
+    def _kept_names(self, arm: str) -> list[str]:
+        with h5py.File(self._previous, "r") as prev:
+            return sorted(prev[arm], key=scenario_index)
+
+    def _write_index(self) -> None:
+        with atomic_h5(self.out) as f:
+            self._write_header(f)
+            for arm in self.kept:
+                g = f.create_group(arm)
+                for name in self._kept_names(arm):
+                    g[name] = h5py.ExternalLink(f"{self.parts.name}/{self._previous.name}", f"/{arm}/{name}")
+            for arm in self.arms:
+                g = f.create_group(arm)
+                for index in sorted(self.done(arm)):
+                    part = self._part(arm, index).relative_to(self.out.parent)
+                    g[scenario_name(index)] = h5py.ExternalLink(part.as_posix(), "/trace")
+            f.attrs["complete"] = False
+
+    def finish(self) -> bool:
+        """Assemble the self-contained run file; returns whether it is complete.
+
+        Complete means every arm in the file holds every scenario; the checkpoints are
+        then removed, otherwise kept for ``--resume``.
+        """
         sset = self.scenario_set
         with atomic_h5(self.out) as f:
-            f.attrs.update(provenance())
-            f.attrs.update(kind=RUN_KIND, seed=sset.seed, tries=sset.tries, accepted=sset.accepted,
-                           scenarios_sha256=self.scenarios_sha256)
-            f.create_dataset("config", data=self.config_text)
-            _write_scenarios_group(f, sset.arrays())
-            if keep:
-                with h5py.File(self.out, "r") as old:
-                    for arm in keep:
-                        old.copy(old[arm], f, name=arm)
-            for arm in arms:
+            self._write_header(f)
+            if self.kept:
+                with h5py.File(self._previous, "r") as prev:
+                    for arm in self.kept:
+                        prev.copy(prev[arm], f, name=arm)
+            for arm in self.arms:
                 g = f.create_group(arm)
                 for index in sorted(self.done(arm)):
                     with h5py.File(self._part(arm, index), "r") as part:
                         part.copy(part["trace"], g, name=scenario_name(index))
-            # Complete only if every arm in the file holds every scenario (an arm kept from an
-            # interrupted run may not).
-            complete = bool(complete and all(len(f[a]) == sset.accepted for a in ARMS if a in f))
+            complete = all(len(f[a]) == sset.accepted for a in ARMS if a in f)
             f.attrs["complete"] = complete
         if complete:
             shutil.rmtree(self.parts, ignore_errors=True)
-        return self.out
+        return complete
+
+
+def run_complete(path: Path) -> bool:
+    """Whether a run file is marked complete (an interrupted run is not)."""
+    with _open(Path(path), RUN_KIND) as f:
+        return bool(f.attrs.get("complete", False))

@@ -9,7 +9,7 @@ from __future__ import annotations
 from typing import Callable
 
 from .config import Config
-from .parallel import map_tasks
+from .parallel import Executor, map_tasks
 from .robot import RobotModel
 from .scenarios import Scenario, ScenarioSet
 from .simulation import simulate
@@ -31,22 +31,23 @@ def run_arms(
     scenario_set: ScenarioSet,
     arms: tuple[str, ...],
     writer: RunWriter,
-    workers: int = 1,
+    workers: int | Executor = 1,
     resume: bool = False,
     on_done: Callable[[str, int, Trace | None], None] | None = None,
 ) -> list[tuple[str, int]]:
     """Simulate every scenario of ``scenario_set`` in each arm and checkpoint it with ``writer``.
 
-    With ``resume``, scenarios already checkpointed are skipped (``on_done`` is
-    called with ``None`` for them). Returns the (arm, index) pairs simulated now.
-    The caller assembles the run file with ``writer.finish``.
+    ``writer`` must be open (``RunWriter.open``). With ``resume``, scenarios already
+    checkpointed are skipped (``on_done`` is called with ``None`` for them). Returns
+    the (arm, index) pairs simulated now. The caller assembles the run file with
+    ``writer.finish``.
     """
-    writer.prepare(resume)
     todo = []
-    for arm in arms:
-        done = writer.done(arm) if resume else set()
-        for index in range(scenario_set.accepted):
-            if index in done:
+    done = {arm: writer.done(arm) if resume else set() for arm in arms}
+    # Scenario by scenario, both arms together: an interrupted run holds comparable arms.
+    for index in range(scenario_set.accepted):
+        for arm in arms:
+            if index in done[arm]:
                 if on_done is not None:
                     on_done(arm, index, None)
             else:

@@ -171,15 +171,23 @@ def test_find_scenarios_stores_explicit_scenarios(study):
         assert np.isnan(obstacles[i, len(given["obstacles"]):]).all()
 
 
-def test_find_scenarios_seed_and_count_overrides_explicit(tmp_path, study):
+def test_find_scenarios_seed_override_explicit(tmp_path, study):
     out = tmp_path / "s.h5"
-    result = invoke("find-scenarios", study["config"], "-o", out, "--seed", "11", "--count", "4")
+    result = invoke("find-scenarios", study["config"], "-o", out, "--seed", "11")
     assert result.exit_code == 0, result.text
     with h5py.File(out) as f:
         assert f.attrs["seed"] == 11
         stored = config_from_text(f["config"][()].decode())
-        assert f.attrs["accepted"] == 3  # explicit scenarios are stored as given, whatever the count
-    assert (stored.scenarios.seed, stored.scenarios.count) == (11, 4)
+        assert f.attrs["accepted"] == 3  # explicit scenarios are stored as given
+    assert stored.scenarios.seed == 11
+
+
+def test_find_scenarios_count_with_explicit_scenarios_is_an_error(tmp_path, study):
+    """Every explicit scenario is stored: a --count that would be silently ignored is refused."""
+    out = tmp_path / "s.h5"
+    result = invoke("find-scenarios", study["config"], "-o", out, "--seed", "11", "--count", "4")
+    assert_usage_error(result, str(study["config"]), "--count", "scenarios.explicit")
+    assert not out.exists()
 
 
 def test_find_scenarios_search_seed_and_count_overrides(tmp_path, write_config):
@@ -384,7 +392,7 @@ def test_run_scenarios_for_another_robot(tmp_path):
     scen = tmp_path / "five_joints.h5"
     write_scenarios(scen, ScenarioSet([Scenario(np.zeros(5), (1.5, 0.0, 0.5))], seed=0, tries=1), Config())
     result = invoke("run", "-s", scen, "-o", tmp_path / "run.h5", "-j", "1")
-    assert_usage_error(result, str(scen), "q0 of [5] values", "6 joints")
+    assert_usage_error(result, str(scen), "scenarios.0.q0 has 5 values", "6 joints")
     assert not (tmp_path / "run.h5").exists()
 
 
@@ -415,7 +423,7 @@ def test_run_interrupted_then_resumed(tmp_path, study, monkeypatch, h5_dump, ass
         def done(arm, index, trace):
             on_done(arm, index, trace)
             count.append(index)
-            if len(count) == 2:
+            if len(count) == 3:  # s000 in both arms, s001 without constraints
                 raise KeyboardInterrupt
 
         return real(*args, on_done=done, **kwargs)
@@ -426,16 +434,18 @@ def test_run_interrupted_then_resumed(tmp_path, study, monkeypatch, h5_dump, ass
     assert "interrupted" in result.text and "--resume" in result.text
     parts = tmp_path / "run.h5.parts"
     assert sorted(p.name for p in (parts / "without").iterdir()) == ["s000.h5", "s001.h5"]
+    assert sorted(p.name for p in (parts / "with").iterdir()) == ["s000.h5"]
     partial = read_run(out)
-    assert not partial.complete and len(partial.arms["without"]) == 2 and partial.arms["with"] == []
+    assert not partial.complete and len(partial.arms["without"]) == 2 and len(partial.arms["with"]) == 1
 
-    # The partial file can be analysed: the arm that has scenarios.
+    # The partial file can be analysed: the scenarios finished in every arm (s000).
     analysis = tmp_path / "analysis"
     result = invoke("analyze", out, "-o", analysis)
     assert result.exit_code == 0, result.text
-    assert "interrupted run" in result.text
+    assert "interrupted run" in result.text and "analysing the 1 scenarios" in result.text
     tables = json.loads((analysis / "tables.json").read_text())
-    assert list(tables["table1"]) == ["without"]
+    assert list(tables["table1"]) == ["without", "with"]
+    assert [tables["summary"][arm]["scenarios"] for arm in ARMS] == [1, 1]
 
     calls = []
 
@@ -449,8 +459,8 @@ def test_run_interrupted_then_resumed(tmp_path, study, monkeypatch, h5_dump, ass
     monkeypatch.setattr(safeqp_cli.study, "run_arms", spy)
     result = invoke("run", "-s", scen, "-o", out, "-j", "1", "--resume")
     assert result.exit_code == 0, result.text
-    assert calls == [("without", 0, True), ("without", 1, True), ("without", 2, False),
-                     ("with", 0, False), ("with", 1, False), ("with", 2, False)]
+    assert calls == [("without", 0, True), ("with", 0, True), ("without", 1, True),
+                     ("with", 1, False), ("without", 2, False), ("with", 2, False)]
     assert read_run(out).complete and not parts.exists()
     assert_same_datasets(h5_dump(study["run"])[0], h5_dump(out)[0])
     # A complete file is not resumed over.
@@ -505,3 +515,88 @@ def test_analyze_not_a_run_file(tmp_path, study):
     text.write_text("hello\n")
     assert_usage_error(invoke("analyze", text, "-o", tmp_path / "a"), str(text), "not a readable HDF5 file")
     assert not (tmp_path / "a" / "tables.json").exists()
+
+
+def test_run_refuses_leftover_checkpoints_without_resume_or_overwrite(tmp_path, study, monkeypatch, h5_dump,
+                                                                     assert_same_datasets):
+    (scen,) = _copy(study, tmp_path, "scenarios")
+    out, parts = tmp_path / "run.h5", tmp_path / "run.h5.parts"
+    real = safeqp_cli.study.run_arms
+
+    def interrupted(*args, on_done, **kwargs):
+        def done(arm, index, trace):
+            on_done(arm, index, trace)
+            raise KeyboardInterrupt
+
+        return real(*args, on_done=done, **kwargs)
+
+    monkeypatch.setattr(safeqp_cli.study, "run_arms", interrupted)
+    assert invoke("run", "-s", scen, "-o", out, "-j", "1").exit_code == 130
+    monkeypatch.setattr(safeqp_cli.study, "run_arms", real)
+    index, checkpoint = _bytes(out), _bytes(parts / "without" / "s000.h5")
+    for flags in ((), ("--with-constraints",)):
+        result = invoke("run", "-s", scen, "-o", out, "-j", "1", *flags)
+        assert_usage_error(result, str(parts), "checkpoints of an interrupted run", "--resume", "--overwrite")
+        assert _bytes(out) == index and _bytes(parts / "without" / "s000.h5") == checkpoint
+    result = invoke("run", "-s", scen, "-o", out, "-j", "1", "--overwrite")  # discards them and starts over
+    assert result.exit_code == 0, result.text
+    assert read_run(out).complete and not parts.exists()
+    assert_same_datasets(h5_dump(study["run"])[0], h5_dump(out)[0])
+
+
+def _search_config(tmp_path, write_config):
+    """A cheap search: 0.2 s free motions and a success test that about half the tries pass."""
+    return write_config(tmp_path / "search.yaml", duration=0.2, count=3, seed=20240611, success_tolerance=2.8,
+                        success_velocity=1e3)
+
+
+@pytest.mark.parametrize("stop_at", [0, 4], ids=["before-any-acceptance", "after-some"])
+def test_find_scenarios_interrupted_then_resumed(tmp_path, write_config, monkeypatch, h5_dump,
+                                                 assert_same_datasets, robot, stop_at):
+    import safeqp_cli.scenarios as scenarios
+
+    cfg = _search_config(tmp_path, write_config)
+    full = tmp_path / "full.h5"
+    assert invoke("find-scenarios", cfg, "-o", full, "-j", "1").exit_code == 0
+    with h5py.File(full) as f:
+        total_tries = int(f.attrs["tries"])
+    assert total_tries > stop_at + 1
+    real = scenarios.evaluate_try
+
+    def interrupted(config, robot, context, index):
+        if index == stop_at:
+            raise KeyboardInterrupt
+        return real(config, robot, context, index)
+
+    out = tmp_path / "s.h5"
+    monkeypatch.setattr(scenarios, "evaluate_try", interrupted)
+    result = invoke("find-scenarios", cfg, "-o", out, "-j", "1")
+    assert result.exit_code == 130, result.text
+    assert "interrupted" in result.text and "--resume" in result.text
+    monkeypatch.setattr(scenarios, "evaluate_try", real)
+    partial, _, _ = read_scenarios(out)
+    accepted_before = sum(real(load_config(cfg), robot, None, i).accepted for i in range(stop_at))
+    assert stop_at == 0 or accepted_before > 0
+    assert (partial.complete, partial.tries, partial.accepted) == (False, stop_at, accepted_before)
+    # An interrupted search is not a set of scenarios to run.
+    assert_usage_error(invoke("run", "-s", out, "-o", tmp_path / "run.h5"), str(out), "interrupted scenario search",
+                       "--resume")
+    assert not (tmp_path / "run.h5").exists()
+    # Without --resume the checkpoint is not replaced silently; a resume with other options is refused.
+    before = _bytes(out)
+    assert_usage_error(invoke("find-scenarios", cfg, "-o", out, "-j", "1"), str(out), "--overwrite")
+    assert_usage_error(invoke("find-scenarios", cfg, "-o", out, "-j", "1", "--resume", "--seed", "1"),
+                       str(out), "another config")
+    assert _bytes(out) == before
+
+    result = invoke("find-scenarios", cfg, "-o", out, "-j", "1", "--resume")
+    assert result.exit_code == 0, result.text
+    (d_full, a_full), (d_res, a_res) = h5_dump(full), h5_dump(out)
+    assert_same_datasets(d_full, d_res)
+    for key in ("seed", "tries", "accepted", "content_sha256", "complete"):
+        assert a_full["/"][key] == a_res["/"][key], key
+    assert bool(a_res["/"]["complete"])
+    before = _bytes(out)
+    result = invoke("find-scenarios", cfg, "-o", out, "-j", "1", "--resume")  # nothing left to do
+    assert result.exit_code == 0 and "already complete" in result.text
+    assert _bytes(out) == before

@@ -15,7 +15,15 @@ from safeqp_cli import Config, Scenario, simulate
 from safeqp_cli.cli import app
 from safeqp_cli.config import load_config, with_overrides
 from safeqp_cli.robot import end_effector_position, wire_points
-from safeqp_cli.scenarios import draw_goal, draw_start, evaluate_try, search_scenarios, try_generator
+from safeqp_cli.scenarios import (
+    ScenarioSet,
+    TryResult,
+    draw_goal,
+    draw_start,
+    evaluate_try,
+    search_scenarios,
+    try_generator,
+)
 from safeqp_cli.store import read_scenarios
 
 SEED = 20240611
@@ -170,6 +178,37 @@ def test_search_with_two_workers_is_identical(mixed_search):
     assert sorted(a1) == sorted(a2)
     for name in a1:
         assert a1[name].tobytes() == a2[name].tobytes(), name
+
+
+def test_search_checkpoints_and_resumes_to_the_same_set(mixed_search):
+    """Every checkpoint is the search so far; resuming from any of them ends with the uninterrupted set."""
+    config, sset, calls, singles = mixed_search
+    snapshots = []
+    again = search_scenarios(config, workers=1, on_checkpoint=snapshots.append)
+    accepted_at = [i + 1 for i, r in enumerate(singles) if r.accepted][:-1]  # the last acceptance ends the search
+    assert [snap.tries for snap in snapshots] == accepted_at  # after every accepted try (fewer than 64 tries)
+    assert [snap.accepted for snap in snapshots] == list(range(1, len(accepted_at) + 1))
+    assert not any(snap.complete for snap in snapshots) and again.complete
+    for snap in snapshots + [ScenarioSet([], SEED, 0, complete=False)]:
+        seen = []
+        resumed = search_scenarios(config, workers=1, resume_from=snap, on_try=lambda r, n: seen.append(r.index))
+        assert seen == list(range(snap.tries, sset.tries))  # only the tries not yet evaluated
+        assert (resumed.tries, resumed.accepted, resumed.complete) == (sset.tries, sset.accepted, True)
+        a, b = resumed.arrays(), sset.arrays()
+        assert sorted(a) == sorted(b)
+        for name in a:
+            assert a[name].tobytes() == b[name].tobytes(), name
+
+
+def test_search_checkpoints_every_64_tries_without_acceptance(monkeypatch):
+    import safeqp_cli.scenarios as scenarios
+
+    monkeypatch.setattr(scenarios, "evaluate_try", lambda config, robot, context, index: TryResult(index, None))
+    config = _relaxed(tolerance=1e-6, count=1, max_tries=130)
+    snapshots = []
+    with pytest.raises(RuntimeError, match="max_tries = 130"):
+        search_scenarios(config, on_checkpoint=snapshots.append)
+    assert [(s.tries, s.accepted) for s in snapshots] == [(64, 0), (128, 0)]
 
 
 def test_search_gives_up_after_max_tries():

@@ -13,6 +13,7 @@ from safeqp_cli import store
 from safeqp_cli.config import Config, with_overrides
 from safeqp_cli.scenarios import Scenario, ScenarioSet
 from safeqp_cli.store import (
+    ARMS,
     RUN_KIND,
     SCENARIOS_KIND,
     RunWriter,
@@ -134,7 +135,7 @@ def test_scenarios_with_different_numbers_of_obstacles(tmp_path, rng):
     for got, want in zip(back.scenarios, sset.scenarios):
         assert got.obstacles.shape == want.obstacles.shape
         assert got.obstacles.tobytes() == want.obstacles.tobytes()
-    assert np.isnan(back.contact_time).all() and len(back.contact_time) == 4
+    assert len(back.contact_time) == 0  # explicit scenarios carry no placement data
 
 
 def test_scenarios_without_any_obstacle(tmp_path, rng):
@@ -144,20 +145,50 @@ def test_scenarios_without_any_obstacle(tmp_path, rng):
     assert [s.obstacles.shape for s in back.scenarios] == [(0, 3), (0, 3)]
 
 
+def test_search_checkpoint_round_trip(tmp_path, rng):
+    """A search under way is stored with complete = False, and read back as such (to be resumed)."""
+    sset = _scenario_set(rng, obstacle_counts=(1, 1))
+    sset.complete = False
+    write_scenarios(tmp_path / "s.h5", sset, Config())
+    with h5py.File(tmp_path / "s.h5") as f:
+        assert not f.attrs["complete"]
+    back, _, _ = read_scenarios(tmp_path / "s.h5")
+    assert not back.complete and (back.tries, back.accepted) == (sset.tries, 2)
+    np.testing.assert_array_equal(back.contact_link, sset.contact_link)
+    sset.complete = True
+    write_scenarios(tmp_path / "s.h5", sset, Config())
+    assert read_scenarios(tmp_path / "s.h5")[0].complete
+
+
+def test_search_checkpoint_before_the_first_acceptance(tmp_path):
+    """A search interrupted (or checkpointed every 64 tries) before any try was accepted holds no scenario."""
+    empty = ScenarioSet([], seed=3, tries=64, complete=False)
+    write_scenarios(tmp_path / "s.h5", empty, Config())
+    back, _, _ = read_scenarios(tmp_path / "s.h5")
+    assert (back.seed, back.tries, back.accepted, back.complete) == (3, 64, 0, False)
+    assert back.scenarios == [] and len(back.contact_time) == 0
+
+
 # ----------------------------------------------------------------------------- run files
 
 
-def _writer(tmp_path, sset, config=None, digest="d" * 64) -> RunWriter:
-    return RunWriter(tmp_path / "run.h5", sset, digest, config or Config())
+def _writer(tmp_path, sset, config=None, digest="d" * 64, arms=ARMS) -> RunWriter:
+    return RunWriter(tmp_path / "run.h5", sset, digest, config or Config(), arms)
+
+
+def _save_all(writer: RunWriter, traces: dict, arms=None) -> None:
+    """Checkpoint every trace of ``arms`` (default: the writer's), scenario by scenario as ``run_arms`` does."""
+    arms = arms or writer.arms
+    for i in range(len(traces[arms[0]])):
+        for arm in arms:
+            writer.save(arm, i, traces[arm][i])
 
 
 def test_run_round_trip(tmp_path, sset, traces):
     writer = _writer(tmp_path, sset)
-    writer.prepare(resume=False)
-    for arm, arm_traces in traces.items():
-        for i, trace in enumerate(arm_traces):
-            writer.save(arm, i, trace)
-    assert writer.finish(("without", "with")) == tmp_path / "run.h5"
+    writer.open()
+    _save_all(writer, traces)
+    assert writer.finish() is True
     assert not writer.parts.exists()  # checkpoints removed once the run file is complete
 
     run = read_run(tmp_path / "run.h5")
@@ -176,51 +207,143 @@ def test_run_round_trip(tmp_path, sset, traces):
         assert sorted(f["with"]) == ["s000", "s001", "s002"]
         for name in FIELD_NAMES:
             assert f["with/s001"][name].attrs["unit"] == FIELD_UNITS[name]
+        # Self-contained: the scenario groups are ordinary groups, not links to the (removed) checkpoints.
+        assert all(isinstance(f[arm].get(n, getlink=True), h5py.HardLink) for arm in ARMS for n in f[arm])
     assert run_arms(tmp_path / "run.h5") == ("d" * 64, Config().to_yaml(), {"without": 3, "with": 3})
+
+
+def test_index_file_is_readable_at_every_moment_of_a_run(tmp_path, sset, traces, monkeypatch):
+    """While a run is under way, ``out`` is an index whose scenario groups link to the checkpoint files."""
+    writer = _writer(tmp_path, sset)
+    writer.open()
+    run = read_run(tmp_path / "run.h5")  # valid before any scenario has finished
+    assert not run.complete and run.arms == {"without": [], "with": []}
+    assert run.config == Config() and len(run.scenarios.scenarios) == 3
+
+    steps = [("without", 0), ("with", 0), ("without", 1)]
+    for n, (arm, i) in enumerate(steps, start=1):
+        writer.save(arm, i, traces[arm][i])
+        with h5py.File(tmp_path / "run.h5") as f:
+            assert not f.attrs["complete"] and f.attrs["kind"] == RUN_KIND
+            held = [(a, name) for a in ARMS for name in f[a]]
+            assert sorted(held) == sorted((a, f"s{j:03d}") for a, j in steps[:n])
+            for a, name in held:
+                link = f[a].get(name, getlink=True)
+                assert isinstance(link, h5py.ExternalLink)
+                assert link.filename == f"run.h5.parts/{a}/{name}.h5" and link.path == "/trace"
+            np.testing.assert_array_equal(f[f"{arm}/s{i:03d}/q"][()], traces[arm][i].q)
+    # The links are relative to the index file's folder, not to the reader's working directory.
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    run = read_run(tmp_path / "run.h5")
+    assert not run.complete
+    assert {arm: run.indices[arm] for arm in ARMS} == {"without": [0, 1], "with": [0]}
+    for arm, i in steps:
+        _assert_same_trace(run.arms[arm][run.indices[arm].index(i)], traces[arm][i])
+    assert run.finished_in_every_arm().keys() == {"without", "with"}
+    assert [len(t) for t in run.finished_in_every_arm().values()] == [1, 1]  # scenario 0 only
+    # A new index replaces the old one by rename: no temporary file is left beside it.
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["elsewhere", "run.h5", "run.h5.parts"]
+
+
+def test_index_without_its_checkpoints_is_a_store_error(tmp_path, sset, traces):
+    """An interrupted run file copied away from its .parts folder reports the dangling links."""
+    writer = _writer(tmp_path, sset)
+    writer.open()
+    writer.save("without", 0, traces["without"][0])
+    moved = tmp_path / "moved"
+    moved.mkdir()
+    (tmp_path / "run.h5").rename(moved / "run.h5")
+    with pytest.raises(StoreError, match="a scenario cannot be read") as err:
+        read_run(moved / "run.h5")
+    assert str(moved / "run.h5") in str(err.value)
 
 
 def test_checkpoints_resume_or_discard(tmp_path, sset, traces):
     first = _writer(tmp_path, sset)
-    first.prepare(resume=False)
+    first.open()
     first.save("with", 0, traces["with"][0])
     first.save("with", 2, traces["with"][2])
 
     again = _writer(tmp_path, sset)  # a new process of the same run
-    again.prepare(resume=True)
+    again.open(resume=True)
     assert again.done("with") == {0, 2}
     assert again.done("without") == set()
-    again.finish(("with",), complete=False)
-    run = read_run(tmp_path / "run.h5")
+    run = read_run(tmp_path / "run.h5")  # the index written by open() holds the checkpoints found
     _assert_same_trace(run.arms["with"][1], traces["with"][2])  # stored under s002, second in order
+    assert again.finish() is False  # incomplete: checkpoints kept for the next --resume
+    assert again.done("with") == {0, 2}
+    run = read_run(tmp_path / "run.h5")
+    _assert_same_trace(run.arms["with"][1], traces["with"][2])
     with h5py.File(tmp_path / "run.h5") as f:
         assert sorted(f["with"]) == ["s000", "s002"]
 
     fresh = _writer(tmp_path, sset)
-    fresh.prepare(resume=False)
+    fresh.open(overwrite=True)  # --overwrite discards the checkpoints and starts over
     assert fresh.done("with") == set()
     assert fresh.parts.is_dir()
+
+
+def test_leftover_checkpoints_need_resume_or_overwrite(tmp_path, sset, traces):
+    """A run over the checkpoints of an interrupted one neither reuses nor discards them silently."""
+    first = _writer(tmp_path, sset)
+    first.open()
+    first.save("without", 0, traces["without"][0])
+    before = (first.parts / "without" / "s000.h5").read_bytes()
+    index = (tmp_path / "run.h5").read_bytes()
+    for arms in (ARMS, ("with",)):
+        with pytest.raises(StoreError, match="checkpoints of an interrupted run") as err:
+            _writer(tmp_path, sset, arms=arms).open()
+        assert str(first.parts) in str(err.value) and "--resume" in str(err.value) and "--overwrite" in str(err.value)
+        assert (first.parts / "without" / "s000.h5").read_bytes() == before
+        assert (tmp_path / "run.h5").read_bytes() == index
+    resumed = _writer(tmp_path, sset)
+    resumed.open(resume=True)
+    assert resumed.done("without") == {0}
+    discarded = _writer(tmp_path, sset)
+    discarded.open(overwrite=True)
+    assert discarded.done("without") == set()
+    assert read_run(tmp_path / "run.h5").arms == {"without": [], "with": []}
+
+
+def test_open_refuses_a_complete_arm_without_overwrite(tmp_path, sset, traces):
+    writer = _writer(tmp_path, sset)
+    writer.open()
+    _save_all(writer, traces)
+    writer.finish()
+    before = (tmp_path / "run.h5").read_bytes()
+    for resume in (False, True):  # a complete file is not resumed over either
+        with pytest.raises(StoreError, match="already holds the arm"):
+            _writer(tmp_path, sset, arms=("with",)).open(resume=resume)
+        assert (tmp_path / "run.h5").read_bytes() == before
+        assert not writer.parts.exists()
+    other = _writer(tmp_path, sset, digest="e" * 64, arms=("with",))
+    with pytest.raises(StoreError, match="other scenarios or another config"):
+        other.open()
+    assert (tmp_path / "run.h5").read_bytes() == before
 
 
 @pytest.mark.parametrize("change", ["config", "scenarios"])
 def test_checkpoints_of_another_run_refuse_resume(tmp_path, sset, traces, change):
     writer = _writer(tmp_path, sset)
-    writer.prepare(resume=False)
+    writer.open()
     writer.save("without", 0, traces["without"][0])
     other = (_writer(tmp_path, sset, config=with_overrides(Config(), "limits", force_safe=100.0)) if change == "config"
              else _writer(tmp_path, sset, digest="e" * 64))
     with pytest.raises(StoreError, match="checkpoints of another run") as err:
-        other.prepare(resume=True)
+        other.open(resume=True)
     assert str(other.parts) in str(err.value)
     assert writer.done("without") == {0}  # the refused resume left the checkpoints alone
-    other.prepare(resume=False)  # without --resume the old checkpoints are discarded
+    other.open(overwrite=True)  # with --overwrite (no --resume) the old checkpoints are discarded
     assert other.done("without") == set()
 
 
 def test_finish_incomplete_keeps_parts(tmp_path, sset, traces):
     writer = _writer(tmp_path, sset)
-    writer.prepare(resume=False)
+    writer.open()
     writer.save("without", 0, traces["without"][0])
-    writer.finish(("without", "with"), complete=False)
+    assert writer.finish() is False
     assert writer.done("without") == {0}
     run = read_run(tmp_path / "run.h5")
     assert not run.complete
@@ -231,60 +354,104 @@ def test_finish_incomplete_keeps_parts(tmp_path, sset, traces):
 
 
 def test_finish_keeps_compatible_arm_only(tmp_path, sset, traces):
-    writer = _writer(tmp_path, sset)
-    writer.prepare(resume=False)
-    for i, trace in enumerate(traces["without"]):
-        writer.save("without", i, trace)
-    writer.finish(("without",))
+    writer = _writer(tmp_path, sset, arms=("without",))
+    writer.open()
+    _save_all(writer, traces)
+    assert writer.finish() is True
 
-    same = _writer(tmp_path, sset)  # the other arm of the same run
-    same.prepare(resume=False)
-    for i, trace in enumerate(traces["with"]):
-        same.save("with", i, trace)
-    same.finish(("with",))
+    same = _writer(tmp_path, sset, arms=("with",))  # the other arm of the same run
+    same.open()
+    assert same.kept == ("without",)
+    _save_all(same, traces)
+    assert same.finish() is True
     run = read_run(tmp_path / "run.h5")
     assert sorted(run.arms) == ["with", "without"] and run.complete
     for got, want in zip(run.arms["without"], traces["without"]):
         _assert_same_trace(got, want)
 
-    other = _writer(tmp_path, sset, config=with_overrides(Config(), "limits", force_safe=100.0))
-    other.prepare(resume=False)
-    for i, trace in enumerate(traces["with"]):
-        other.save("with", i, trace)
-    other.finish(("with",))
+    other = _writer(tmp_path, sset, config=with_overrides(Config(), "limits", force_safe=100.0), arms=("with",))
+    other.open(overwrite=True)
+    assert other.kept == ()
+    _save_all(other, traces)
+    other.finish()
     assert sorted(read_run(tmp_path / "run.h5").arms) == ["with"]  # arms of another config are dropped
+
+
+def test_kept_arm_is_readable_while_the_other_runs(tmp_path, sset, traces):
+    """Adding an arm to a file: mid-run, the index links the kept arm too, so the file keeps both."""
+    writer = _writer(tmp_path, sset, arms=("without",))
+    writer.open()
+    _save_all(writer, traces)
+    writer.finish()
+    same = _writer(tmp_path, sset, arms=("with",))
+    same.open()
+    same.save("with", 1, traces["with"][1])
+    run = read_run(tmp_path / "run.h5")
+    assert not run.complete
+    assert len(run.arms["without"]) == 3 and run.indices["with"] == [1]
+    for got, want in zip(run.arms["without"], traces["without"]):
+        _assert_same_trace(got, want)
 
 
 def test_finish_is_incomplete_while_a_kept_arm_is_partial(tmp_path, sset, traces):
     """An interrupted two-arm run finished for one arm only is still incomplete (the other arm is partial)."""
     writer = _writer(tmp_path, sset)
-    writer.prepare(resume=False)
+    writer.open()
     writer.save("without", 0, traces["without"][0])
-    writer.finish(("without", "with"), complete=False)
+    assert writer.finish() is False
 
-    resumed = _writer(tmp_path, sset)
-    resumed.prepare(resume=True)
-    for i, trace in enumerate(traces["with"]):
-        resumed.save("with", i, trace)
-    resumed.finish(("with",))
+    resumed = _writer(tmp_path, sset, arms=("with",))
+    resumed.open(resume=True)
+    _save_all(resumed, traces)
+    assert resumed.finish() is False
     run = read_run(tmp_path / "run.h5")
     assert len(run.arms["with"]) == 3 and len(run.arms["without"]) == 1
     assert not run.complete
     assert resumed.parts.is_dir()
 
 
+def test_resume_one_arm_then_the_other(tmp_path, sset, traces):
+    """An interrupted two-arm run resumed with --with-constraints, interrupted again, then --without-constraints:
+    each resume keeps the other arm's scenarios, and the last one completes the file."""
+    first = _writer(tmp_path, sset)
+    first.open()
+    first.save("without", 0, traces["without"][0])
+    first.save("with", 0, traces["with"][0])
+    with_only = _writer(tmp_path, sset, arms=("with",))
+    with_only.open(resume=True)
+    with_only.save("with", 1, traces["with"][1])
+    without_only = _writer(tmp_path, sset, arms=("without",))
+    without_only.open(resume=True)
+    assert without_only.kept == ("with",)
+    run = read_run(tmp_path / "run.h5")
+    assert run.indices == {"with": [0, 1], "without": [0]}
+    for i in (1, 2):
+        without_only.save("without", i, traces["without"][i])
+    assert without_only.finish() is False  # the with arm still lacks s002
+    last = _writer(tmp_path, sset)
+    last.open(resume=True)
+    assert last.done("with") == {0, 1} and last.done("without") == {0, 1, 2}
+    last.save("with", 2, traces["with"][2])
+    assert last.finish() is True
+    run = read_run(tmp_path / "run.h5")
+    for arm in ARMS:
+        for got, want in zip(run.arms[arm], traces[arm], strict=True):
+            _assert_same_trace(got, want)
+
+
 def test_read_run_orders_scenarios_by_index_past_999(tmp_path, rng):
     """Group names s999, s1000 sort wrongly as text; the traces must follow the scenario index."""
     n = 1002
     sset = ScenarioSet([Scenario(np.zeros(6), np.ones(3)) for _ in range(n)], seed=0, tries=n)
-    writer = _writer(tmp_path, sset)
-    writer.prepare(resume=False)
+    writer = _writer(tmp_path, sset, arms=("with",))
+    writer.open()
     indices = [9, 10, 100, 999, 1000, 1001]
     for index in indices:
         trace = _trace(rng, samples=2, n_obstacles=0)
         trace.arrays["t"][:] = index
         writer.save("with", index, trace)
-    writer.finish(("with",), complete=False)
+    assert [int(t.t[0]) for t in read_run(tmp_path / "run.h5").arms["with"]] == indices  # the index file
+    assert writer.finish() is False
     run = read_run(tmp_path / "run.h5")
     assert [int(t.t[0]) for t in run.arms["with"]] == indices
     with h5py.File(tmp_path / "run.h5") as f:
@@ -293,11 +460,9 @@ def test_read_run_orders_scenarios_by_index_past_999(tmp_path, rng):
 
 def test_read_run_selected_arms(tmp_path, sset, traces):
     writer = _writer(tmp_path, sset)
-    writer.prepare(resume=False)
-    for arm in traces:
-        for i, trace in enumerate(traces[arm]):
-            writer.save(arm, i, trace)
-    writer.finish(("without", "with"))
+    writer.open()
+    _save_all(writer, traces)
+    writer.finish()
     assert list(read_run(tmp_path / "run.h5", arms=("with",)).arms) == ["with"]
 
 
@@ -324,10 +489,11 @@ def test_not_hdf5(tmp_path):
 def test_wrong_kind(tmp_path, sset, traces):
     scen = tmp_path / "scenarios.h5"
     write_scenarios(scen, sset, Config())
-    writer = _writer(tmp_path, sset)
-    writer.prepare(resume=False)
+    writer = _writer(tmp_path, sset, arms=("with",))
+    writer.open()
     writer.save("with", 0, traces["with"][0])
-    run = writer.finish(("with",), complete=False)
+    assert writer.finish() is False
+    run = writer.out
     bare = tmp_path / "bare.h5"
     with h5py.File(bare, "w") as f:
         f["x"] = 1
@@ -353,6 +519,25 @@ def test_scenarios_file_without_config(tmp_path, sset):
     with pytest.raises(StoreError, match="no 'config' dataset") as err:
         read_scenarios(path)
     assert str(path) in str(err.value)
+
+
+def test_damaged_file_is_a_store_error(tmp_path, sset, traces):
+    """A file whose header opens but whose compressed data is overwritten fails on reading, as a StoreError."""
+    writer = _writer(tmp_path, sset)
+    writer.open()
+    big = [_trace(np.random.default_rng(1), samples=4000, n_obstacles=1) for _ in range(3)]
+    _save_all(writer, {"without": big, "with": big})
+    writer.finish()
+    data = bytearray((tmp_path / "run.h5").read_bytes())
+    middle = len(data) // 2
+    data[middle:middle + 8192] = b"\xff" * 8192
+    damaged = tmp_path / "damaged.h5"
+    damaged.write_bytes(bytes(data))
+    # Where the damage lands decides which read fails (a chunk's data or an object header): either way,
+    # a StoreError naming the file, never a raw h5py OSError or KeyError.
+    with pytest.raises(StoreError, match="damaged HDF5 file|a scenario cannot be read") as err:
+        read_run(damaged)
+    assert str(damaged) in str(err.value)
 
 
 # ----------------------------------------------------------------------------- atomic writes

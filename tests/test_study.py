@@ -7,7 +7,7 @@ import pytest
 
 from safeqp_cli.config import load_config
 from safeqp_cli.scenarios import explicit_scenarios
-from safeqp_cli.store import RunWriter, read_run, write_scenarios
+from safeqp_cli.store import RunWriter, StoreError, read_run, write_scenarios
 from safeqp_cli.study import run_arms
 from safeqp_cli.trace import FIELD_NAMES
 
@@ -30,9 +30,10 @@ def study(tmp_path_factory, write_config, wire_scenarios):
     return config, sset, digest
 
 
-def _run(folder, study, workers=1, resume=False, on_done=None):
+def _run(folder, study, workers=1, resume=False, overwrite=False, on_done=None):
     config, sset, digest = study
-    writer = RunWriter(folder / "run.h5", sset, digest, config)
+    writer = RunWriter(folder / "run.h5", sset, digest, config, ARMS)
+    writer.open(resume=resume, overwrite=overwrite)
     todo = run_arms(config, sset, ARMS, writer, workers=workers, resume=resume, on_done=on_done)
     return writer, todo
 
@@ -43,13 +44,14 @@ def serial_run(tmp_path_factory, study):
     folder = tmp_path_factory.mktemp("serial")
     calls = []
     writer, todo = _run(folder, study, on_done=lambda arm, i, trace: calls.append((arm, i, trace)))
-    writer.finish(ARMS)
+    assert writer.finish() is True
     return writer.out, todo, calls
 
 
 def test_run_arms_simulates_every_scenario_in_every_arm(serial_run, study):
     path, todo, calls = serial_run
-    expected = [(arm, i) for arm in ARMS for i in range(3)]
+    # Scenario by scenario, both arms of each together: an interrupted run holds comparable arms.
+    expected = [(arm, i) for i in range(3) for arm in ARMS]
     assert todo == expected
     assert [(arm, i) for arm, i, _ in calls] == expected
     assert all(trace is not None for *_, trace in calls)
@@ -67,7 +69,7 @@ def test_run_arms_simulates_every_scenario_in_every_arm(serial_run, study):
 def test_two_workers_give_bitwise_identical_traces(tmp_path, serial_run, study, h5_dump, assert_same_datasets):
     path, _, calls = serial_run
     writer, todo = _run(tmp_path, study, workers=2)
-    writer.finish(ARMS)
+    assert writer.finish() is True
     serial, parallel = read_run(path), read_run(writer.out)
     for arm in ARMS:
         for i, (a, b) in enumerate(zip(serial.arms[arm], parallel.arms[arm], strict=True)):
@@ -88,16 +90,23 @@ def test_resume_skips_checkpointed_scenarios(tmp_path, serial_run, study, h5_dum
 
     with pytest.raises(Interrupt):
         _run(tmp_path, study, on_done=stop_after_three)
-    writer = RunWriter(tmp_path / "run.h5", study[1], study[2], study[0])
-    assert writer.done("without") == {0, 1, 2} and writer.done("with") == set()
-    writer.finish(ARMS, complete=False)  # what the command line does on Ctrl-C
+    writer = RunWriter(tmp_path / "run.h5", study[1], study[2], study[0], ARMS)
+    assert writer.done("without") == {0, 1} and writer.done("with") == {0}
+    # Nothing is left to do on an interruption: the run file already holds the finished scenarios.
+    partial = read_run(writer.out)
+    assert not partial.complete and partial.indices == {"without": [0, 1], "with": [0]}
+    full = read_run(path)
+    for arm, i in saved:
+        got = partial.arms[arm][partial.indices[arm].index(i)]
+        assert got.q.tobytes() == full.arms[arm][i].q.tobytes(), (arm, i)
 
     calls = []
     writer, todo = _run(tmp_path, study, resume=True, on_done=lambda arm, i, trace: calls.append((arm, i, trace)))
-    assert todo == [("with", 0), ("with", 1), ("with", 2)]
-    assert [(arm, i, trace is None) for arm, i, trace in calls] == (
-        [("without", i, True) for i in range(3)] + [("with", i, False) for i in range(3)])
-    writer.finish(ARMS)
+    assert todo == [("with", 1), ("without", 2), ("with", 2)]
+    assert [(arm, i, trace is None) for arm, i, trace in calls] == [
+        ("without", 0, True), ("with", 0, True), ("without", 1, True),
+        ("with", 1, False), ("without", 2, False), ("with", 2, False)]
+    assert writer.finish() is True
     resumed = read_run(writer.out)
     assert resumed.complete and not writer.parts.exists()
 
@@ -113,6 +122,9 @@ def test_resume_skips_checkpointed_scenarios(tmp_path, serial_run, study, h5_dum
 
 def test_without_resume_everything_is_simulated_again(tmp_path, study):
     writer, _ = _run(tmp_path, study)
+    with pytest.raises(StoreError, match="checkpoints of an interrupted run"):  # neither --resume nor --overwrite
+        _run(tmp_path, study)
+    assert writer.done("without") == {0, 1, 2}
     calls = []
-    writer, todo = _run(tmp_path, study, resume=False, on_done=lambda arm, i, trace: calls.append(trace))
+    writer, todo = _run(tmp_path, study, overwrite=True, on_done=lambda arm, i, trace: calls.append(trace))
     assert len(todo) == 6 and all(trace is not None for trace in calls)

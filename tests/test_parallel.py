@@ -1,0 +1,94 @@
+"""parallel.py: local worker pools and the Dask executor give the results of one process, bit for bit."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from safeqp_cli.config import Config, with_overrides
+from safeqp_cli.parallel import Executor, map_tasks
+from safeqp_cli.scenarios import evaluate_try, search_scenarios
+from safeqp_cli.study import simulate_task
+from safeqp_cli.trace import FIELD_NAMES
+
+distributed = pytest.importorskip("dask.distributed", reason="the cluster extra (dask[distributed]) is not installed")
+
+#: A cheap search: 0.2 s tries whose success test accepts about half of them.
+RELAXED = {"success_tolerance": 10.0, "success_velocity": 10.0, "count": 3, "seed": 11}
+
+
+def _relaxed_config() -> Config:
+    config = with_overrides(Config(), "simulation", duration=0.2)
+    return with_overrides(config, "scenarios", **RELAXED)
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """A two-process Dask cluster on this machine."""
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as c:
+        yield c
+
+
+def _same_tries(a, b) -> None:
+    assert [r.index for r in a] == [r.index for r in b]
+    for x, y in zip(a, b):
+        assert x.accepted == y.accepted
+        if x.accepted:
+            assert x.scenario.q0.tobytes() == y.scenario.q0.tobytes()
+            assert x.scenario.obstacles.tobytes() == y.scenario.obstacles.tobytes()
+            assert (x.contact_time, x.contact_link, x.contact_s) == (y.contact_time, y.contact_link, y.contact_s)
+
+
+def test_local_pool_keeps_order_and_results():
+    """Two spawned workers yield the tries in order with the results of one process."""
+    config = _relaxed_config()
+    _same_tries(list(map_tasks(evaluate_try, config, range(8), 2)), list(map_tasks(evaluate_try, config, range(8), 1)))
+
+
+def test_dask_search_equals_local_search(cluster):
+    """The scenario search on a Dask cluster accepts the same tries as a local one."""
+    config = _relaxed_config()
+    on_dask = search_scenarios(config, workers=Executor("dask", scheduler=cluster.scheduler_address))
+    local = search_scenarios(config, workers=1)
+    assert on_dask.tries == local.tries and on_dask.accepted == local.accepted == RELAXED["count"]
+    for a, b in zip(on_dask.scenarios, local.scenarios):
+        assert a.q0.tobytes() == b.q0.tobytes() and a.obstacles.tobytes() == b.obstacles.tobytes()
+
+
+def test_dask_runs_equal_local_runs(cluster):
+    """Per-scenario simulations sent to Dask (with the scenarios scattered once) match local ones bitwise."""
+    config = _relaxed_config()
+    scenarios = search_scenarios(config, workers=1).scenarios
+    items = [(arm, i) for i in range(len(scenarios)) for arm in ("without", "with")]
+    executor = Executor("dask", scheduler=cluster.scheduler_address)
+    remote = list(map_tasks(simulate_task, config, items, executor, context=scenarios))
+    local = list(map_tasks(simulate_task, config, items, 1, context=scenarios))
+    for (arm_r, i_r, trace_r), (arm_l, i_l, trace_l) in zip(remote, local):
+        assert (arm_r, i_r) == (arm_l, i_l)
+        for name in FIELD_NAMES:
+            assert trace_r.arrays[name].tobytes() == trace_l.arrays[name].tobytes(), name
+
+
+def test_dask_executor_needs_a_scheduler():
+    with pytest.raises(ValueError, match="scheduler"):
+        list(map_tasks(evaluate_try, Config(), range(1), Executor("dask")))
+
+
+def test_cli_find_scenarios_on_dask(cluster, tmp_path, h5_dump, assert_same_datasets):
+    """`find-scenarios --executor dask --scheduler ADDRESS` writes the file a local search writes."""
+    import yaml
+    from typer.testing import CliRunner
+
+    from safeqp_cli.cli import app
+
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(yaml.safe_dump({"simulation": {"duration": 0.2}, "scenarios": RELAXED}))
+    runner = CliRunner()
+    remote = runner.invoke(app, ["find-scenarios", str(cfg), "--out", str(tmp_path / "d.h5"),
+                                 "--executor", "dask", "--scheduler", cluster.scheduler_address])
+    local = runner.invoke(app, ["find-scenarios", str(cfg), "--out", str(tmp_path / "l.h5"), "--workers", "1"])
+    assert remote.exit_code == 0, remote.output
+    assert local.exit_code == 0, local.output
+    assert_same_datasets(h5_dump(tmp_path / "d.h5")[0], h5_dump(tmp_path / "l.h5")[0])
+    bad = runner.invoke(app, ["find-scenarios", str(cfg), "--out", str(tmp_path / "x.h5"), "--executor", "dask"])
+    assert bad.exit_code == 2 and "--scheduler" in bad.output
