@@ -10,6 +10,7 @@ this is several times faster than numpy calls on arrays of six elements.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -17,8 +18,8 @@ import numpy as np
 ZERO_DISTANCE = 1e-12
 
 
-def nearest_on_segment(a, b, o, lower: float, upper: float) -> tuple[float, float]:
-    """(s, distance) of the point of a + s (b - a), s in [lower, upper], nearest to o.
+def nearest_on_segment(a, b, o, lower: float, upper: float) -> tuple[float, float, tuple[float, float, float]]:
+    """(s, distance, o - p(s)) of the point p(s) = a + s (b - a), s in [lower, upper], nearest to o.
 
     The squared distance is convex in s, so the constrained minimum is the
     projection onto the line clamped to the interval (s = lower on a zero-length link).
@@ -29,7 +30,7 @@ def nearest_on_segment(a, b, o, lower: float, upper: float) -> tuple[float, floa
     s = (rx * ex + ry * ey + rz * ez) / length2 if length2 > 0.0 else lower
     s = lower if s < lower else (upper if s > upper else s)
     dx, dy, dz = rx - s * ex, ry - s * ey, rz - s * ez
-    return s, math.sqrt(dx * dx + dy * dy + dz * dz)
+    return s, math.sqrt(dx * dx + dy * dy + dz * dz), (dx, dy, dz)
 
 
 def _approach_interval(f0: float, f1: float) -> tuple[float, float] | None:
@@ -60,9 +61,8 @@ def points_at(points: np.ndarray, s: np.ndarray) -> np.ndarray:
 def closest_points(points: np.ndarray, obstacle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Closest point of each whole link to ``obstacle``: (s (L,), distance (L,) [m])."""
     pts, o = points.tolist(), obstacle.tolist()
-    nearest = [nearest_on_segment(pts[i], pts[i + 1], o, 0.0, 1.0) for i in range(len(pts) - 1)]
-    s, dist = zip(*nearest)
-    return np.array(s), np.array(dist)
+    nearest = np.array([nearest_on_segment(pts[i], pts[i + 1], o, 0.0, 1.0)[:2] for i in range(len(pts) - 1)])
+    return nearest[:, 0], nearest[:, 1]
 
 
 def approaching_intervals(
@@ -85,16 +85,21 @@ def approaching_intervals(
     return lower, upper, np.array([iv is not None for iv in intervals])
 
 
-def approaching_point(
-    points: np.ndarray, velocities: np.ndarray, obstacle: np.ndarray
-) -> tuple[int, float, float] | None:
+class Approach(NamedTuple):
+    """The approaching point of one obstacle: on ``link`` (0-based) at ``s``, ``distance`` [m]
+    from the obstacle in the unit ``direction`` toward it (world, (3,))."""
+
+    link: int
+    s: float
+    distance: float
+    direction: np.ndarray
+
+
+def approaching_point(points: np.ndarray, velocities: np.ndarray, obstacle: np.ndarray) -> Approach | None:
     """The approaching point for one obstacle (paper Fig. 1).
 
     It is the point closest to the obstacle among the parts of the links that
-    move toward it.
-
-    Returns:
-        (link index 0-based, s, distance [m]), or None when no point approaches.
+    move toward it. Returns None when no point approaches.
     """
     pts, o = points.tolist(), obstacle.tolist()
     rates = _approach_rates(pts, velocities.tolist(), o)
@@ -104,11 +109,14 @@ def approaching_point(
         interval = _approach_interval(rates[i], rates[i + 1])
         if interval is None:
             continue
-        s, distance = nearest_on_segment(pts[i], pts[i + 1], o, *interval)
+        s, distance, offset = nearest_on_segment(pts[i], pts[i + 1], o, *interval)
         # A point at the obstacle itself has no direction toward it.
         if ZERO_DISTANCE < distance < best_distance:
-            best, best_distance = (i, s, distance), distance
-    return best
+            best, best_distance = (i, s, offset), distance
+    if best is None:
+        return None
+    link, s, offset = best
+    return Approach(link, s, best_distance, np.array(offset) / best_distance)
 
 
 def point_jacobian(jacobians: np.ndarray, link: int, s: float) -> np.ndarray:

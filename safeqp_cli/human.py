@@ -58,24 +58,20 @@ def find_contacts(state: RobotState, obstacles: np.ndarray, radius: float) -> Co
     nv = len(state.dq)
     pts = state.points.tolist()
     n_links = len(pts) - 1
-    nearest = [
-        [nearest_on_segment(pts[i], pts[i + 1], o, 0.0, 1.0) for i in range(n_links)] for o in obstacles.tolist()
-    ]
-    s_map = np.array([[s for s, _ in row] for row in nearest]).reshape(len(obstacles), n_links)
-    distance_map = np.array([[d for _, d in row] for row in nearest]).reshape(len(obstacles), n_links)
-    found = [(k, i) for k, row in enumerate(nearest) for i, (_, d) in enumerate(row) if d < radius]
-    obs_idx = np.array([k for k, _ in found], dtype=int)
-    link_idx = np.array([i for _, i in found], dtype=int)
-    s = s_map[obs_idx, link_idx]
-    distance = distance_map[obs_idx, link_idx]
+    nearest = [[nearest_on_segment(pts[i], pts[i + 1], o, 0.0, 1.0) for i in range(n_links)] for o in obstacles.tolist()]
+    maps = np.array([[(n[0], n[1]) for n in row] for row in nearest]).reshape(len(obstacles), n_links, 2)
+    s_map, distance_map = maps[..., 0], maps[..., 1]
+    found = [(k, i, n) for k, row in enumerate(nearest) for i, n in enumerate(row) if n[1] < radius]
+    obs_idx = np.array([k for k, _, _ in found], dtype=int)
+    link_idx = np.array([i for _, i, _ in found], dtype=int)
+    s = np.array([n[0] for _, _, n in found])
+    distance = np.array([n[1] for _, _, n in found])
     normal = np.zeros((len(found), 3))
     jacobian = np.empty((len(found), 3, nv))
-    for c, (k, link) in enumerate(found):
-        start = state.points[link]
-        point = start + s[c] * (state.points[link + 1] - start)
-        if distance[c] > ZERO_DISTANCE:
-            normal[c] = (point - obstacles[k]) / distance[c]
-        jacobian[c] = point_jacobian(state.point_jacobians, link, s[c])
+    for c, (_, link, (s_c, d_c, offset)) in enumerate(found):
+        if d_c > ZERO_DISTANCE:
+            normal[c] = -np.array(offset) / d_c  # offset = o - c; the normal points from o to c
+        jacobian[c] = point_jacobian(state.point_jacobians, link, s_c)
     return Contacts(distance_map, s_map, obs_idx, link_idx, s, distance, normal, jacobian)
 
 

@@ -10,7 +10,9 @@ run file is assembled from them.
 from __future__ import annotations
 
 import datetime as _dt
+import functools
 import hashlib
+import io
 import importlib.metadata as _md
 import os
 import shutil
@@ -44,8 +46,9 @@ def _version(package: str) -> str:
         return "unknown"
 
 
-def provenance() -> dict[str, str]:
-    """What made a file: package and library versions, git commit and dirtiness, time."""
+@functools.lru_cache(maxsize=1)
+def _build_info() -> tuple[tuple[str, str], ...]:
+    # What made this process's files does not change while it runs: ask git once.
     root = Path(__file__).resolve().parent.parent
     commit, dirty = "unknown", "unknown"
     try:
@@ -59,16 +62,22 @@ def provenance() -> dict[str, str]:
         dirty = "true" if status.strip() else "false"
     except (OSError, subprocess.SubprocessError):
         pass
-    return {
-        "safeqp_version": _version("safeqp"),
-        "git_commit": commit,
-        "git_dirty": dirty,
-        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-        "pinocchio_version": _version("pin"),
-        "clarabel_version": _version("clarabel"),
-        "numpy_version": _version("numpy"),
-        "h5py_version": _version("h5py"),
-    }
+    return (
+        ("safeqp_version", _version("safeqp")),
+        ("git_commit", commit),
+        ("git_dirty", dirty),
+        ("pinocchio_version", _version("pin")),
+        ("clarabel_version", _version("clarabel")),
+        ("numpy_version", _version("numpy")),
+        ("h5py_version", _version("h5py")),
+    )
+
+
+def provenance() -> dict[str, str]:
+    """What made a file: package and library versions, git commit and dirtiness, time."""
+    info = dict(_build_info())
+    info["created"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+    return info
 
 
 @contextmanager
@@ -194,6 +203,18 @@ def _write_trace(g: h5py.Group, trace: Trace) -> None:
         ds = g.create_dataset(name, data=values, chunks=chunks, **opts)
         ds.attrs["unit"] = FIELD_UNITS[name]
     g.attrs.update(goal_reached=bool(trace.goal_reached), status=trace.status, message=trace.message)
+
+
+def encode_trace(trace: Trace) -> bytes:
+    """One scenario's checkpoint file (group ``trace``, compressed) as bytes.
+
+    Workers encode their traces, so the compression runs in parallel and the single
+    writer of the run only puts bytes on disk.
+    """
+    buffer = io.BytesIO()
+    with h5py.File(buffer, "w") as f:
+        _write_trace(f.create_group("trace"), trace)
+    return buffer.getvalue()
 
 
 def _read_trace(g: h5py.Group) -> Trace:
@@ -369,11 +390,19 @@ class RunWriter:
 
     def save(self, arm: str, index: int, trace: Trace) -> None:
         """Checkpoint one finished scenario and update the index file."""
+        self.save_encoded(arm, index, encode_trace(trace))
+
+    def save_encoded(self, arm: str, index: int, blob: bytes) -> None:
+        """Checkpoint one finished scenario given as ``encode_trace`` bytes; update the index file."""
         path = self._part(arm, index)
         path.parent.mkdir(parents=True, exist_ok=True)
-        with atomic_h5(path) as f:
-            f.attrs["signature"] = self.signature
-            _write_trace(f.create_group("trace"), trace)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        try:
+            tmp.write_bytes(blob)
+            os.replace(tmp, path)
+        finally:
+            if tmp.exists():
+                tmp.unlink()
         self._write_index()
 
     def sync(self) -> None:

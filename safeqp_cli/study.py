@@ -6,6 +6,7 @@ scenarios, hands them here with a ``store.RunWriter``, and reports progress.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Callable
 
 from .config import Config
@@ -13,17 +14,35 @@ from .parallel import Executor, map_tasks
 from .robot import RobotModel
 from .scenarios import Scenario, ScenarioSet
 from .simulation import simulate
-from .store import RunWriter
-from .trace import Trace
+from .store import RunWriter, encode_trace
 
 #: Arm name -> with_constraints flag.
 ARM_CONSTRAINTS = {"without": False, "with": True}
 
 
+@dataclass(frozen=True)
+class Outcome:
+    """How one simulated scenario ended (the trace itself goes to the checkpoint)."""
+
+    status: str
+    message: str
+    goal_reached: bool
+
+
 def simulate_task(config: Config, robot: RobotModel, scenarios: list[Scenario], item: tuple[str, int]):
-    """Task of ``parallel.map_tasks``: simulate scenario ``item[1]`` in arm ``item[0]``."""
+    """Task of ``parallel.map_tasks``: simulate scenario ``item[1]`` in arm ``item[0]``.
+
+    Returns (arm, index, trace); see ``encoded_simulate_task`` for the form the
+    study sends back from workers.
+    """
     arm, index = item
     return arm, index, simulate(config, scenarios[index], ARM_CONSTRAINTS[arm], robot=robot)
+
+
+def encoded_simulate_task(config: Config, robot: RobotModel, scenarios: list[Scenario], item: tuple[str, int]):
+    """``simulate_task`` returning (arm, index, Outcome, checkpoint bytes): the worker compresses."""
+    arm, index, trace = simulate_task(config, robot, scenarios, item)
+    return arm, index, Outcome(trace.status, trace.message, trace.goal_reached), encode_trace(trace)
 
 
 def run_arms(
@@ -33,7 +52,7 @@ def run_arms(
     writer: RunWriter,
     workers: int | Executor = 1,
     resume: bool = False,
-    on_done: Callable[[str, int, Trace | None], None] | None = None,
+    on_done: Callable[[str, int, Outcome | None], None] | None = None,
 ) -> list[tuple[str, int]]:
     """Simulate every scenario of ``scenario_set`` in each arm and checkpoint it with ``writer``.
 
@@ -52,8 +71,9 @@ def run_arms(
                     on_done(arm, index, None)
             else:
                 todo.append((arm, index))
-    for arm, index, trace in map_tasks(simulate_task, config, todo, workers, context=scenario_set.scenarios):
-        writer.save(arm, index, trace)
+    tasks = map_tasks(encoded_simulate_task, config, todo, workers, context=scenario_set.scenarios)
+    for arm, index, outcome, blob in tasks:
+        writer.save_encoded(arm, index, blob)
         if on_done is not None:
-            on_done(arm, index, trace)
+            on_done(arm, index, outcome)
     return todo

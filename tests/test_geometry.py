@@ -135,7 +135,8 @@ def test_approaching_point_matches_dense_sampling(robot, data, rng, random_state
             assert sampled == np.inf, f"case {case}: closed form found no approaching point, sampling did"
             continue
         found_cases += 1
-        link, s, distance = result
+        link, s, distance, direction = result
+        np.testing.assert_allclose(direction, (obstacle - points_at(state.points[link : link + 2], np.array([s]))[0]) / distance, atol=ROUND_TOL)
         assert 0 <= link < robot.n_links and 0.0 <= s <= 1.0
         point = points_at(state.points[link : link + 2], np.array([s]))[0]
         velocity = state.point_velocities[link] + s * (state.point_velocities[link + 1] - state.point_velocities[link])

@@ -11,6 +11,7 @@ from safeqp_cli.human import find_contacts, human_reaction
 from safeqp_cli.robot import compute_state
 
 HUMAN = HumanConfig()
+SUM_TOL = 1e-12  # tau_e sums J^T F terms of order 1e2 N m: rounding relative to the largest component
 K_H = 30000.0  # k_h = 30 N/mm [N/m]
 R_PHI = 0.01  # contact radius [m]
 D_PHI = 0.1  # contact damping [N s/m]
@@ -112,4 +113,4 @@ def test_random_contacts_follow_eq32(robot, data, rng, random_state):
             force = (K_H * (R_PHI - d) + D_PHI * max(v, 0.0)) * u_oc
             np.testing.assert_allclose(forces[n], force, rtol=1e-12, atol=1e-12)
             expected_tau += contacts.jacobian[n].T @ force
-        np.testing.assert_allclose(tau_e, expected_tau, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(tau_e, expected_tau, rtol=0, atol=SUM_TOL * np.abs(expected_tau).max())

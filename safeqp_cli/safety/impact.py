@@ -32,7 +32,10 @@ from .rows import ConstraintRows, Formulation
 
 def energy_limit(distance: float | np.ndarray, limits: LimitsConfig) -> float | np.ndarray:
     """E_lim(d) [J] (eq. 14): E_safe up to d_safe, then growing by kappa_E per metre."""
-    excess = np.maximum(np.asarray(distance, dtype=float) - limits.distance_safe, 0.0)
+    if isinstance(distance, float):  # the per-step case: plain float arithmetic
+        excess = max(distance - limits.distance_safe, 0.0)
+    else:
+        excess = np.maximum(np.asarray(distance, dtype=float) - limits.distance_safe, 0.0)
     return limits.energy_safe + limits.energy_slope * excess
 
 
@@ -99,9 +102,7 @@ def impact_energy_rows(
         found = approaching_point(state.points, state.point_velocities, obstacle)
         if found is None:
             continue
-        link, s, distance = found
-        start = state.points[link]
-        u = (obstacle - (start + s * (state.points[link + 1] - start))) / distance
+        link, s, distance, u = found
         j_ap = u @ point_jacobian(state.point_jacobians, link, s)
         minv_jt = state.mass_matrix_inv @ j_ap
         inv_mass = float(j_ap @ minv_jt)
