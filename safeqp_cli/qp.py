@@ -190,6 +190,13 @@ class QPSolver:
         self.cfg = cfg
         self._workspace = _WORKSPACES[cfg.name](cfg)
 
+    def solve_torque(self, tau_star: np.ndarray, regularization: float, rows: ConstraintRows):
+        """``solve(torque_qp(tau_star, regularization, rows))``, without building the QP when there
+        are no rows: tau*/(1 + eps), bitwise the closed form of ``solve``."""
+        if rows.count == 0:
+            return tau_star / (1.0 + regularization), QPStatus.SOLVED
+        return self.solve(torque_qp(tau_star, regularization, rows))
+
     def solve(self, qp: QuadraticProgram) -> tuple[np.ndarray, QPStatus]:
         """Minimiser of ``qp`` and its status; the closed form when no row binds it.
 

@@ -19,7 +19,7 @@ import numpy as np
 from .config import Config
 from .controller import ImpedanceTask, fallback_torque, task_torque
 from .human import find_contacts, human_reaction
-from .qp import QPSolver, acceleration_qp, torque_qp
+from .qp import QPSolver, acceleration_qp
 from .robot import RobotModel, RobotState, compute_state, end_effector_position, load_robot
 from .safety import ConstraintRows, ContactDiagnostics, ImpactDiagnostics, contact_force_rows, impact_energy_rows
 from .scenarios import Scenario
@@ -127,7 +127,7 @@ def simulate(
         _, tau_star = task_torque(state, task, t, ctrl, limit)
         gamma = state.gamma
         if formulation == "torque":
-            tau_qp, status = solver.solve(torque_qp(tau_star, ctrl.regularization, rows))
+            tau_qp, status = solver.solve_torque(tau_star, ctrl.regularization, rows)
         else:
             offset = gamma - tau_e
             x, status = solver.solve(acceleration_qp(tau_star, ctrl.regularization, state.mass_matrix, offset, rows))

@@ -182,3 +182,18 @@ def test_clarabel_and_daqp_agree_on_recorded_qps(robot):
         assert s_c.usable and s_d.usable
         np.testing.assert_allclose(x_c, x_d, rtol=0, atol=SOLVER_AGREEMENT)
         np.testing.assert_allclose(x_c, trace.tau_qp[k], rtol=0, atol=SOLVER_AGREEMENT)
+
+
+def test_solve_torque_matches_solve_bitwise(rng):
+    """The no-row shortcut of QPSolver.solve_torque is bitwise the QP's closed form; with rows it is solve()."""
+    solver = QPSolver(SolverConfig())
+    for _ in range(20):
+        tau_star = rng.uniform(-320, 320, 6)
+        empty = ConstraintRows.empty(6, "torque")
+        fast, status = solver.solve_torque(tau_star, EPS, empty)
+        slow, _ = solver.solve(torque_qp(tau_star, EPS, empty))
+        assert status is QPStatus.SOLVED and fast.tobytes() == slow.tobytes()
+    row = ConstraintRows(np.eye(6)[:1], np.array([-10.0]), "torque")
+    a, _ = solver.solve_torque(np.zeros(6), EPS, row)
+    b, _ = QPSolver(SolverConfig()).solve(torque_qp(np.zeros(6), EPS, row))
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-9)
