@@ -18,12 +18,13 @@ import h5py
 import numpy as np
 import pytest
 import typer
-from typer.testing import CliRunner
 
 import safeqp_cli.study
 from safeqp_cli import cli
 from safeqp_cli.analysis import FIGURE_NAMES
 from safeqp_cli.cli import app
+
+from cli_helpers import assert_usage_error, invoke
 from safeqp_cli.config import Config, config_from_text, load_config
 from safeqp_cli.scenarios import Scenario, ScenarioSet
 from safeqp_cli.simulation import simulate
@@ -40,30 +41,8 @@ TABLE2_KEYS = {"scenarios_with_contact", "contact_seconds"} | TABLE1_KEYS
 STUDY_SEED = 5
 #: Relative tolerance of contact seconds recomputed from the run file (a sum of dt's).
 SECONDS_RTOL = 1e-12
-_ANSI = re.compile(r"\x1b\[[0-9;]*[A-Za-z]")
 
 
-def invoke(*args: str):
-    """Run ``safeqp ARGS`` with a wide terminal; the result's ``text`` is its output without colour codes.
-
-    The help is drawn for COLUMNS; the command line's own consoles were made at import and are widened
-    for the call, so that messages holding long tmp_path paths are not wrapped.
-    """
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(cli.console, "width", 1000)
-        mp.setattr(cli.out, "width", 1000)
-        result = CliRunner(env={"COLUMNS": "240", "NO_COLOR": "1"}).invoke(app, [str(a) for a in args])
-    result.text = _ANSI.sub("", result.output)
-    return result
-
-
-def assert_usage_error(result, *fragments: str) -> None:
-    """Exit code 2, a message holding every fragment, no traceback."""
-    assert result.exit_code == 2, result.text
-    assert isinstance(result.exception, SystemExit), result.exception
-    assert "Traceback" not in result.text
-    for fragment in fragments:
-        assert fragment in result.text, (fragment, result.text)
 
 
 @pytest.fixture(scope="module")

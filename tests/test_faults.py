@@ -25,7 +25,6 @@ import h5py
 import numpy as np
 import pytest
 import yaml
-from typer.testing import CliRunner
 
 import safeqp_cli
 import safeqp_cli.analysis
@@ -34,6 +33,8 @@ import safeqp_cli.simulation
 import safeqp_cli.study
 from safeqp_cli import cli, qp
 from safeqp_cli.cli import app
+
+from cli_helpers import assert_usage_error, invoke
 from safeqp_cli.config import DEFAULT_URDF, config_from_text, load_config
 from safeqp_cli.controller import fallback_torque
 from safeqp_cli.qp import QPStatus
@@ -41,7 +42,6 @@ from safeqp_cli.robot import compute_state, end_effector_position
 from safeqp_cli.store import read_run, read_scenarios
 
 ARMS = ("without", "with")
-_ANSI = re.compile(r"\x1b\[[0-9;]*[A-Za-z]")
 #: Start and goal of configs/quick.yaml, and its three obstacles (on links 6, 4 and 3 of the free motion).
 QUICK = yaml.safe_load((Path(__file__).resolve().parent.parent / "configs" / "quick.yaml").read_text())
 QUICK_EXPLICIT = QUICK["scenarios"]["explicit"]
@@ -49,23 +49,6 @@ QUICK_EXPLICIT = QUICK["scenarios"]["explicit"]
 TIMEOUT = 90.0
 
 
-def invoke(*args):
-    """``safeqp ARGS`` in this process, with wide consoles; ``result.text`` is the output without colours."""
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(cli.console, "width", 1000)
-        mp.setattr(cli.out, "width", 1000)
-        result = CliRunner(env={"COLUMNS": "240", "NO_COLOR": "1"}).invoke(app, [str(a) for a in args])
-    result.text = _ANSI.sub("", result.output)
-    return result
-
-
-def assert_usage_error(result, *fragments: str) -> None:
-    """Exit code 2, a message holding every fragment, no traceback."""
-    assert result.exit_code == 2, result.text
-    assert isinstance(result.exception, SystemExit), repr(result.exception)
-    assert "Traceback" not in result.text
-    for fragment in fragments:
-        assert fragment in result.text, (fragment, result.text)
 
 
 def listing(folder: Path) -> dict[str, bytes]:
