@@ -129,13 +129,13 @@ def bench_scaling(config: Config, tries: int = 64, repeats: int = 3) -> BenchRow
 def run_paper_study(config: Config, workers: int, folder: Path) -> dict[str, float]:
     """The whole study as ``make paper`` runs it (search, both arms, analysis); seconds per stage."""
     from .analysis import build_tables, make_figures
-    from .scenarios import search_scenarios
+    from .scenarios import explicit_scenarios, search_scenarios
     from .store import RunWriter, read_run, write_scenarios
     from .study import run_arms
 
     times = {}
     started = time.perf_counter()
-    sset = search_scenarios(config, workers=workers)
+    sset = explicit_scenarios(config) if config.scenarios.explicit else search_scenarios(config, workers=workers)
     digest = write_scenarios(folder / "scenarios.h5", sset, config)
     times["find-scenarios"] = time.perf_counter() - started
     mark = time.perf_counter()
@@ -157,7 +157,7 @@ def bench_study(config: Config, workers: int = 2) -> tuple[BenchRow, dict[str, f
     """Wall time of the whole paper study (one run: it takes about a minute)."""
     with tempfile.TemporaryDirectory(prefix="safeqp-bench-") as tmp:
         times = run_paper_study(config, workers, Path(tmp))
-    return _row(f"paper study, --workers {workers}", "s", [times["total"]], 60.0), times
+    return _row(f"whole study (find, run, analyze), --workers {workers}", "s", [times["total"]], 60.0), times
 
 
 def profile_step(config: Config, top: int = 15) -> str:

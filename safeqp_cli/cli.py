@@ -204,7 +204,7 @@ def find_scenarios_cmd(
                 try:
                     sset = search_scenarios(config, workers=jobs, on_try=on_try, resume_from=previous,
                                             on_checkpoint=lambda partial: write_scenarios(out_path, partial, config))
-                except RuntimeError as exc:
+                except (RuntimeError, ConfigError) as exc:
                     raise UsageError(f"{config_path}: {exc}") from None
                 except KeyboardInterrupt:
                     progress.stop()
@@ -287,7 +287,7 @@ def run_cmd(
                     soft_wrap=True,
                 )
                 raise typer.Exit(130) from None
-        complete = writer.finish()
+            complete = writer.finish()
     note = "" if complete else " (incomplete: an arm kept from the earlier file is partial)"
     out.print(f"{sset.accepted} scenarios x {len(arms)} arm(s) in {time.perf_counter() - started:.1f} s -> {out_path}{note}")
 

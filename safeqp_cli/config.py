@@ -143,6 +143,8 @@ class SimulationConfig(_Section):
         dt = info.data.get("dt")
         if dt is not None and duration < dt:
             raise ValueError(f"duration must be at least one time step dt = {dt}")
+        if dt is not None and abs(duration / dt - round(duration / dt)) > 1e-6:
+            raise ValueError(f"duration must be a whole number of time steps dt = {dt}")
         return duration
 
     @property

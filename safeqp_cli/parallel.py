@@ -81,11 +81,19 @@ def map_tasks(
         for item in items:
             yield fn(config, robot, context, item)
         return
-    for var in _BLAS_THREAD_VARS:
-        os.environ.setdefault(var, "1")
     ctx = mp.get_context("spawn")
     window = 4 * workers
-    pool = ctx.Pool(workers, initializer=_init_worker, initargs=(config.to_yaml(), context))
+    # Spawned workers read the environment when they start: pin their BLAS threads, not ours.
+    saved = {var: os.environ.get(var) for var in _BLAS_THREAD_VARS}
+    os.environ.update({var: "1" for var in _BLAS_THREAD_VARS})
+    try:
+        pool = ctx.Pool(workers, initializer=_init_worker, initargs=(config.to_yaml(), context))
+    finally:
+        for var, value in saved.items():
+            if value is None:
+                os.environ.pop(var, None)
+            else:
+                os.environ[var] = value
     try:
         pending: deque = deque()
         for item in items:

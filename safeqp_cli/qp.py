@@ -24,7 +24,7 @@ from .safety.rows import ConstraintRows
 class QPStatus(IntEnum):
     """Outcome of one QP, stored per sample as ``qp_status``."""
 
-    SOLVED = 0  #: solved by the solver, or closed form without rows
+    SOLVED = 0  #: solved by the solver, or the closed form (no rows, or none binding)
     ALMOST_SOLVED = 1  #: solved to reduced accuracy; solution used
     INFEASIBLE = 2  #: primal infeasible: rows contradict each other; fallback torque used
     MAX_ITERATIONS = 3  #: iteration or time cap reached; fallback torque used

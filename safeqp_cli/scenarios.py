@@ -204,9 +204,16 @@ def search_scenarios(
     Raises:
         RuntimeError: ``scenarios.max_tries`` tries did not yield ``count`` scenarios.
     """
+    from .config import ConfigError
     from .parallel import map_tasks
 
     sc = config.scenarios
+    if sc.success_samples > config.simulation.samples:
+        # No try could ever pass: refuse instead of spinning through max_tries.
+        raise ConfigError(
+            f"scenarios.success_samples = {sc.success_samples} needs more samples than "
+            f"simulation.duration / dt gives ({config.simulation.samples})"
+        )
     accepted: list[TryResult] = []
     tries = 0
     if resume_from is not None:

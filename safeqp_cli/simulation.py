@@ -149,6 +149,8 @@ def simulate(
         status_rec[k] = status
         rows_rec[k] = rows.count
 
+        if k == samples - 1:
+            break  # the state after the last sample is not recorded, nor judged
         dq_next = dq + dt * ddq
         # NaN compares false, so one test catches both a non-finite and a runaway state.
         fastest = np.abs(dq_next).max()

@@ -331,19 +331,19 @@ class RunWriter:
                 or ``overwrite``, or belong to another run.
         """
         sig = self.parts / "signature"
+        discard = False
         if self.parts.exists():
             if not (resume or overwrite):
                 raise StoreError(
                     f"{self.parts}: checkpoints of an interrupted run; pass --resume to continue it "
                     "or --overwrite to discard them"
                 )
-            if not resume or (sig.exists() and sig.read_text() != self.signature):
-                if resume:
-                    raise StoreError(
-                        f"{self.parts}: checkpoints of another run (other scenarios or config); "
-                        "run without --resume and with --overwrite to discard them"
-                    )
-                shutil.rmtree(self.parts)
+            if resume and sig.exists() and sig.read_text() != self.signature:
+                raise StoreError(
+                    f"{self.parts}: checkpoints of another run (other scenarios or config); "
+                    "run without --resume and with --overwrite to discard them"
+                )
+            discard = not resume
         present: dict[str, int] = {}
         complete = True
         if self.out.exists():
@@ -365,13 +365,20 @@ class RunWriter:
                 raise StoreError(f"{self.out}: already holds the arm(s) {', '.join(clash)}; pass --overwrite to replace them")
             if compatible:
                 self.kept = tuple(a for a in ARMS if a in present and a not in self.arms)
-        self.parts.mkdir(parents=True, exist_ok=True)
-        sig.write_text(self.signature)
-        if self.kept and not self._previous_holds(self.kept):
-            # Keep the arms of the file being replaced where the index can link to them.
-            with h5py.File(self.out, "r") as old, atomic_h5(self._previous) as prev:
+        kept_copy = None
+        if self.kept and (discard or not self._previous_holds(self.kept)):
+            # Copy the kept arms out of the file being replaced (following its links into the
+            # checkpoints) before any checkpoint is discarded.
+            kept_copy = self.out.with_name(f".{self.out.name}.kept.{os.getpid()}")
+            with h5py.File(self.out, "r") as old, atomic_h5(kept_copy) as prev:
                 for arm in self.kept:
                     old.copy(old[arm], prev, name=arm, expand_external=True)
+        if discard:
+            shutil.rmtree(self.parts)
+        self.parts.mkdir(parents=True, exist_ok=True)
+        sig.write_text(self.signature)
+        if kept_copy is not None:
+            os.replace(kept_copy, self._previous)
         self._write_index()
 
     def _previous_holds(self, arms: tuple[str, ...]) -> bool:

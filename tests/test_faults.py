@@ -820,3 +820,44 @@ def test_every_result_file_records_its_provenance(result_files):
         assert text == config.to_yaml(), what  # the resolved config: every key, the URDF as an absolute path
         assert f"urdf: {DEFAULT_URDF}" in text
         assert "complete" in attrs and bool(attrs["complete"]) == (what not in ("interrupted run", "search checkpoint"))
+
+
+def test_success_test_longer_than_the_run_is_refused(tmp_path, write_config):
+    """A search whose success test needs more samples than the run has is refused at once (it could
+    never accept a try), naming the key and the file; nothing is written."""
+    cfg = write_config(tmp_path / "short.yaml", duration=0.01, count=1)
+    out = tmp_path / "s.h5"
+    assert_usage_error(invoke("find-scenarios", cfg, "--out", out), "scenarios.success_samples", "short.yaml")
+    assert not out.exists()
+
+
+def test_duration_must_be_whole_steps(tmp_path, write_config):
+    """A duration that is not a whole number of steps is an error, not a silent rounding."""
+    cfg = write_config(tmp_path / "odd.yaml", duration=0.0105, count=1)
+    assert_usage_error(invoke("find-scenarios", cfg, "--out", tmp_path / "s.h5"), "simulation.duration", "whole number")
+
+
+def test_overwrite_of_one_arm_keeps_the_other_partial_arm(tmp_path, write_config, wire_scenarios, h5_dump):
+    """`run --with-constraints --overwrite` next to an interrupted `--without-constraints` arm keeps that
+    arm's finished scenarios (they live in the checkpoints the overwrite discards)."""
+    from safeqp_cli.config import load_config
+    from safeqp_cli.scenarios import explicit_scenarios
+    from safeqp_cli.store import RunWriter, read_run, write_scenarios
+
+    config = load_config(write_config(tmp_path / "c.yaml", explicit=wire_scenarios))
+    sset = explicit_scenarios(config)
+    digest = write_scenarios(tmp_path / "s.h5", sset, config)
+    out = tmp_path / "run.h5"
+    first = RunWriter(out, sset, digest, config, ("without",))
+    first.open()
+    from safeqp_cli import simulate
+
+    trace = simulate(config, sset.scenarios[0], False)
+    first.save("without", 0, trace)  # then the run is killed: out is an index into the checkpoints
+    second = RunWriter(out, sset, digest, config, ("with",))
+    second.open(overwrite=True)
+    second.save("with", 0, simulate(config, sset.scenarios[0], True))
+    assert second.finish() is False  # the kept arm is partial
+    run = read_run(out)
+    assert run.indices["without"] == [0]
+    assert run.arms["without"][0].arrays["q"].tobytes() == trace.arrays["q"].tobytes()

@@ -285,3 +285,16 @@ def test_inactive_rows_do_not_change_the_motion(free_run, constrained_run):
     first = int(np.argmax(binding))
     assert binding.any() and first > 0
     np.testing.assert_allclose(constrained_run.tau[:first], free_run.tau[:first], rtol=0, atol=INACTIVE_TOL)
+
+
+def test_last_sample_is_not_judged_for_divergence(robot_model):
+    """The state after the last sample is neither recorded nor judged: a run whose every recorded sample
+    is within the speed cap completes, even if the unrecorded next step would exceed it."""
+    probe = simulate(Config(simulation=SimulationConfig(duration=0.1)), Scenario(Q0, GOAL), False, robot=robot_model)
+    speeds = np.abs(probe.dq).max(axis=1)
+    nxt = np.abs(probe.dq[-1] + 0.002 * probe.ddq[-1]).max()
+    assert nxt > speeds.max(), "the scenario must accelerate at its end for this test"
+    cap = 0.5 * (speeds.max() + nxt)
+    trace = simulate(Config(simulation=SimulationConfig(duration=0.1, max_joint_velocity=cap)), Scenario(Q0, GOAL),
+                     False, robot=robot_model)
+    assert trace.status == "completed" and np.isfinite(trace.t).all()
