@@ -29,18 +29,16 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Patch
+from matplotlib.ticker import MaxNLocator
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.patches import Patch  # noqa: E402
-from matplotlib.ticker import MaxNLocator  # noqa: E402
-
-from ..config import Config  # noqa: E402
-from ..trace import Trace  # noqa: E402
-from .samples import Samples, contact_samples, impact_samples  # noqa: E402
-from .tables import ARM_TITLES, arms_present, degenerate_scenarios  # noqa: E402
+from ..config import Config
+from ..trace import Trace
+from .samples import Samples, contact_samples, impact_samples
+from .tables import ARM_TITLES, arms_present, degenerate_scenarios
 
 FIGURE_NAMES = (
     "fig05a", "fig05b", "fig06", "fig07", "fig08", "fig09", "fig10", "fig11", "fig12", "fig13", "fig14",
@@ -143,7 +141,10 @@ def _legend(fig, handles: list) -> None:
 
 def render(panel: Panel, path: Path) -> Path:
     """Draw ``panel`` to a PNG at ``path``; a figure without data says "no samples"."""
-    fig, ax = plt.subplots(figsize=FIGSIZE, dpi=DPI, layout="constrained")
+    # A bare Figure on its own Agg canvas (no pyplot): no global backend or figure manager is touched.
+    fig = Figure(figsize=FIGSIZE, dpi=DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
     handles, xs, ys = [], [], []
     for s in panel.series:
         keep = np.isfinite(s.x) & np.isfinite(s.y)
@@ -184,7 +185,6 @@ def render(panel: Panel, path: Path) -> Path:
     if handles:
         _legend(fig, handles)
     fig.savefig(path, dpi=DPI)
-    plt.close(fig)
     return path
 
 
