@@ -270,11 +270,11 @@ def run_cmd(
         with _progress() as progress, _interruptible():
             task = progress.add_task("scenarios", total=sset.accepted * len(arms), info="")
 
-            def on_done(arm: str, index: int, trace) -> None:
-                if trace is not None and trace.goal_reached:
+            def on_done(arm: str, index: int, outcome) -> None:
+                if outcome is not None and outcome.goal_reached:
                     reached[arm] += 1
                 info = "  ".join(f"{a}: goal {n}" for a, n in reached.items())
-                progress.update(task, advance=1, info=info + ("" if trace is not None else "  (resumed)"))
+                progress.update(task, advance=1, info=info + ("" if outcome is not None else "  (resumed)"))
 
             try:
                 run_arms(config, sset, arms, writer, workers=jobs, resume=resume, on_done=on_done)

@@ -58,10 +58,14 @@ def points_at(points: np.ndarray, s: np.ndarray) -> np.ndarray:
     return points[:-1] + s[:, None] * (points[1:] - points[:-1])
 
 
+def nearest_on_links(pts: list, o) -> list[tuple[float, float, tuple[float, float, float]]]:
+    """``nearest_on_segment`` of every whole link (s in [0, 1]) of the wire points ``pts`` (a list)."""
+    return [nearest_on_segment(pts[i], pts[i + 1], o, 0.0, 1.0) for i in range(len(pts) - 1)]
+
+
 def closest_points(points: np.ndarray, obstacle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Closest point of each whole link to ``obstacle``: (s (L,), distance (L,) [m])."""
-    pts, o = points.tolist(), obstacle.tolist()
-    nearest = np.array([nearest_on_segment(pts[i], pts[i + 1], o, 0.0, 1.0)[:2] for i in range(len(pts) - 1)])
+    nearest = np.array([n[:2] for n in nearest_on_links(points.tolist(), obstacle.tolist())])
     return nearest[:, 0], nearest[:, 1]
 
 

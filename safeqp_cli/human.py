@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import HumanConfig
-from .geometry import ZERO_DISTANCE, nearest_on_segment, point_jacobian
+from .geometry import ZERO_DISTANCE, nearest_on_links, point_jacobian
 from .robot import RobotState
 
 
@@ -58,7 +58,7 @@ def find_contacts(state: RobotState, obstacles: np.ndarray, radius: float) -> Co
     nv = len(state.dq)
     pts = state.points.tolist()
     n_links = len(pts) - 1
-    nearest = [[nearest_on_segment(pts[i], pts[i + 1], o, 0.0, 1.0) for i in range(n_links)] for o in obstacles.tolist()]
+    nearest = [nearest_on_links(pts, o) for o in obstacles.tolist()]
     maps = np.array([[(n[0], n[1]) for n in row] for row in nearest]).reshape(len(obstacles), n_links, 2)
     s_map, distance_map = maps[..., 0], maps[..., 1]
     found = [(k, i, n) for k, row in enumerate(nearest) for i, n in enumerate(row) if n[1] < radius]

@@ -209,11 +209,10 @@ class QPSolver:
         # amplify where dt B lambda_max(M^-1) > 2.
         if qp.rows.count == 0 or np.all(qp.rows.A @ unconstrained <= qp.rows.b):
             return unconstrained, QPStatus.SOLVED
+        # Rows remain: a zero row with b >= 0 holds at any x, so it cannot have stopped the return above.
         a, b, feasible = _normalized(qp.rows)
         if not feasible:
             return np.full(len(qp.f), np.nan), QPStatus.INFEASIBLE
-        if len(b) == 0:
-            return unconstrained, QPStatus.SOLVED
         try:
             x, status = self._workspace.solve(qp, a, b)
         except (KeyboardInterrupt, SystemExit):

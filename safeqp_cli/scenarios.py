@@ -195,13 +195,15 @@ def search_scenarios(
     """Tries 0, 1, 2, ... until ``scenarios.count`` are accepted (SPEC section 7).
 
     ``workers`` is a count of local processes or a ``parallel.Executor``. The accepted
-    set is the first ``count`` accepted tries in try order, whatever the executor. ``on_try(result, accepted_so_far)`` is called per try.
+    set is the first ``count`` accepted tries in try order, whatever the executor.
+    ``on_try(result, accepted_so_far)`` is called per try.
     ``on_checkpoint(partial)`` receives the search so far (``complete=False``) after
     every accepted try, every ``CHECKPOINT_TRIES`` tries and on an interruption;
     ``resume_from`` such a checkpoint continues at its next try and ends with the
     same set as an uninterrupted search.
 
     Raises:
+        ConfigError: the success test needs more samples than a try simulates.
         RuntimeError: ``scenarios.max_tries`` tries did not yield ``count`` scenarios.
     """
     from .config import ConfigError

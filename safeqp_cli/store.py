@@ -81,18 +81,24 @@ def provenance() -> dict[str, str]:
 
 
 @contextmanager
-def atomic_h5(path: Path) -> Iterator[h5py.File]:
-    """Open a temporary HDF5 file beside ``path``; rename it to ``path`` on success only."""
+def _replacing(path: Path) -> Iterator[Path]:
+    """A temporary path beside ``path`` to write; renamed to ``path`` on success only."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
-        with h5py.File(tmp, "w") as f:
-            yield f
-            f.flush()
+        yield tmp
         os.replace(tmp, path)
     finally:
         if tmp.exists():
             tmp.unlink()
+
+
+@contextmanager
+def atomic_h5(path: Path) -> Iterator[h5py.File]:
+    """Open a temporary HDF5 file beside ``path``; rename it to ``path`` on success only."""
+    with _replacing(path) as tmp, h5py.File(tmp, "w") as f:
+        yield f
+        f.flush()
 
 
 @contextmanager
@@ -314,6 +320,7 @@ class RunWriter:
         self.arms = tuple(arms)
         self.signature = hashlib.sha256((scenarios_sha256 + self.config_text).encode()).hexdigest()
         self.kept: tuple[str, ...] = ()
+        self._kept_names: dict[str, list[str]] = {}
 
     def _part(self, arm: str, index: int) -> Path:
         return self.parts / arm / f"{scenario_name(index)}.h5"
@@ -379,6 +386,9 @@ class RunWriter:
         sig.write_text(self.signature)
         if kept_copy is not None:
             os.replace(kept_copy, self._previous)
+        if self.kept:
+            with h5py.File(self._previous, "r") as prev:
+                self._kept_names = {arm: sorted(prev[arm], key=scenario_index) for arm in self.kept}
         self._write_index()
 
     def _previous_holds(self, arms: tuple[str, ...]) -> bool:
@@ -403,13 +413,8 @@ class RunWriter:
         """Checkpoint one finished scenario given as ``encode_trace`` bytes; update the index file."""
         path = self._part(arm, index)
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        try:
+        with _replacing(path) as tmp:
             tmp.write_bytes(blob)
-            os.replace(tmp, path)
-        finally:
-            if tmp.exists():
-                tmp.unlink()
         self._write_index()
 
     def sync(self) -> None:
@@ -428,16 +433,12 @@ class RunWriter:
         f.create_dataset("config", data=self.config_text)
         _write_scenarios_group(f, sset.arrays())
 
-    def _kept_names(self, arm: str) -> list[str]:
-        with h5py.File(self._previous, "r") as prev:
-            return sorted(prev[arm], key=scenario_index)
-
     def _write_index(self) -> None:
         with atomic_h5(self.out) as f:
             self._write_header(f)
             for arm in self.kept:
                 g = f.create_group(arm)
-                for name in self._kept_names(arm):
+                for name in self._kept_names[arm]:
                     g[name] = h5py.ExternalLink(f"{self.parts.name}/{self._previous.name}", f"/{arm}/{name}")
             for arm in self.arms:
                 g = f.create_group(arm)
