@@ -14,7 +14,7 @@ import sys
 import time
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Annotated, Iterator, Optional
+from typing import Annotated, Callable, Iterator, Optional
 
 import typer
 from rich.console import Console
@@ -86,17 +86,29 @@ def _load_robot(config: Config, source: str):
 
 
 @contextmanager
-def _interruptible() -> Iterator[None]:
-    """Treat SIGTERM like Ctrl-C, so that a terminated command ends as cleanly as an interrupted one."""
+def _interruptible() -> Iterator[Callable[[], None]]:
+    """Treat SIGTERM like Ctrl-C, so that a terminated command ends as cleanly as an interrupted one.
+
+    Yields a check to call between units of work: Python drops an exception raised while
+    it runs a finalizer or a weakref callback, so the handler also records the signal and
+    the check raises KeyboardInterrupt again if the first one was lost.
+    """
+    received: list[int] = []
 
     def raise_interrupt(signum, frame):
+        received.append(signum)
         raise KeyboardInterrupt
 
-    previous = signal.signal(signal.SIGTERM, raise_interrupt)
+    def check() -> None:
+        if received:
+            raise KeyboardInterrupt
+
+    previous = {sig: signal.signal(sig, raise_interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        yield
+        yield check
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def _progress() -> Progress:
@@ -193,10 +205,11 @@ def find_scenarios_cmd(
             console.print(f"{sset.accepted} explicit scenarios from {config_path}")
         else:
             jobs = _executor(executor, workers, scheduler)
-            with _progress() as progress, _interruptible():
+            with _progress() as progress, _interruptible() as check_interrupt:
                 task = progress.add_task("scenarios", total=sc.count, info="")
 
                 def on_try(result, accepted: int) -> None:
+                    check_interrupt()
                     tries = result.index + 1
                     progress.update(task, completed=accepted,
                                     info=f"tries {tries}  accepted {accepted}  rate {100 * accepted / tries:.1f} %")
@@ -267,10 +280,11 @@ def run_cmd(
         writer.open(resume=resume, overwrite=overwrite)
         started = time.perf_counter()
         reached = {arm: 0 for arm in arms}
-        with _progress() as progress, _interruptible():
+        with _progress() as progress, _interruptible() as check_interrupt:
             task = progress.add_task("scenarios", total=sset.accepted * len(arms), info="")
 
             def on_done(arm: str, index: int, outcome) -> None:
+                check_interrupt()
                 if outcome is not None and outcome.goal_reached:
                     reached[arm] += 1
                 info = "  ".join(f"{a}: goal {n}" for a, n in reached.items())

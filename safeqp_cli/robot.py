@@ -186,10 +186,17 @@ def compute_state(
     One ``computeAllTerms`` pass fills M, nle, g and the joint Jacobians; frame
     Jacobians are read from it in the LOCAL_WORLD_ALIGNED frame (velocity of the
     frame origin, world axes), never WORLD (velocity of the point at the world origin).
-    With ``wire=False`` only the end point is evaluated (free motion needs no more).
+    With ``wire=False`` only the end point is evaluated.
     """
+    pin.computeAllTerms(robot.model, data, q, dq)
+    return state_from_terms(robot, data, q, dq, wire)
+
+
+def state_from_terms(
+    robot: RobotModel, data: pin.Data, q: np.ndarray, dq: np.ndarray, wire: bool = True
+) -> RobotState:
+    """``compute_state`` from a ``data`` that ``pin.computeAllTerms(model, data, q, dq)`` just filled."""
     model = robot.model
-    pin.computeAllTerms(model, data, q, dq)
     frames = robot.point_frames if wire else robot.point_frames[-1:]
     # updateFramePlacement refreshes oMf of just the frames used, and returns it.
     points = np.array([pin.updateFramePlacement(model, data, f).translation for f in frames])
@@ -209,6 +216,30 @@ def compute_state(
         point_velocities=jacobians @ dq,
         ee_angular_jacobian=jac6[-1, 3:],
     )
+
+
+def end_point_kinematics(robot: RobotModel, data: pin.Data) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """End point from a ``data`` that ``pin.computeAllTerms(model, data, q, dq)`` just filled.
+
+    Returns:
+        (p [m] (3,), J (6, nv), dp/dt [m/s] (3,)): ``oMf.translation`` of the last wire point,
+        its LOCAL_WORLD_ALIGNED frame Jacobian (linear rows 0..2, angular rows 3..5) and the
+        linear part of its LOCAL_WORLD_ALIGNED frame velocity, all in world axes.
+    """
+    model, frame = robot.model, robot.point_frames[-1]
+    position = pin.updateFramePlacement(model, data, frame).translation
+    jacobian = pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
+    velocity = pin.getFrameVelocity(model, data, frame, pin.LOCAL_WORLD_ALIGNED).linear
+    return position, jacobian, velocity
+
+
+def forward_dynamics(robot: RobotModel, data: pin.Data, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """ddq = M(q)^-1 (tau - C(q, dq) dq - g(q)) [rad/s^2] by Pinocchio's ABA.
+
+    ``tau`` [N m] is every joint torque but the Coriolis and gravity terms: actuators,
+    contacts and minus friction, so that ddq = M^-1 (tau_act + tau_e - gamma) (paper eq. 19).
+    """
+    return pin.aba(robot.model, data, q, dq, tau).copy()
 
 
 def end_effector_position(robot: RobotModel, data: pin.Data, q: np.ndarray) -> np.ndarray:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -146,24 +147,41 @@ def evaluate_try(config, robot, context, index: int) -> TryResult:
 
     ``context`` is unused (the signature of ``parallel.map_tasks`` tasks).
     """
+    return evaluate_tries(config, robot, context, range(index, index + 1))[0]
+
+
+def evaluate_tries(config, robot, context, indices: range) -> list[TryResult]:
+    """``evaluate_try`` of each index, with the free motions stepped in lockstep.
+
+    ``simulation.simulate_many`` gives each try the trajectory it gets alone, so the
+    results are those of the tries one by one.
+    """
     from .robot import wire_points
-    from .simulation import simulate
+    from .simulation import simulate_many
 
     sc = config.scenarios
-    rng = try_generator(sc.seed, index)
     data = robot.create_data()
-    goal = draw_goal(rng, sc)
-    q0 = draw_start(rng, sc, robot, data, goal)
-    free = simulate(config, Scenario(q0, goal), with_constraints=False, robot=robot)
-    if not free.goal_reached:
-        return TryResult(index, None)
-    sample = int(rng.integers(0, free.samples))
-    link = int(rng.integers(sc.obstacle_links[0], sc.obstacle_links[1] + 1))
-    s = float(rng.random())
-    points = wire_points(robot, data, free.q[sample])
-    # A point of the wire is at distance 0 < r_phi, so the free motion touches it at `sample`.
-    obstacle = points[link - 1] + s * (points[link] - points[link - 1])
-    return TryResult(index, Scenario(q0, goal, obstacle[None, :]), sample * config.simulation.dt, link, s)
+    rngs = [try_generator(sc.seed, i) for i in indices]
+    drawn = []
+    for rng in rngs:
+        goal = draw_goal(rng, sc)
+        drawn.append(Scenario(draw_start(rng, sc, robot, data, goal), goal))
+    results = []
+    for index, rng, free_scenario, free in zip(
+        indices, rngs, drawn, simulate_many(config, drawn, with_constraints=False, robot=robot)
+    ):
+        if not free.goal_reached:
+            results.append(TryResult(index, None))
+            continue
+        sample = int(rng.integers(0, free.samples))
+        link = int(rng.integers(sc.obstacle_links[0], sc.obstacle_links[1] + 1))
+        s = float(rng.random())
+        points = wire_points(robot, data, free.q[sample])
+        # A point of the wire is at distance 0 < r_phi, so the free motion touches it at `sample`.
+        obstacle = points[link - 1] + s * (points[link] - points[link - 1])
+        scenario = Scenario(free_scenario.q0, free_scenario.goal, obstacle[None, :])
+        results.append(TryResult(index, scenario, sample * config.simulation.dt, link, s))
+    return results
 
 
 def explicit_scenarios(config) -> ScenarioSet:
@@ -180,6 +198,10 @@ def check_scenarios(scenarios: list[Scenario], robot, source: str, key: str = "s
         if len(scenario.q0) != robot.nv:
             raise ConfigError(f"{source}: {key}.{i}.q0 has {len(scenario.q0)} values, the robot has {robot.nv} joints")
 
+
+#: Tries per task: their free motions are stepped in lockstep, which shares the per-step
+#: arithmetic; a search stops at most one task's tries after its last accepted one.
+TRIES_PER_TASK = 32
 
 #: A search under way is checkpointed after every accepted try and at least every this many tries.
 CHECKPOINT_TRIES = 64
@@ -240,8 +262,9 @@ def search_scenarios(
 
     if len(accepted) >= sc.count:
         return snapshot(True)
+    blocks = (range(i, min(i + TRIES_PER_TASK, sc.max_tries)) for i in range(tries, sc.max_tries, TRIES_PER_TASK))
     try:
-        for result in map_tasks(evaluate_try, config, range(tries, sc.max_tries), workers):
+        for result in itertools.chain.from_iterable(map_tasks(evaluate_tries, config, blocks, workers)):
             tries += 1
             if result.accepted:
                 accepted.append(result)

@@ -7,23 +7,38 @@ Each step k (paper Sec. VI-A, eq. 19-21):
     q_k+1    = q_k + dt dq_k + dt^2/2 ddq_k
 
 with tau_k the QP solution clipped to +-tau_max (eq. 53; deliberately not a QP bound).
+
+``simulate_many`` steps several scenarios in lockstep: Pinocchio, the safety rows and
+the QPs run per scenario, the controller and the integration once for all of them on
+arrays with a leading scenario axis. Every operation on those arrays is elementwise,
+so each scenario gets exactly the bits it gets alone (``simulate`` is a batch of one),
+and a scenario with an obstacle follows its free motion bit for bit until it first
+touches the obstacle.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
 from .config import Config
-from .controller import ImpedanceTask, fallback_torque, task_torque
+from .controller import ImpedanceTask, fallback_torque, impedance_torque
 from .human import find_contacts, human_reaction
-from .qp import QPSolver, acceleration_qp
-from .robot import RobotModel, RobotState, compute_state, end_effector_position, load_robot
+from .qp import QPSolver, QPStatus, acceleration_qp
+from .robot import (
+    RobotModel,
+    RobotState,
+    end_effector_position,
+    end_point_kinematics,
+    forward_dynamics,
+    load_robot,
+    state_from_terms,
+)
 from .safety import ConstraintRows, ContactDiagnostics, ImpactDiagnostics, contact_force_rows, impact_energy_rows
 from .scenarios import Scenario
-from .trace import Trace, reached_goal
+from .trace import Trace, allocate_traces, reached_goal
 
 
 @dataclass
@@ -80,96 +95,157 @@ def simulate(
         The trace; ``status`` is ``"diverged"`` if the state became non-finite or a
         joint exceeded ``simulation.max_joint_velocity``.
     """
+    return simulate_many(config, [scenario], with_constraints, robot)[0]
+
+
+def simulate_many(
+    config: Config,
+    scenarios: list[Scenario],
+    with_constraints: bool,
+    robot: RobotModel | None = None,
+) -> list[Trace]:
+    """Simulate several scenarios in lockstep; trace i is bitwise ``simulate(scenarios[i])``.
+
+    A scenario that diverges leaves the batch; the others go on. The cost of the
+    shared arithmetic is paid once per step for the whole batch, so the scenario
+    search, with many obstacle-free tries, steps them together.
+    """
     robot = robot or load_robot(config.robot)
-    _check_scenario(robot, scenario)
-    data = robot.create_data()
+    for scenario in scenarios:
+        _check_scenario(robot, scenario)
+    model, data = robot.model, robot.create_data()
     sim, ctrl, cons = config.simulation, config.controller, config.constraints
-    dt, samples, nv = sim.dt, sim.samples, robot.nv
-    obstacles = scenario.obstacles
-    n_obstacles = len(obstacles)
-    trace = Trace.allocate(samples, nv, n_obstacles, robot.n_links)
-    arr = trace.arrays
+    dt, samples, nv, count = sim.dt, sim.samples, robot.nv, len(scenarios)
     use_impact = with_constraints and cons.enabled_impact
     use_force = with_constraints and cons.enabled_force
-    formulation = cons.formulation
-    limit = robot.torque_limit
+    torque_form = cons.formulation == "torque"
+    limit, eps, speed_limit = robot.torque_limit, ctrl.regularization, sim.max_joint_velocity
+    recorded, traces = allocate_traces(count, samples, nv, [len(s.obstacles) for s in scenarios], robot.n_links)
+    # A scenario needs the whole RobotState (M, M^-1, the wire) for its safety rows and for
+    # the acceleration QP; free motion in the torque form needs only the end point.
+    needs_state = [len(s.obstacles) > 0 or not torque_form for s in scenarios]
+    solvers = {b: QPSolver(config.solver) for b in range(count) if needs_state[b]}
+    no_rows = ConstraintRows.empty(nv, cons.formulation)
+    # The end point's position and velocity of every sample; the goal quantities follow after the loop.
+    ee_rec, ee_velocity_rec = recorded["ee"], np.full((samples, count, 3), np.nan)
+    simulated = np.full(count, samples)
 
-    q = scenario.q0.copy()
-    dq = np.zeros(nv)
-    task = ImpedanceTask(end_effector_position(robot, data, q), scenario.goal)
-    tau_prev = np.zeros(nv)
-    tau_e = np.zeros(nv)
-    no_rows = ConstraintRows.empty(nv, formulation)
-    solver = QPSolver(config.solver)
-    speed_limit = sim.max_joint_velocity
-    # Views of the trace arrays, filled one row per sample.
-    t_rec, q_rec, dq_rec, ddq_rec = arr["t"], arr["q"], arr["dq"], arr["ddq"]
-    tau_des_rec, tau_qp_rec, tau_rec, tau_e_rec = arr["tau_des"], arr["tau_qp"], arr["tau"], arr["tau_contact"]
-    ee_rec, err_rec, vel_rec = arr["ee"], arr["goal_error"], arr["goal_velocity"]
-    status_rec, rows_rec = arr["qp_status"], arr["qp_rows"]
+    # Per-scenario state, one row per scenario still running (its trace: `active`).
+    active = list(range(count))
+    q = np.array([s.q0 for s in scenarios]).reshape(count, nv)
+    dq, tau_prev, tau_e = np.zeros_like(q), np.zeros_like(q), np.zeros_like(q)
+    task = ImpedanceTask(
+        np.array([end_effector_position(robot, data, s.q0) for s in scenarios]).reshape(-1, 3),
+        np.array([s.goal for s in scenarios]).reshape(-1, 3),
+    )
+    ee_jacobian, gravity, ddq = np.empty((count, 6, nv)), np.empty((count, nv)), np.empty((count, nv))
 
     for k in range(samples):
         t = k * dt
-        # Free motion needs only the end point; the safety geometry needs the whole wire.
-        state = compute_state(robot, data, q, dq, wire=n_obstacles > 0)
-        ee = state.points[-1]
-        to_goal = task.goal - ee
-        goal_error = math.sqrt(to_goal @ to_goal)
-        err_rec[k] = goal_error
-        vel_rec[k] = to_goal @ state.point_velocities[-1] / goal_error if goal_error > 0 else 0.0
+        n = len(active)
+        # Row k of every scenario, or of those still running.
+        at = k if n == count else (k, active)
+        ee, ee_velocity = np.empty((n, 3)), np.empty((n, 3))
+        states: dict[int, tuple[RobotState, ConstraintRows]] = {}
+        for j, b in enumerate(active):
+            pin.computeAllTerms(model, data, q[j], dq[j])
+            # Read before anything else refreshes `data`, identically with or without obstacles.
+            ee[j], ee_jacobian[j], ee_velocity[j] = end_point_kinematics(robot, data)
+            gravity[j] = data.g
+            if needs_state[b]:
+                state = state_from_terms(robot, data, q[j], dq[j])
+                rows = no_rows
+                if len(scenarios[b].obstacles):
+                    step = safety_step(state, scenarios[b].obstacles, config, use_impact, use_force)
+                    rows, tau_e[j] = step.rows, step.tau_external
+                    _record_diagnostics(traces[b].arrays, k, step.impact, step.contact, tau_prev[j])
+                states[j] = (state, rows)
 
-        rows = no_rows
-        if n_obstacles:
-            step = safety_step(state, obstacles, config, use_impact, use_force)
-            rows, tau_e = step.rows, step.tau_external
-            _record_diagnostics(arr, k, step.impact, step.contact, tau_prev)
-
-        _, tau_star = task_torque(state, task, t, ctrl, limit)
-        gamma = state.gamma
-        if formulation == "torque":
-            tau_qp, status = solver.solve_torque(tau_star, ctrl.regularization, rows)
-        else:
-            offset = gamma - tau_e
-            x, status = solver.solve(acceleration_qp(tau_star, ctrl.regularization, state.mass_matrix, offset, rows))
-            tau_qp = state.mass_matrix @ x + offset
-        if not status.usable:
-            tau_qp = fallback_torque(state, ctrl, limit)
+        tau_star = impedance_torque(ee, ee_jacobian, dq, gravity, task, t, ctrl, limit)[1]
+        # Without rows the torque QP's minimiser is tau*/(1 + eps) (closed form).
+        tau_qp = tau_star / (1.0 + eps)
+        qp_status, qp_rows = int(QPStatus.SOLVED), 0
+        if states:
+            qp_status, qp_rows = np.full(n, qp_status), np.zeros(n, dtype=int)
+        for j, (state, rows) in states.items():
+            if torque_form and rows.count == 0:
+                continue
+            solver = solvers[active[j]]
+            if torque_form:
+                tau_qp[j], status = solver.solve_torque(tau_star[j], eps, rows)
+            else:
+                offset = state.gamma - tau_e[j]
+                x, status = solver.solve(acceleration_qp(tau_star[j], eps, state.mass_matrix, offset, rows))
+                tau_qp[j] = state.mass_matrix @ x + offset
+            if not status.usable:
+                tau_qp[j] = fallback_torque(state, ctrl, limit)
+            qp_status[j], qp_rows[j] = status, rows.count
         tau = np.minimum(np.maximum(tau_qp, -limit), limit)
-        ddq = state.mass_matrix_inv @ (tau + tau_e - gamma)
+        applied = (tau + tau_e) - robot.friction(dq)
+        for j in range(n):
+            ddq[j] = forward_dynamics(robot, data, q[j], dq[j], applied[j])
 
-        t_rec[k] = t
-        q_rec[k] = q
-        dq_rec[k] = dq
-        ddq_rec[k] = ddq
-        tau_des_rec[k] = tau_star
-        tau_qp_rec[k] = tau_qp
-        tau_rec[k] = tau
-        tau_e_rec[k] = tau_e
-        ee_rec[k] = ee
-        status_rec[k] = status
-        rows_rec[k] = rows.count
+        recorded["q"][at] = q
+        recorded["dq"][at] = dq
+        recorded["ddq"][at] = ddq
+        recorded["tau_des"][at] = tau_star
+        recorded["tau_qp"][at] = tau_qp
+        recorded["tau"][at] = tau
+        recorded["tau_contact"][at] = tau_e
+        recorded["qp_status"][at] = qp_status
+        recorded["qp_rows"][at] = qp_rows
+        ee_rec[at] = ee
+        ee_velocity_rec[at] = ee_velocity
 
         if k == samples - 1:
             break  # the state after the last sample is not recorded, nor judged
         dq_next = dq + dt * ddq
         # NaN compares false, so one test catches both a non-finite and a runaway state.
-        fastest = np.abs(dq_next).max()
-        if not fastest <= speed_limit:
-            trace.status = "diverged"
-            trace.message = (
-                f"non-finite state after t = {t:.4f} s" if not np.isfinite(fastest) else
-                f"joint speed {fastest:.6g} rad/s exceeds simulation.max_joint_velocity "
-                f"({speed_limit} rad/s) after t = {t:.4f} s"
-            )
-            break
+        fastest = np.abs(dq_next).max(axis=1)
+        running = fastest <= speed_limit
+        if not running.all():
+            for j in np.flatnonzero(~running):
+                _mark_diverged(traces[active[j]], fastest[j], speed_limit, t)
+                simulated[active[j]] = k + 1
+            keep = np.flatnonzero(running)
+            active = [active[j] for j in keep]
+            if not active:
+                break
+            q, dq, dq_next, ddq, tau, tau_e = q[keep], dq[keep], dq_next[keep], ddq[keep], tau[keep], tau_e[keep]
+            ee_jacobian, gravity = ee_jacobian[keep], gravity[keep]
+            task = ImpedanceTask(task.start[keep], task.goal[keep])
         q = q + dt * dq + (0.5 * dt * dt) * ddq
         dq, tau_prev = dq_next, tau
 
+    _record_goal(recorded, ee_velocity_rec, np.array([s.goal for s in scenarios]).reshape(-1, 3))
     sc = config.scenarios
-    trace.goal_reached = trace.status == "completed" and reached_goal(
-        arr["goal_error"], arr["goal_velocity"], sc.success_tolerance, sc.success_velocity, sc.success_samples
+    for trace, steps in zip(traces, simulated):
+        arr = trace.arrays
+        arr["t"][:steps] = np.arange(steps) * dt
+        trace.goal_reached = trace.status == "completed" and reached_goal(
+            arr["goal_error"], arr["goal_velocity"], sc.success_tolerance, sc.success_velocity, sc.success_samples
+        )
+    return traces
+
+
+def _record_goal(recorded: dict[str, np.ndarray], ee_velocity: np.ndarray, goal: np.ndarray) -> None:
+    """goal_error = |goal - p_x| [m] and goal_velocity = (goal - p_x) . dp_x/dt / goal_error [m/s]
+    (0 at the goal) of every recorded sample, (S, B); NaN where nothing was simulated."""
+    to_goal = goal - recorded["ee"]
+    x, y, z = to_goal[..., 0], to_goal[..., 1], to_goal[..., 2]
+    error = np.sqrt(x * x + y * y + z * z)
+    toward = x * ee_velocity[..., 0] + y * ee_velocity[..., 1] + z * ee_velocity[..., 2]
+    recorded["goal_error"][:] = error
+    recorded["goal_velocity"][:] = np.divide(toward, error, out=np.where(np.isnan(error), np.nan, 0.0), where=error > 0)
+
+
+def _mark_diverged(trace: Trace, fastest: float, speed_limit: float, t: float) -> None:
+    trace.status = "diverged"
+    trace.message = (
+        f"non-finite state after t = {t:.4f} s" if not np.isfinite(fastest) else
+        f"joint speed {fastest:.6g} rad/s exceeds simulation.max_joint_velocity "
+        f"({speed_limit} rad/s) after t = {t:.4f} s"
     )
-    return trace
 
 
 def _record_diagnostics(arr: dict, k: int, idiag, fdiag, tau_prev: np.ndarray) -> None:

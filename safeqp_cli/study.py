@@ -6,6 +6,7 @@ scenarios, hands them here with a ``store.RunWriter``, and reports progress.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 from typing import Callable
 
@@ -13,7 +14,7 @@ from .config import Config
 from .parallel import Executor, map_tasks
 from .robot import RobotModel
 from .scenarios import Scenario, ScenarioSet
-from .simulation import simulate
+from .simulation import simulate_many
 from .store import RunWriter, encode_trace
 
 #: Arm name -> with_constraints flag.
@@ -29,20 +30,28 @@ class Outcome:
     goal_reached: bool
 
 
-def simulate_task(config: Config, robot: RobotModel, scenarios: list[Scenario], item: tuple[str, int]):
-    """Task of ``parallel.map_tasks``: simulate scenario ``item[1]`` in arm ``item[0]``.
+#: Scenarios of one arm per task, stepped in lockstep (``simulation.simulate_many``): they share
+#: the per-step arithmetic; an interruption loses at most the tasks under way.
+SCENARIOS_PER_TASK = 5
 
-    Returns (arm, index, trace); see ``encoded_simulate_task`` for the form the
+
+def simulate_task(config: Config, robot: RobotModel, scenarios: list[Scenario], item: tuple[str, list[int]]):
+    """Task of ``parallel.map_tasks``: simulate the scenarios ``item[1]`` in arm ``item[0]``.
+
+    Returns [(arm, index, trace)]; see ``encoded_simulate_task`` for the form the
     study sends back from workers.
     """
-    arm, index = item
-    return arm, index, simulate(config, scenarios[index], ARM_CONSTRAINTS[arm], robot=robot)
+    arm, indices = item
+    traces = simulate_many(config, [scenarios[i] for i in indices], ARM_CONSTRAINTS[arm], robot=robot)
+    return [(arm, index, trace) for index, trace in zip(indices, traces)]
 
 
-def encoded_simulate_task(config: Config, robot: RobotModel, scenarios: list[Scenario], item: tuple[str, int]):
-    """``simulate_task`` returning (arm, index, Outcome, checkpoint bytes): the worker compresses."""
-    arm, index, trace = simulate_task(config, robot, scenarios, item)
-    return arm, index, Outcome(trace.status, trace.message, trace.goal_reached), encode_trace(trace)
+def encoded_simulate_task(config: Config, robot: RobotModel, scenarios: list[Scenario], item: tuple[str, list[int]]):
+    """``simulate_task`` returning [(arm, index, Outcome, checkpoint bytes)]: the worker compresses."""
+    return [
+        (arm, index, Outcome(trace.status, trace.message, trace.goal_reached), encode_trace(trace))
+        for arm, index, trace in simulate_task(config, robot, scenarios, item)
+    ]
 
 
 def run_arms(
@@ -71,8 +80,15 @@ def run_arms(
                     on_done(arm, index, None)
             else:
                 todo.append((arm, index))
-    tasks = map_tasks(encoded_simulate_task, config, todo, workers, context=scenario_set.scenarios)
-    for arm, index, outcome, blob in tasks:
+    tasks = []
+    for start in range(0, scenario_set.accepted, SCENARIOS_PER_TASK):
+        block = range(start, start + SCENARIOS_PER_TASK)
+        for arm in arms:
+            indices = [i for a, i in todo if a == arm and i in block]
+            if indices:
+                tasks.append((arm, indices))
+    results = map_tasks(encoded_simulate_task, config, tasks, workers, context=scenario_set.scenarios)
+    for arm, index, outcome, blob in itertools.chain.from_iterable(results):
         writer.save_encoded(arm, index, blob)
         if on_done is not None:
             on_done(arm, index, outcome)

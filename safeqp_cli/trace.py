@@ -75,16 +75,7 @@ class Trace:
     @staticmethod
     def allocate(samples: int, nv: int, n_obstacles: int, n_links: int) -> Trace:
         """Arrays of the right shapes, filled with NaN (zeros for integer fields)."""
-        shapes = {"(S,)": (samples,), "(S, n)": (samples, nv), "(S, 3)": (samples, 3),
-                  "(S, K)": (samples, n_obstacles), "(S, K, L)": (samples, n_obstacles, n_links)}
-        arrays = {}
-        for spec in TRACE_FIELDS:
-            dtype = _INTEGER_FIELDS.get(spec.name)
-            shape = shapes[spec.shape]
-            arrays[spec.name] = np.zeros(shape, dtype=dtype) if dtype else np.full(shape, np.nan)
-        # Samples never simulated (after a divergence) have no QP.
-        arrays["qp_status"][:] = -1
-        return Trace(arrays)
+        return allocate_traces(1, samples, nv, [n_obstacles], n_links)[1][0]
 
     def __getattr__(self, name: str) -> np.ndarray:
         arrays = self.__dict__.get("arrays", {})
@@ -106,3 +97,39 @@ def reached_goal(goal_error: np.ndarray, goal_velocity: np.ndarray, tolerance: f
     ``tolerance`` [m] of the goal and moves toward it at most ``velocity`` [m/s]."""
     err, vel = goal_error[-samples:], goal_velocity[-samples:]
     return bool(len(err) == samples and np.all(err <= tolerance) and np.all(vel <= velocity))
+
+
+#: Shape codes of the fields with the same shape in every trace of a batch.
+_SHARED_SHAPES = ("(S,)", "(S, n)", "(S, 3)")
+
+
+def allocate_traces(
+    count: int, samples: int, nv: int, n_obstacles: list[int], n_links: int
+) -> tuple[dict[str, np.ndarray], list[Trace]]:
+    """``count`` traces, NaN-filled (zeros for integer fields, -1 for ``qp_status``).
+
+    The fields whose shape does not depend on the obstacles are views of one array per
+    field, (S, count, ...) with the traces on the second axis, returned as the first
+    element: a lockstep loop records step k of every trace with ``shared[name][k] = values``.
+    """
+    shapes = {"(S,)": (samples,), "(S, n)": (samples, nv), "(S, 3)": (samples, 3)}
+    shared = {}
+    for spec in TRACE_FIELDS:
+        if spec.shape in _SHARED_SHAPES:
+            dtype = _INTEGER_FIELDS.get(spec.name)
+            shape = (samples, count, *shapes[spec.shape][1:])
+            shared[spec.name] = np.zeros(shape, dtype=dtype) if dtype else np.full(shape, np.nan)
+    # Samples never simulated (after a divergence) have no QP.
+    shared["qp_status"][:] = -1
+    traces = []
+    for b, k in enumerate(n_obstacles):
+        arrays = {}
+        for spec in TRACE_FIELDS:
+            if spec.shape in _SHARED_SHAPES:
+                arrays[spec.name] = shared[spec.name][:, b]
+            else:
+                shape = (samples, k) if spec.shape == "(S, K)" else (samples, k, n_links)
+                dtype = _INTEGER_FIELDS.get(spec.name)
+                arrays[spec.name] = np.zeros(shape, dtype=dtype) if dtype else np.full(shape, np.nan)
+        traces.append(Trace(arrays))
+    return shared, traces

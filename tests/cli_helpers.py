@@ -34,3 +34,22 @@ def assert_usage_error(result, *fragments: str) -> None:
     assert "Traceback" not in result.text
     for fragment in fragments:
         assert fragment in result.text, (fragment, result.text)
+
+
+def interrupt_search_at(monkeypatch, stop_at: int) -> None:
+    """Make an in-process (one worker) scenario search raise KeyboardInterrupt when it reaches try ``stop_at``.
+
+    The search consumes the tries of each task in order; the patched task hands them over one by
+    one, so tries 0 .. stop_at-1 are taken in, exactly as a Ctrl-C arriving at try ``stop_at``.
+    """
+    import safeqp_cli.scenarios as scenarios
+
+    real = scenarios.evaluate_tries
+
+    def interrupted(config, robot, context, indices):
+        for result in real(config, robot, context, indices):
+            if result.index == stop_at:
+                raise KeyboardInterrupt
+            yield result
+
+    monkeypatch.setattr(scenarios, "evaluate_tries", interrupted)

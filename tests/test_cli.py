@@ -24,7 +24,7 @@ from safeqp_cli import cli
 from safeqp_cli.analysis import FIGURE_NAMES
 from safeqp_cli.cli import app
 
-from cli_helpers import assert_usage_error, invoke
+from cli_helpers import assert_usage_error, interrupt_search_at, invoke
 from safeqp_cli.config import Config, config_from_text, load_config
 from safeqp_cli.scenarios import Scenario, ScenarioSet
 from safeqp_cli.simulation import simulate
@@ -408,6 +408,8 @@ def test_run_interrupted_then_resumed(tmp_path, study, monkeypatch, h5_dump, ass
         return real(*args, on_done=done, **kwargs)
 
     monkeypatch.setattr(safeqp_cli.study, "run_arms", interrupted)
+    # One scenario per task, so that the arms alternate and the interruption falls between them.
+    monkeypatch.setattr(safeqp_cli.study, "SCENARIOS_PER_TASK", 1)
     result = invoke("run", "-s", scen, "-o", out, "-j", "1")
     assert result.exit_code == 130, result.text
     assert "interrupted" in result.text and "--resume" in result.text
@@ -541,18 +543,12 @@ def test_find_scenarios_interrupted_then_resumed(tmp_path, write_config, monkeyp
         total_tries = int(f.attrs["tries"])
     assert total_tries > stop_at + 1
     real = scenarios.evaluate_try
-
-    def interrupted(config, robot, context, index):
-        if index == stop_at:
-            raise KeyboardInterrupt
-        return real(config, robot, context, index)
-
     out = tmp_path / "s.h5"
-    monkeypatch.setattr(scenarios, "evaluate_try", interrupted)
-    result = invoke("find-scenarios", cfg, "-o", out, "-j", "1")
+    with pytest.MonkeyPatch.context() as patch:
+        interrupt_search_at(patch, stop_at)
+        result = invoke("find-scenarios", cfg, "-o", out, "-j", "1")
     assert result.exit_code == 130, result.text
     assert "interrupted" in result.text and "--resume" in result.text
-    monkeypatch.setattr(scenarios, "evaluate_try", real)
     partial, _, _ = read_scenarios(out)
     accepted_before = sum(real(load_config(cfg), robot, None, i).accepted for i in range(stop_at))
     assert stop_at == 0 or accepted_before > 0

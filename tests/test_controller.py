@@ -7,7 +7,7 @@ import pinocchio as pin
 import pytest
 
 from safeqp_cli.config import ControllerConfig
-from safeqp_cli.controller import ImpedanceTask, fallback_torque, task_torque
+from safeqp_cli.controller import ImpedanceTask, fallback_torque, impedance_torque, task_torque, transpose_times
 from safeqp_cli.robot import compute_state
 
 CTRL = ControllerConfig()
@@ -127,3 +127,29 @@ def test_controller_defaults_are_the_papers():
     assert CTRL.spring_wrench == "point"
     with pytest.raises(ValueError):
         ControllerConfig(spring_wrench="world")
+
+
+def test_transpose_times_is_the_matrix_product_and_batch_invariant(rng):
+    """J^T v by fixed-order elementwise sums: equal to the matrix product up to rounding, and each row of
+    a stacked batch has exactly the bits of the same robot computed alone."""
+    jacobians, forces = rng.normal(size=(7, 3, 6)), rng.normal(size=(7, 3))
+    batch = transpose_times(jacobians, forces)
+    for j, f, row in zip(jacobians, forces, batch):
+        np.testing.assert_allclose(row, j.T @ f, rtol=0, atol=1e-14)  # six sums of three O(1) products
+        np.testing.assert_array_equal(transpose_times(j, f), row)
+
+
+@pytest.mark.parametrize("ctrl", [CTRL, PAPER_CODE], ids=["point", "paper_code"])
+def test_impedance_torque_batch_rows_equal_single_robots(robot, data, rng, random_state, ctrl):
+    """impedance_torque on B stacked robots gives each the torques it gets alone, bit for bit."""
+    states = [compute_state(robot, data, *random_state(speed=1.0)) for _ in range(5)]
+    goals = rng.uniform(-2.0, 2.0, (5, 3))
+    starts = np.array([s.points[-1] for s in states])
+    jac = np.array([np.concatenate([s.point_jacobians[-1], s.ee_angular_jacobian]) for s in states])
+    dq, g = np.array([s.dq for s in states]), np.array([s.gravity for s in states])
+    task = ImpedanceTask(starts + 0.1, goals)
+    tau_t, tau_star = impedance_torque(starts, jac, dq, g, task, 1.0, ctrl, TAU_MAX)
+    for i, state in enumerate(states):
+        single = task_torque(state, ImpedanceTask(starts[i] + 0.1, goals[i]), 1.0, ctrl, TAU_MAX)
+        np.testing.assert_array_equal(single[0], tau_t[i])
+        np.testing.assert_array_equal(single[1], tau_star[i])

@@ -34,7 +34,7 @@ import safeqp_cli.study
 from safeqp_cli import cli, qp
 from safeqp_cli.cli import app
 
-from cli_helpers import assert_usage_error, invoke
+from cli_helpers import assert_usage_error, interrupt_search_at, invoke
 from safeqp_cli.config import DEFAULT_URDF, config_from_text, load_config
 from safeqp_cli.controller import fallback_torque
 from safeqp_cli.qp import QPStatus
@@ -87,7 +87,8 @@ def no_simulation(monkeypatch):
         raise AssertionError("a simulation was started")
 
     monkeypatch.setattr(safeqp_cli.simulation, "simulate", forbidden)
-    monkeypatch.setattr(safeqp_cli.study, "simulate", forbidden)
+    monkeypatch.setattr(safeqp_cli.simulation, "simulate_many", forbidden)
+    monkeypatch.setattr(safeqp_cli.study, "simulate_many", forbidden)
     monkeypatch.setattr(safeqp_cli.scenarios, "search_scenarios", forbidden)
 
 
@@ -385,16 +386,10 @@ def test_analyze_an_interrupted_run_moved_without_its_checkpoints(tmp_path, stud
 def test_run_refuses_an_incomplete_scenarios_file(tmp_path, write_config, monkeypatch):
     cfg = write_config(tmp_path / "search.yaml", duration=0.2, count=3, seed=1, success_tolerance=100.0,
                        success_velocity=1e3)
-    real = safeqp_cli.scenarios.evaluate_try
-
-    def interrupted(config, robot, context, index):
-        if index == 2:
-            raise KeyboardInterrupt
-        return real(config, robot, context, index)
-
-    monkeypatch.setattr(safeqp_cli.scenarios, "evaluate_try", interrupted)
     scen = tmp_path / "scenarios.h5"
-    assert invoke("find-scenarios", cfg, "-o", scen, "-j", "1").exit_code == 130
+    with pytest.MonkeyPatch.context() as patch:
+        interrupt_search_at(patch, 2)
+        assert invoke("find-scenarios", cfg, "-o", scen, "-j", "1").exit_code == 130
     partial, _, _ = read_scenarios(scen)
     assert not partial.complete and partial.accepted == 2
     result = invoke("run", "-s", scen, "-o", tmp_path / "run.h5", "-j", "1")
@@ -784,17 +779,10 @@ def result_files(tmp_path, study, write_config, monkeypatch):
     assert invoke("run", "-s", study["scenarios"], "-o", tmp_path / "index.h5", "-j", "1").exit_code == 130
     files["interrupted run"] = (tmp_path / "index.h5", study["config"])
     search = write_config(tmp_path / "search.yaml", duration=0.1, count=2, seed=13, success_tolerance=100.0)
-    real_try = safeqp_cli.scenarios.evaluate_try
-
-    def stop_at_1(config, robot, context, index):
-        if index == 1:
-            raise KeyboardInterrupt
-        return real_try(config, robot, context, index)
-
-    monkeypatch.setattr(safeqp_cli.scenarios, "evaluate_try", stop_at_1)
-    assert invoke("find-scenarios", search, "-o", tmp_path / "checkpoint.h5", "-j", "1").exit_code == 130
+    with pytest.MonkeyPatch.context() as patch:
+        interrupt_search_at(patch, 1)
+        assert invoke("find-scenarios", search, "-o", tmp_path / "checkpoint.h5", "-j", "1").exit_code == 130
     files["search checkpoint"] = (tmp_path / "checkpoint.h5", search)
-    monkeypatch.setattr(safeqp_cli.scenarios, "evaluate_try", real_try)
     assert invoke("find-scenarios", search, "-o", tmp_path / "searched.h5", "-j", "1").exit_code == 0
     files["searched scenarios"] = (tmp_path / "searched.h5", search)
     return files

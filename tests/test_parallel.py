@@ -59,10 +59,13 @@ def test_dask_runs_equal_local_runs(cluster):
     """Per-scenario simulations sent to Dask (with the scenarios scattered once) match local ones bitwise."""
     config = _relaxed_config()
     scenarios = search_scenarios(config, workers=1).scenarios
-    items = [(arm, i) for i in range(len(scenarios)) for arm in ("without", "with")]
+    # One scenario per task locally, several per task on the cluster: lockstep batches change no bit.
+    singles = [(arm, [i]) for i in range(len(scenarios)) for arm in ("without", "with")]
+    blocks = [(arm, list(range(len(scenarios)))) for arm in ("without", "with")]
     executor = Executor("dask", scheduler=cluster.scheduler_address)
-    remote = list(map_tasks(simulate_task, config, items, executor, context=scenarios))
-    local = list(map_tasks(simulate_task, config, items, 1, context=scenarios))
+    remote = sorted(sum(map_tasks(simulate_task, config, blocks, executor, context=scenarios), []), key=lambda r: r[1])
+    local = sum(map_tasks(simulate_task, config, singles, 1, context=scenarios), [])
+    assert len(remote) == len(local) == 2 * len(scenarios)
     for (arm_r, i_r, trace_r), (arm_l, i_l, trace_l) in zip(remote, local):
         assert (arm_r, i_r) == (arm_l, i_l)
         for name in FIELD_NAMES:

@@ -7,7 +7,15 @@ import pinocchio as pin
 import pytest
 
 from safeqp_cli.config import RobotConfig
-from safeqp_cli.robot import RobotModelError, compute_state, end_effector_position, load_robot, wire_points
+from safeqp_cli.robot import (
+    RobotModelError,
+    compute_state,
+    end_effector_position,
+    end_point_kinematics,
+    forward_dynamics,
+    load_robot,
+    wire_points,
+)
 
 #: Random states per dynamics cross-check.
 N_STATES = 25
@@ -201,3 +209,21 @@ def test_unknown_point_frame_is_rejected():
     cfg = RobotConfig(points=("link01", "no_such_frame"))
     with pytest.raises(RobotModelError, match="no_such_frame"):
         load_robot(cfg)
+
+
+def test_forward_dynamics_and_end_point_kinematics(robot, data, rng, random_state):
+    """forward_dynamics solves M ddq = tau - C dq - g (checked through M and nle of compute_state);
+    end_point_kinematics after computeAllTerms gives the end point, its LOCAL_WORLD_ALIGNED Jacobian and
+    its velocity J_v dq, as compute_state does."""
+    for _ in range(N_STATES):
+        q, dq = random_state(speed=2.0)
+        tau = rng.normal(0.0, 50.0, 6)
+        state = compute_state(robot, data, q, dq)
+        ddq = forward_dynamics(robot, data, q, dq, tau)
+        np.testing.assert_allclose(state.mass_matrix @ ddq + state.nonlinear, tau, rtol=DYN_RTOL, atol=DYN_ATOL)
+        pin.computeAllTerms(robot.model, data, q, dq)
+        position, jacobian, velocity = end_point_kinematics(robot, data)
+        np.testing.assert_array_equal(position, state.points[-1])
+        np.testing.assert_array_equal(jacobian[:3], state.point_jacobians[-1])
+        np.testing.assert_array_equal(jacobian[3:], state.ee_angular_jacobian)
+        np.testing.assert_allclose(velocity, state.point_velocities[-1], rtol=DYN_RTOL, atol=DYN_ATOL)

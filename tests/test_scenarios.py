@@ -203,7 +203,9 @@ def test_search_checkpoints_and_resumes_to_the_same_set(mixed_search):
 def test_search_checkpoints_every_64_tries_without_acceptance(monkeypatch):
     import safeqp_cli.scenarios as scenarios
 
-    monkeypatch.setattr(scenarios, "evaluate_try", lambda config, robot, context, index: TryResult(index, None))
+    monkeypatch.setattr(
+        scenarios, "evaluate_tries", lambda config, robot, context, indices: [TryResult(i, None) for i in indices]
+    )
     config = _relaxed(tolerance=1e-6, count=1, max_tries=130)
     snapshots = []
     with pytest.raises(RuntimeError, match="max_tries = 130"):

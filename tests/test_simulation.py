@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from safeqp_cli import TRACE_FIELDS, Config, Scenario, simulate
+from safeqp_cli.simulation import simulate_many
 from safeqp_cli import load_robot
 from safeqp_cli.config import ConstraintsConfig, RobotConfig, SimulationConfig
 from safeqp_cli.human import find_contacts, human_reaction
@@ -298,3 +299,43 @@ def test_last_sample_is_not_judged_for_divergence(robot_model):
     trace = simulate(Config(simulation=SimulationConfig(duration=0.1, max_joint_velocity=cap)), Scenario(Q0, GOAL),
                      False, robot=robot_model)
     assert trace.status == "completed" and np.isfinite(trace.t).all()
+
+
+# ----------------------------------------------------------------------------- lockstep batches
+
+
+def _assert_same_trace(a, b, label: str) -> None:
+    assert (a.status, a.message, a.goal_reached) == (b.status, b.message, b.goal_reached), label
+    for name in a.arrays:
+        assert np.array_equal(a[name], b[name], equal_nan=True), f"{label}: {name}"
+
+
+@pytest.mark.parametrize("with_constraints", [False, True], ids=["without", "with"])
+def test_lockstep_batch_is_bitwise_each_scenario_alone(robot_model, obstacle, with_constraints):
+    """simulate_many gives every scenario the bits simulate gives it alone, in a batch mixing free motion,
+    an obstacle and a scenario that diverges and leaves the batch half-way."""
+    near = np.array(Q0) + 0.3
+    batch = [Scenario(Q0, GOAL), Scenario(Q0, GOAL, obstacle[None]), Scenario(near, GOAL), Scenario(-near, GOAL)]
+    probe = Config(simulation=SimulationConfig(duration=0.6))
+    fastest = [np.abs(simulate(probe, s, with_constraints, robot=robot_model).dq).max() for s in batch]
+    # A speed cap between the slowest and the fastest scenario: some complete, some diverge.
+    cfg = Config(simulation=SimulationConfig(duration=0.6, max_joint_velocity=0.5 * (min(fastest) + max(fastest))))
+    traces = simulate_many(cfg, batch, with_constraints, robot=robot_model)
+    alone = [simulate(cfg, s, with_constraints, robot=robot_model) for s in batch]
+    statuses = [t.status for t in alone]
+    assert "diverged" in statuses and "completed" in statuses, "the batch must lose a member on the way"
+    for i, (got, want) in enumerate(zip(traces, alone)):
+        _assert_same_trace(got, want, f"scenario {i}")
+
+
+def test_obstacle_run_follows_the_free_motion_until_contact(robot_model, free_run, unconstrained_run):
+    """Before the first contact the human exerts no force and the unconstrained robot is bitwise on its
+    free trajectory, so it meets the obstacle placed on that trajectory (SPEC section 7 step 4)."""
+    in_contact = np.any(unconstrained_run.contact_distance[:, 0, :] < R_PHI, axis=1)
+    first = int(np.argmax(in_contact))
+    assert in_contact.any() and 0 < first <= OBSTACLE_SAMPLE
+    for name in ("q", "dq", "tau", "ee", "goal_error", "goal_velocity"):
+        np.testing.assert_array_equal(unconstrained_run[name][: first + 1], free_run[name][: first + 1], err_msg=name)
+    # The contact force acts from the first contact sample on.
+    np.testing.assert_array_equal(unconstrained_run.ddq[:first], free_run.ddq[:first])
+    assert np.all(unconstrained_run.tau_contact[:first] == 0) and np.any(unconstrained_run.tau_contact[first] != 0)

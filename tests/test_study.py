@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import safeqp_cli.study
+
 from safeqp_cli.config import load_config
 from safeqp_cli.scenarios import explicit_scenarios
 from safeqp_cli.store import RunWriter, StoreError, read_run, write_scenarios
@@ -53,7 +55,10 @@ def test_run_arms_simulates_every_scenario_in_every_arm(serial_run, study):
     # Scenario by scenario, both arms of each together: an interrupted run holds comparable arms.
     expected = [(arm, i) for i in range(3) for arm in ARMS]
     assert todo == expected
-    assert [(arm, i) for arm, i, _ in calls] == expected
+    # Tasks hold SCENARIOS_PER_TASK scenarios of one arm; they are reported task by task.
+    per_task = safeqp_cli.study.SCENARIOS_PER_TASK
+    blocks = [range(start, min(start + per_task, 3)) for start in range(0, 3, per_task)]
+    assert [(arm, i) for arm, i, _ in calls] == [(arm, i) for block in blocks for arm in ARMS for i in block]
     assert all(trace is not None for *_, trace in calls)
     run = read_run(path)
     assert run.complete
@@ -64,6 +69,15 @@ def test_run_arms_simulates_every_scenario_in_every_arm(serial_run, study):
     with_rows = [int(t.qp_rows.max()) for t in run.arms["with"]]
     assert with_rows[0] >= 1 and with_rows[1] >= 1 and with_rows[2] == 0
     assert run.arms["with"][2].q.tobytes() == run.arms["without"][2].q.tobytes()  # no obstacle: same motion
+
+
+def test_one_scenario_per_task_gives_the_same_file(tmp_path, serial_run, study, monkeypatch, h5_dump,
+                                                   assert_same_datasets):
+    """Scenarios stepped in lockstep or one by one: the same datasets, bit for bit."""
+    monkeypatch.setattr(safeqp_cli.study, "SCENARIOS_PER_TASK", 1)
+    writer, _ = _run(tmp_path, study)
+    assert writer.finish() is True
+    assert_same_datasets(h5_dump(serial_run[0])[0], h5_dump(writer.out)[0])
 
 
 def test_two_workers_give_bitwise_identical_traces(tmp_path, serial_run, study, h5_dump, assert_same_datasets):
@@ -79,8 +93,10 @@ def test_two_workers_give_bitwise_identical_traces(tmp_path, serial_run, study, 
     assert_same_datasets(h5_dump(path)[0], h5_dump(writer.out)[0])
 
 
-def test_resume_skips_checkpointed_scenarios(tmp_path, serial_run, study, h5_dump, assert_same_datasets):
+def test_resume_skips_checkpointed_scenarios(tmp_path, serial_run, study, monkeypatch, h5_dump, assert_same_datasets):
     path, _, _ = serial_run
+    # One scenario per task, so that the arms alternate and the interruption falls between them.
+    monkeypatch.setattr(safeqp_cli.study, "SCENARIOS_PER_TASK", 1)
     saved = []
 
     def stop_after_three(arm, index, trace):
