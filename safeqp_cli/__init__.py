@@ -11,7 +11,7 @@ Library entry points::
 from .config import Config, ConfigError, load_config
 from .robot import RobotModel, RobotState, compute_state, load_robot
 from .scenarios import Scenario
-from .simulation import simulate
+from .simulation import simulate, simulate_many
 from .trace import TRACE_FIELDS, Trace
 
 __version__ = "0.1.0"
@@ -28,5 +28,6 @@ __all__ = [
     "load_config",
     "load_robot",
     "simulate",
+    "simulate_many",
     "__version__",
 ]

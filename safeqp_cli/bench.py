@@ -20,8 +20,9 @@ import numpy as np
 
 from .config import Config, with_overrides
 from .robot import load_robot, wire_points
-from .scenarios import Scenario, evaluate_try
-from .simulation import simulate
+from .parallel import LocalPool
+from .scenarios import TRIES_PER_TASK, Scenario, draw_try, evaluate_tries
+from .simulation import simulate, simulate_many
 
 #: Reference start [rad] and goal [m], and where its obstacles sit on the free motion: (sample, link, s).
 BENCH_Q0 = (1.578662, 2.06186, -0.095958, -1.745759, 0.829282, 2.577516)
@@ -83,47 +84,87 @@ def bench_scenarios(config: Config) -> tuple[Scenario, list[Scenario]]:
     return free, placed
 
 
-def _step_times(config: Config, scenarios: list[Scenario], with_constraints: bool, repeats: int) -> list[float]:
-    """Per-step cost [us] of each repeat: a repeat simulates every scenario once."""
+def _step_times(
+    config: Config, scenarios: list[Scenario], with_constraints: bool, repeats: int, lockstep: bool = False
+) -> list[float]:
+    """Per scenario-step cost [us] of each repeat: a repeat simulates every scenario once, one by one
+    (``simulate``) or all together (``simulate_many``, as the search and the run tasks do)."""
     robot = load_robot(config.robot)
+    batches = [scenarios] if lockstep else [[s] for s in scenarios]
     out = []
     for _ in range(repeats):
         steps, elapsed = 0, 0.0
-        for scenario in scenarios:
+        for batch in batches:
             started = time.perf_counter()
-            trace = simulate(config, scenario, with_constraints, robot=robot)
+            traces = simulate_many(config, batch, with_constraints, robot=robot)
             elapsed += time.perf_counter() - started
-            steps += trace.samples
+            steps += sum(int(np.isfinite(t.t).sum()) for t in traces)
         out.append(1e6 * elapsed / steps)
     return out
 
 
+def search_tries(config: Config, count: int) -> list[Scenario]:
+    """The free-motion scenarios of the search's first ``count`` tries (seeded by ``scenarios.seed``)."""
+    robot = load_robot(config.robot)
+    data = robot.create_data()
+    return [draw_try(config, robot, data, index)[1] for index in range(count)]
+
+
 def bench_steps(config: Config, repeats: int = 5) -> list[BenchRow]:
-    """Median cost of one time step in free motion, with an obstacle, and with both constraints."""
+    """Median cost of one time step in free motion, with an obstacle, and with both constraints,
+    for a scenario simulated alone and for scenarios stepped in lockstep as the study steps them."""
     free, placed = bench_scenarios(config)
+    tries = search_tries(config, TRIES_PER_TASK)
     clarabel = with_overrides(config, "solver", name="clarabel")
     daqp = with_overrides(config, "solver", name="daqp")
+    batch = f"{len(placed)} in lockstep"
     return [
-        _row("step, free motion (scenario search)", "us", _step_times(config, [free], False, repeats), 30.0),
-        _row("step, obstacle, constraints off", "us", _step_times(config, placed, False, repeats), 50.0),
-        _row("step, both constraints, Clarabel", "us", _step_times(clarabel, placed, True, repeats), 100.0),
-        _row("step, both constraints, DAQP", "us", _step_times(daqp, placed, True, repeats), 100.0),
+        _row("step, free motion, alone", "us", _step_times(config, [free], False, repeats), 30.0),
+        _row(f"step, free motion, {len(tries)} search tries in lockstep", "us",
+             _step_times(config, tries, False, max(1, repeats // 2), lockstep=True), 30.0),
+        _row("step, obstacle, constraints off, alone", "us", _step_times(config, placed, False, repeats), 50.0),
+        _row(f"step, obstacle, constraints off, {batch}", "us",
+             _step_times(config, placed, False, repeats, lockstep=True), 50.0),
+        _row("step, both constraints, Clarabel, alone", "us", _step_times(clarabel, placed, True, repeats), 100.0),
+        _row(f"step, both constraints, Clarabel, {batch}", "us",
+             _step_times(clarabel, placed, True, repeats, lockstep=True), 100.0),
+        _row("step, both constraints, DAQP, alone", "us", _step_times(daqp, placed, True, repeats), 100.0),
     ]
 
 
-def _search_time(config: Config, tries: int, workers: int) -> float:
-    from .parallel import map_tasks
-
+def _search_time(config: Config, blocks: list[range], pool: LocalPool | None) -> float:
+    """Wall time [s] of the search tasks ``blocks`` in this process (``pool`` None) or on ``pool``."""
     started = time.perf_counter()
-    for _ in map_tasks(evaluate_try, config, range(tries), workers):
-        pass
+    if pool is None:
+        robot = load_robot(config.robot)
+        for block in blocks:
+            evaluate_tries(config, robot, None, block)
+    else:
+        for _ in pool.map(evaluate_tries, blocks):
+            pass
     return time.perf_counter() - started
 
 
-def bench_scaling(config: Config, tries: int = 64, repeats: int = 3) -> BenchRow:
-    """Throughput ratio of the scenario search on 2 workers over 1 (same tries, pool start-up included)."""
-    ratios = [_search_time(config, tries, 1) / _search_time(config, tries, 2) for _ in range(repeats)]
-    return _row(f"workers 1 -> 2 throughput ({tries} search tries)", "x", ratios, 1.8, higher=True)
+def bench_scaling(config: Config, tasks: int = 6, repeats: int = 3) -> list[BenchRow]:
+    """Throughput of the scenario search on 2 workers over 1, and the start-up of a 2-worker pool.
+
+    The throughput ratio is that of a started pool (``tasks`` search tasks of ``TRIES_PER_TASK``
+    tries each); the pool's start-up, paid once per command, is its own row.
+    """
+    blocks = [range(i * TRIES_PER_TASK, (i + 1) * TRIES_PER_TASK) for i in range(tasks)]
+    ratios, startups = [], []
+    for _ in range(repeats):
+        one = _search_time(config, blocks, None)
+        started = time.perf_counter()
+        with LocalPool(config, 2) as pool:
+            pool.wait_ready()
+            startups.append(time.perf_counter() - started)
+            ratios.append(one / _search_time(config, blocks, pool))
+    return [
+        _row(f"workers 1 -> 2 throughput ({tasks * TRIES_PER_TASK} search tries, started pool)", "x",
+             ratios, 1.8, higher=True),
+        _row("start-up of a 2-worker pool", "s", startups, None),
+    ]
 
 
 def run_paper_study(config: Config, workers: int, folder: Path) -> dict[str, float]:
@@ -179,14 +220,14 @@ def run_benchmarks(
     repeats: int = 5,
     study: bool = True,
     on_stage: Callable[[str], None] | None = None,
-    scaling_tries: int = 64,
+    scaling_tasks: int = 6,
 ) -> tuple[list[BenchRow], dict[str, float]]:
     """Every benchmark row; ``study=False`` skips the minute-long whole-study row."""
     say = on_stage or (lambda _: None)
     say("step costs")
     rows = bench_steps(config, repeats)
     say("worker scaling")
-    rows.append(bench_scaling(config, tries=scaling_tries, repeats=min(repeats, 3)))
+    rows.extend(bench_scaling(config, tasks=scaling_tasks, repeats=min(repeats, 3)))
     stages: dict[str, float] = {}
     if study:
         say("whole paper study")

@@ -11,6 +11,7 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import signal
+import time
 from collections import deque
 from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Iterator, TypeVar
@@ -75,37 +76,66 @@ def map_tasks(
     if executor.kind == "dask":
         yield from _map_dask(fn, config, items, executor, context)
         return
-    workers = executor.workers
-    if workers <= 1:
+    if executor.workers <= 1:
         robot = load_robot(config.robot)
         for item in items:
             yield fn(config, robot, context, item)
         return
-    ctx = mp.get_context("spawn")
-    window = 4 * workers
-    # Spawned workers read the environment when they start: pin their BLAS threads, not ours.
-    saved = {var: os.environ.get(var) for var in _BLAS_THREAD_VARS}
-    os.environ.update({var: "1" for var in _BLAS_THREAD_VARS})
-    try:
-        pool = ctx.Pool(workers, initializer=_init_worker, initargs=(config.to_yaml(), context))
-    finally:
-        for var, value in saved.items():
-            if value is None:
-                os.environ.pop(var, None)
-            else:
-                os.environ[var] = value
-    try:
+    with LocalPool(config, executor.workers, context) as pool:
+        yield from pool.map(fn, items)
+
+
+class LocalPool:
+    """Spawned worker processes that each hold the config, the robot model and ``context``.
+
+    ``map`` may be called several times (the benchmark times a warm pool); leaving the
+    ``with`` block, or an exception in the consumer, terminates the workers.
+    """
+
+    def __init__(self, config: Config, workers: int, context: Any = None):
+        self.workers = workers
+        ctx = mp.get_context("spawn")
+        # Spawned workers read the environment when they start: pin their BLAS threads, not ours.
+        saved = {var: os.environ.get(var) for var in _BLAS_THREAD_VARS}
+        os.environ.update({var: "1" for var in _BLAS_THREAD_VARS})
+        try:
+            self._pool = ctx.Pool(workers, initializer=_init_worker, initargs=(config.to_yaml(), context))
+        finally:
+            for var, value in saved.items():
+                if value is None:
+                    os.environ.pop(var, None)
+                else:
+                    os.environ[var] = value
+
+    def map(self, fn: Callable[[Config, RobotModel, Any, Any], T], items: Iterable[Any]) -> Iterator[T]:
+        """Yield ``fn(config, robot, context, item)`` for each item, in order, a few tasks per worker in flight."""
+        window = 4 * self.workers
         pending: deque = deque()
         for item in items:
-            pending.append(pool.apply_async(_call, ((fn, item),)))
+            pending.append(self._pool.apply_async(_call, ((fn, item),)))
             if len(pending) >= window:
                 yield pending.popleft().get()
         while pending:
             yield pending.popleft().get()
-        pool.close()
-    finally:
-        pool.terminate()
-        pool.join()
+
+    def wait_ready(self) -> None:
+        """Return once every worker has started (imported the engine and loaded the robot)."""
+        seen: set[int] = set()
+        while len(seen) < self.workers:
+            # A task held briefly lets the other workers take the rest.
+            seen.update(self._pool.map(_worker_pid, range(2 * self.workers), chunksize=1))
+
+    def __enter__(self) -> LocalPool:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._pool.terminate()
+        self._pool.join()
+
+
+def _worker_pid(_: int) -> int:
+    time.sleep(0.05)
+    return os.getpid()
 
 
 # ----------------------------------------------------------------------------- Dask

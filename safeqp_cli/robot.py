@@ -188,15 +188,8 @@ def compute_state(
     frame origin, world axes), never WORLD (velocity of the point at the world origin).
     With ``wire=False`` only the end point is evaluated.
     """
-    pin.computeAllTerms(robot.model, data, q, dq)
-    return state_from_terms(robot, data, q, dq, wire)
-
-
-def state_from_terms(
-    robot: RobotModel, data: pin.Data, q: np.ndarray, dq: np.ndarray, wire: bool = True
-) -> RobotState:
-    """``compute_state`` from a ``data`` that ``pin.computeAllTerms(model, data, q, dq)`` just filled."""
     model = robot.model
+    pin.computeAllTerms(model, data, q, dq)
     frames = robot.point_frames if wire else robot.point_frames[-1:]
     # updateFramePlacement refreshes oMf of just the frames used, and returns it.
     points = np.array([pin.updateFramePlacement(model, data, f).translation for f in frames])
@@ -218,19 +211,21 @@ def state_from_terms(
     )
 
 
-def end_point_kinematics(robot: RobotModel, data: pin.Data) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """End point from a ``data`` that ``pin.computeAllTerms(model, data, q, dq)`` just filled.
+def end_point_terms(robot: RobotModel, data: pin.Data, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """What the task controller needs at q: the end point, its Jacobian and the gravity torque.
+
+    Two cheap passes (``computeJointJacobians``, ``computeGeneralizedGravity``) instead of
+    ``computeAllTerms``: free motion needs neither M nor the Coriolis terms.
 
     Returns:
-        (p [m] (3,), J (6, nv), dp/dt [m/s] (3,)): ``oMf.translation`` of the last wire point,
-        its LOCAL_WORLD_ALIGNED frame Jacobian (linear rows 0..2, angular rows 3..5) and the
-        linear part of its LOCAL_WORLD_ALIGNED frame velocity, all in world axes.
+        (p [m] (3,), J (6, nv), g [N m] (nv,)): ``oMf.translation`` of the last wire point, its
+        LOCAL_WORLD_ALIGNED frame Jacobian (linear rows 0..2, angular rows 3..5, world axes) and g(q).
     """
     model, frame = robot.model, robot.point_frames[-1]
+    pin.computeJointJacobians(model, data, q)
     position = pin.updateFramePlacement(model, data, frame).translation
     jacobian = pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
-    velocity = pin.getFrameVelocity(model, data, frame, pin.LOCAL_WORLD_ALIGNED).linear
-    return position, jacobian, velocity
+    return position, jacobian, pin.computeGeneralizedGravity(model, data, q)
 
 
 def forward_dynamics(robot: RobotModel, data: pin.Data, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:

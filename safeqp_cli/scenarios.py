@@ -142,6 +142,13 @@ def draw_start(rng: np.random.Generator, sc, robot, data, goal: np.ndarray) -> n
     )
 
 
+def draw_try(config, robot, data, index: int) -> tuple[np.random.Generator, Scenario]:
+    """Goal and start of try ``index`` (its free-motion scenario) and its stream, positioned after them."""
+    rng = try_generator(config.scenarios.seed, index)
+    goal = draw_goal(rng, config.scenarios)
+    return rng, Scenario(draw_start(rng, config.scenarios, robot, data, goal), goal)
+
+
 def evaluate_try(config, robot, context, index: int) -> TryResult:
     """One try: draw goal and start, simulate free motion, test success, place the obstacle.
 
@@ -161,14 +168,10 @@ def evaluate_tries(config, robot, context, indices: range) -> list[TryResult]:
 
     sc = config.scenarios
     data = robot.create_data()
-    rngs = [try_generator(sc.seed, i) for i in indices]
-    drawn = []
-    for rng in rngs:
-        goal = draw_goal(rng, sc)
-        drawn.append(Scenario(draw_start(rng, sc, robot, data, goal), goal))
+    rngs, drawn = zip(*(draw_try(config, robot, data, i) for i in indices)) if len(indices) else ((), ())
     results = []
     for index, rng, free_scenario, free in zip(
-        indices, rngs, drawn, simulate_many(config, drawn, with_constraints=False, robot=robot)
+        indices, rngs, drawn, simulate_many(config, list(drawn), with_constraints=False, robot=robot)
     ):
         if not free.goal_reached:
             results.append(TryResult(index, None))

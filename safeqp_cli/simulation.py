@@ -21,20 +21,19 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
 from .config import Config
-from .controller import ImpedanceTask, fallback_torque, impedance_torque
+from .controller import ImpedanceTask, fallback_torque, impedance_torque, transpose_times
 from .human import find_contacts, human_reaction
 from .qp import QPSolver, QPStatus, acceleration_qp
 from .robot import (
     RobotModel,
     RobotState,
     end_effector_position,
-    end_point_kinematics,
+    compute_state,
+    end_point_terms,
     forward_dynamics,
     load_robot,
-    state_from_terms,
 )
 from .safety import ConstraintRows, ContactDiagnostics, ImpactDiagnostics, contact_force_rows, impact_energy_rows
 from .scenarios import Scenario
@@ -113,7 +112,7 @@ def simulate_many(
     robot = robot or load_robot(config.robot)
     for scenario in scenarios:
         _check_scenario(robot, scenario)
-    model, data = robot.model, robot.create_data()
+    data = robot.create_data()
     sim, ctrl, cons = config.simulation, config.controller, config.constraints
     dt, samples, nv, count = sim.dt, sim.samples, robot.nv, len(scenarios)
     use_impact = with_constraints and cons.enabled_impact
@@ -126,8 +125,8 @@ def simulate_many(
     needs_state = [len(s.obstacles) > 0 or not torque_form for s in scenarios]
     solvers = {b: QPSolver(config.solver) for b in range(count) if needs_state[b]}
     no_rows = ConstraintRows.empty(nv, cons.formulation)
-    # The end point's position and velocity of every sample; the goal quantities follow after the loop.
-    ee_rec, ee_velocity_rec = recorded["ee"], np.full((samples, count, 3), np.nan)
+    # The end point's position and linear Jacobian at every sample; the goal quantities follow after the loop.
+    ee_rec, ee_jacobian_rec = recorded["ee"], np.full((samples, count, 3, nv), np.nan)
     simulated = np.full(count, samples)
 
     # Per-scenario state, one row per scenario still running (its trace: `active`).
@@ -145,15 +144,13 @@ def simulate_many(
         n = len(active)
         # Row k of every scenario, or of those still running.
         at = k if n == count else (k, active)
-        ee, ee_velocity = np.empty((n, 3)), np.empty((n, 3))
+        ee = np.empty((n, 3))
         states: dict[int, tuple[RobotState, ConstraintRows]] = {}
         for j, b in enumerate(active):
-            pin.computeAllTerms(model, data, q[j], dq[j])
-            # Read before anything else refreshes `data`, identically with or without obstacles.
-            ee[j], ee_jacobian[j], ee_velocity[j] = end_point_kinematics(robot, data)
-            gravity[j] = data.g
+            # The controller's inputs come from the same calls with or without obstacles.
+            ee[j], ee_jacobian[j], gravity[j] = end_point_terms(robot, data, q[j])
             if needs_state[b]:
-                state = state_from_terms(robot, data, q[j], dq[j])
+                state = compute_state(robot, data, q[j], dq[j])
                 rows = no_rows
                 if len(scenarios[b].obstacles):
                     step = safety_step(state, scenarios[b].obstacles, config, use_impact, use_force)
@@ -195,7 +192,7 @@ def simulate_many(
         recorded["qp_status"][at] = qp_status
         recorded["qp_rows"][at] = qp_rows
         ee_rec[at] = ee
-        ee_velocity_rec[at] = ee_velocity
+        ee_jacobian_rec[at] = ee_jacobian[:, :3]
 
         if k == samples - 1:
             break  # the state after the last sample is not recorded, nor judged
@@ -217,7 +214,7 @@ def simulate_many(
         q = q + dt * dq + (0.5 * dt * dt) * ddq
         dq, tau_prev = dq_next, tau
 
-    _record_goal(recorded, ee_velocity_rec, np.array([s.goal for s in scenarios]).reshape(-1, 3))
+    _record_goal(recorded, ee_jacobian_rec, np.array([s.goal for s in scenarios]).reshape(-1, 3))
     sc = config.scenarios
     for trace, steps in zip(traces, simulated):
         arr = trace.arrays
@@ -228,13 +225,18 @@ def simulate_many(
     return traces
 
 
-def _record_goal(recorded: dict[str, np.ndarray], ee_velocity: np.ndarray, goal: np.ndarray) -> None:
-    """goal_error = |goal - p_x| [m] and goal_velocity = (goal - p_x) . dp_x/dt / goal_error [m/s]
-    (0 at the goal) of every recorded sample, (S, B); NaN where nothing was simulated."""
+def _record_goal(recorded: dict[str, np.ndarray], ee_jacobian: np.ndarray, goal: np.ndarray) -> None:
+    """goal_error = |goal - p_x| [m] and goal_velocity = (goal - p_x) . J_x,v dq / goal_error [m/s]
+    (0 at the goal) of every recorded sample, (S, B); NaN where nothing was simulated.
+
+    ``ee_jacobian`` is J_x,v of every sample, (S, B, 3, n). Fixed-order elementwise sums, as
+    everywhere in the lockstep loop, so that a trace does not depend on its batch.
+    """
     to_goal = goal - recorded["ee"]
+    velocity = transpose_times(np.swapaxes(ee_jacobian, -1, -2), recorded["dq"])
     x, y, z = to_goal[..., 0], to_goal[..., 1], to_goal[..., 2]
     error = np.sqrt(x * x + y * y + z * z)
-    toward = x * ee_velocity[..., 0] + y * ee_velocity[..., 1] + z * ee_velocity[..., 2]
+    toward = x * velocity[..., 0] + y * velocity[..., 1] + z * velocity[..., 2]
     recorded["goal_error"][:] = error
     recorded["goal_velocity"][:] = np.divide(toward, error, out=np.where(np.isnan(error), np.nan, 0.0), where=error > 0)
 

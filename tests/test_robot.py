@@ -11,7 +11,7 @@ from safeqp_cli.robot import (
     RobotModelError,
     compute_state,
     end_effector_position,
-    end_point_kinematics,
+    end_point_terms,
     forward_dynamics,
     load_robot,
     wire_points,
@@ -211,19 +211,17 @@ def test_unknown_point_frame_is_rejected():
         load_robot(cfg)
 
 
-def test_forward_dynamics_and_end_point_kinematics(robot, data, rng, random_state):
+def test_forward_dynamics_and_end_point_terms(robot, data, rng, random_state):
     """forward_dynamics solves M ddq = tau - C dq - g (checked through M and nle of compute_state);
-    end_point_kinematics after computeAllTerms gives the end point, its LOCAL_WORLD_ALIGNED Jacobian and
-    its velocity J_v dq, as compute_state does."""
+    end_point_terms gives the end point, its LOCAL_WORLD_ALIGNED Jacobian and g as compute_state does."""
     for _ in range(N_STATES):
         q, dq = random_state(speed=2.0)
         tau = rng.normal(0.0, 50.0, 6)
         state = compute_state(robot, data, q, dq)
+        position, jacobian, gravity = end_point_terms(robot, data, q)
+        np.testing.assert_allclose(position, state.points[-1], rtol=0, atol=HAND_TOL)
+        np.testing.assert_allclose(jacobian[:3], state.point_jacobians[-1], rtol=0, atol=HAND_TOL)
+        np.testing.assert_allclose(jacobian[3:], state.ee_angular_jacobian, rtol=0, atol=HAND_TOL)
+        np.testing.assert_allclose(gravity, state.gravity, rtol=DYN_RTOL, atol=DYN_ATOL)
         ddq = forward_dynamics(robot, data, q, dq, tau)
         np.testing.assert_allclose(state.mass_matrix @ ddq + state.nonlinear, tau, rtol=DYN_RTOL, atol=DYN_ATOL)
-        pin.computeAllTerms(robot.model, data, q, dq)
-        position, jacobian, velocity = end_point_kinematics(robot, data)
-        np.testing.assert_array_equal(position, state.points[-1])
-        np.testing.assert_array_equal(jacobian[:3], state.point_jacobians[-1])
-        np.testing.assert_array_equal(jacobian[3:], state.ee_angular_jacobian)
-        np.testing.assert_allclose(velocity, state.point_velocities[-1], rtol=DYN_RTOL, atol=DYN_ATOL)
