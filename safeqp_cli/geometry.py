@@ -24,13 +24,29 @@ def nearest_on_segment(a, b, o, lower: float, upper: float) -> tuple[float, floa
     The squared distance is convex in s, so the constrained minimum is the
     projection onto the line clamped to the interval (s = lower on a zero-length link).
     """
-    ex, ey, ez = b[0] - a[0], b[1] - a[1], b[2] - a[2]
-    rx, ry, rz = o[0] - a[0], o[1] - a[1], o[2] - a[2]
+    return _nearest((b[0] - a[0], b[1] - a[1], b[2] - a[2]), (o[0] - a[0], o[1] - a[1], o[2] - a[2]), lower, upper)
+
+
+def _nearest(edge, offset, lower: float, upper: float) -> tuple[float, float, tuple[float, float, float]]:
+    """``nearest_on_segment`` from the link's edge b - a and the obstacle's offset o - a [m]."""
+    ex, ey, ez = edge
+    rx, ry, rz = offset
     length2 = ex * ex + ey * ey + ez * ez
     s = (rx * ex + ry * ey + rz * ez) / length2 if length2 > 0.0 else lower
     s = lower if s < lower else (upper if s > upper else s)
     dx, dy, dz = rx - s * ex, ry - s * ey, rz - s * ez
     return s, math.sqrt(dx * dx + dy * dy + dz * dz), (dx, dy, dz)
+
+
+def _edges(pts: list) -> list[tuple[float, float, float]]:
+    """p_{i+1} - p_i of every link of the wire points ``pts`` (a list) [m]."""
+    return [(bx - ax, by - ay, bz - az) for (ax, ay, az), (bx, by, bz) in zip(pts, pts[1:])]
+
+
+def _offsets(pts: list, o) -> list[tuple[float, float, float]]:
+    """o - p_i of every wire point [m]."""
+    ox, oy, oz = o
+    return [(ox - x, oy - y, oz - z) for x, y, z in pts]
 
 
 def _approach_interval(f0: float, f1: float) -> tuple[float, float] | None:
@@ -46,11 +62,9 @@ def _approach_interval(f0: float, f1: float) -> tuple[float, float] | None:
     return None
 
 
-def _approach_rates(points: list, velocities: list, o) -> list[float]:
-    """f = (o - p_i) . v_i at every wire point, the sign of p_i's velocity toward o."""
-    return [
-        (o[0] - p[0]) * v[0] + (o[1] - p[1]) * v[1] + (o[2] - p[2]) * v[2] for p, v in zip(points, velocities)
-    ]
+def _approach_rates(offsets: list, velocities: list) -> list[float]:
+    """f = (o - p_i) . v_i at every wire point from ``_offsets``, the sign of p_i's velocity toward o."""
+    return [rx * vx + ry * vy + rz * vz for (rx, ry, rz), (vx, vy, vz) in zip(offsets, velocities)]
 
 
 def points_at(points: np.ndarray, s: np.ndarray) -> np.ndarray:
@@ -60,7 +74,11 @@ def points_at(points: np.ndarray, s: np.ndarray) -> np.ndarray:
 
 def nearest_on_links(pts: list, o) -> list[tuple[float, float, tuple[float, float, float]]]:
     """``nearest_on_segment`` of every whole link (s in [0, 1]) of the wire points ``pts`` (a list)."""
-    return [nearest_on_segment(pts[i], pts[i + 1], o, 0.0, 1.0) for i in range(len(pts) - 1)]
+    return _nearest_on_links(_edges(pts), _offsets(pts, o))
+
+
+def _nearest_on_links(edges: list, offsets: list) -> list[tuple[float, float, tuple[float, float, float]]]:
+    return [_nearest(e, r, 0.0, 1.0) for e, r in zip(edges, offsets)]
 
 
 def closest_points(points: np.ndarray, obstacle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -82,7 +100,7 @@ def approaching_intervals(
         (lower, upper, approaching): interval bounds (L,) and a mask of the links
         with a non-empty approaching part (bounds are NaN where it is empty).
     """
-    rates = _approach_rates(points.tolist(), velocities.tolist(), obstacle.tolist())
+    rates = _approach_rates(_offsets(points.tolist(), obstacle.tolist()), velocities.tolist())
     intervals = [_approach_interval(rates[i], rates[i + 1]) for i in range(len(rates) - 1)]
     lower = np.array([iv[0] if iv else np.nan for iv in intervals])
     upper = np.array([iv[1] if iv else np.nan for iv in intervals])
@@ -105,22 +123,61 @@ def approaching_point(points: np.ndarray, velocities: np.ndarray, obstacle: np.n
     It is the point closest to the obstacle among the parts of the links that
     move toward it. Returns None when no point approaches.
     """
-    pts, o = points.tolist(), obstacle.tolist()
-    rates = _approach_rates(pts, velocities.tolist(), o)
+    pts = points.tolist()
+    edges, offsets = _edges(pts), _offsets(pts, obstacle.tolist())
+    return _approach(edges, offsets, velocities.tolist(), _nearest_on_links(edges, offsets))
+
+
+def _approach(edges: list, offsets: list, velocities: list, whole: list) -> Approach | None:
+    """``approaching_point`` from the ``_edges`` of the wire, the obstacle's ``_offsets`` and the point velocities.
+
+    ``whole`` is ``_nearest_on_links(edges, offsets)``: a link whose two ends both
+    approach approaches along all of [0, 1], so its nearest point is the whole link's.
+    """
+    rates = _approach_rates(offsets, velocities)
     best = None
     best_distance = math.inf
-    for i in range(len(pts) - 1):
-        interval = _approach_interval(rates[i], rates[i + 1])
-        if interval is None:
-            continue
-        s, distance, offset = nearest_on_segment(pts[i], pts[i + 1], o, *interval)
+    for i in range(len(edges)):
+        f0, f1 = rates[i], rates[i + 1]
+        if f0 > 0.0 and f1 > 0.0:
+            s, distance, offset = whole[i]
+        else:
+            interval = _approach_interval(f0, f1)
+            if interval is None:
+                continue
+            s, distance, offset = _nearest(edges[i], offsets[i], *interval)
         # A point at the obstacle itself has no direction toward it.
         if ZERO_DISTANCE < distance < best_distance:
             best, best_distance = (i, s, offset), distance
     if best is None:
         return None
-    link, s, offset = best
-    return Approach(link, s, best_distance, np.array(offset) / best_distance)
+    link, s, (dx, dy, dz) = best
+    # Float division is numpy's elementwise division, without building an array first.
+    return Approach(link, s, best_distance, np.array((dx / best_distance, dy / best_distance, dz / best_distance)))
+
+
+class WireNearest(NamedTuple):
+    """Per obstacle (K lists): ``nearest_on_links`` of each obstacle and its ``approaching_point``."""
+
+    links: list[list[tuple[float, float, tuple[float, float, float]]]]
+    approaches: list[Approach | None]
+
+
+def wire_nearest(points: np.ndarray, velocities: np.ndarray, obstacles: np.ndarray) -> WireNearest:
+    """Nearest points of every link to each obstacle (K, 3) [m] and its approaching point.
+
+    Contacts and the approaching point need the same per-link nearest points; this
+    computes them once for both.
+    """
+    pts, vels = points.tolist(), velocities.tolist()
+    edges = _edges(pts)
+    links, approaches = [], []
+    for o in np.asarray(obstacles, dtype=float).reshape(-1, 3).tolist():
+        offsets = _offsets(pts, o)
+        whole = _nearest_on_links(edges, offsets)
+        links.append(whole)
+        approaches.append(_approach(edges, offsets, vels, whole))
+    return WireNearest(links, approaches)
 
 
 def point_jacobian(jacobians: np.ndarray, link: int, s: float) -> np.ndarray:

@@ -54,12 +54,21 @@ class Contacts:
 
 def find_contacts(state: RobotState, obstacles: np.ndarray, radius: float) -> Contacts:
     """Contact points of ``state``'s wire model with each obstacle (K, 3) [m] within ``radius`` [m]."""
-    obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 3)
-    nv = len(state.dq)
     pts = state.points.tolist()
-    n_links = len(pts) - 1
-    nearest = [nearest_on_links(pts, o) for o in obstacles.tolist()]
-    maps = np.array([[(n[0], n[1]) for n in row] for row in nearest]).reshape(len(obstacles), n_links, 2)
+    nearest = [nearest_on_links(pts, o) for o in np.asarray(obstacles, dtype=float).reshape(-1, 3).tolist()]
+    return contacts_from_nearest(state, nearest, radius)
+
+
+def any_contact(nearest: list, radius: float) -> bool:
+    """Whether ``contacts_from_nearest(state, nearest, radius)`` would find any contact."""
+    return any(n[1] < radius for row in nearest for n in row)
+
+
+def contacts_from_nearest(state: RobotState, nearest: list, radius: float) -> Contacts:
+    """``find_contacts`` from the K lists ``geometry.nearest_on_links`` of each obstacle [m]."""
+    n_obstacles, n_links = len(nearest), len(state.points) - 1
+    # One flat list of floats is the cheapest to turn into an array.
+    maps = np.array([x for row in nearest for n in row for x in n[:2]]).reshape(n_obstacles, n_links, 2)
     s_map, distance_map = maps[..., 0], maps[..., 1]
     found = [(k, i, n) for k, row in enumerate(nearest) for i, n in enumerate(row) if n[1] < radius]
     obs_idx = np.array([k for k, _, _ in found], dtype=int)
@@ -67,7 +76,7 @@ def find_contacts(state: RobotState, obstacles: np.ndarray, radius: float) -> Co
     s = np.array([n[0] for _, _, n in found])
     distance = np.array([n[1] for _, _, n in found])
     normal = np.zeros((len(found), 3))
-    jacobian = np.empty((len(found), 3, nv))
+    jacobian = np.empty((len(found), 3, len(state.dq)))
     for c, (_, link, (s_c, d_c, offset)) in enumerate(found):
         if d_c > ZERO_DISTANCE:
             normal[c] = -np.array(offset) / d_c  # offset = o - c; the normal points from o to c

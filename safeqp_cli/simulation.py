@@ -18,10 +18,12 @@ import numpy as np
 
 from .config import Config
 from .controller import ImpedanceTask, fallback_torque, task_torque
-from .human import find_contacts, human_reaction
+from .geometry import wire_nearest
+from .human import any_contact, contacts_from_nearest, human_reaction
 from .qp import QPSolver, acceleration_qp
 from .robot import RobotModel, RobotState, compute_state, end_effector_position, load_robot
-from .safety import ConstraintRows, ContactDiagnostics, ImpactDiagnostics, contact_force_rows, impact_energy_rows
+from .safety import ConstraintRows, ContactDiagnostics, ImpactDiagnostics, contact_force_rows
+from .safety.impact import impact_rows_at
 from .scenarios import Scenario
 from .trace import Trace, reached_goal
 
@@ -43,13 +45,23 @@ def safety_step(state: RobotState, obstacles: np.ndarray, config: Config, use_im
     a study record the same quantities.
     """
     cons = config.constraints
-    contacts = find_contacts(state, obstacles, config.human.radius)
-    tau_e, _ = human_reaction(state, contacts, config.human)
-    impact, idiag = impact_energy_rows(state, obstacles, tau_e, config.simulation.dt, config.limits, cons.formulation)
-    force, fdiag = contact_force_rows(
-        state, contacts, tau_e, config.limits.force_safe, cons.formulation, cons.degenerate_jacobian_norm
-    )
-    rows = ConstraintRows.empty(len(state.dq), cons.formulation)
+    nv, radius = len(state.dq), config.human.radius
+    # Contacts and approaching points share the per-link nearest points.
+    nearest = wire_nearest(state.points, state.point_velocities, obstacles)
+    if any_contact(nearest.links, radius):
+        contacts = contacts_from_nearest(state, nearest.links, radius)
+        tau_e, _ = human_reaction(state, contacts, config.human)
+        force, fdiag = contact_force_rows(
+            state, contacts, tau_e, config.limits.force_safe, cons.formulation, cons.degenerate_jacobian_norm
+        )
+    else:
+        # Most steps: what find_contacts, human_reaction and contact_force_rows give without
+        # a contact (no torque, no rows, NaN diagnostics), without building empty Contacts.
+        tau_e = np.zeros(nv)
+        force = ConstraintRows.empty(nv, cons.formulation)
+        fdiag = ContactDiagnostics.none((len(nearest.links), len(state.points) - 1), nv)
+    impact, idiag = impact_rows_at(state, nearest.approaches, tau_e, config.simulation.dt, config.limits, cons.formulation)
+    rows = ConstraintRows.empty(nv, cons.formulation)
     if use_impact:
         rows = rows.stack(impact)
     if use_force:

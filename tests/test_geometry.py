@@ -6,11 +6,15 @@ import numpy as np
 import pinocchio as pin
 
 from safeqp_cli.geometry import (
+    ZERO_DISTANCE,
     approaching_intervals,
     approaching_point,
     closest_points,
+    nearest_on_links,
+    nearest_on_segment,
     point_jacobian,
     points_at,
+    wire_nearest,
 )
 from safeqp_cli.robot import compute_state, wire_points
 
@@ -182,3 +186,42 @@ def test_no_approaching_point_when_every_link_moves_away(robot, data):
     state = compute_state(robot, data, np.zeros(6), dq)
     assert approaching_point(state.points, state.point_velocities, np.array([0.0, 1.0, 1.5])) is None
     assert approaching_point(state.points, state.point_velocities, np.array([0.0, -1.0, 1.5])) is not None
+
+
+def _approach_on_every_interval(state, obstacle):
+    """The approaching point the general way: nearest_on_segment on each link's approaching interval."""
+    lower, upper, approaching = approaching_intervals(state.points, state.point_velocities, obstacle)
+    pts, o = state.points.tolist(), obstacle.tolist()
+    best = None
+    for i in np.flatnonzero(approaching):
+        s, distance, offset = nearest_on_segment(pts[i], pts[i + 1], o, float(lower[i]), float(upper[i]))
+        if ZERO_DISTANCE < distance and (best is None or distance < best[2]):
+            best = (int(i), s, distance, np.array(offset) / distance)
+    return best
+
+
+def test_wire_nearest_is_bitwise_the_general_computation(robot, data, rng, random_state):
+    """wire_nearest reuses each whole link's nearest point where both ends approach; its per-link nearest
+    points are bitwise nearest_on_links, and its approaching points (and approaching_point's) are bitwise
+    those of nearest_on_segment on every approaching interval, direction included. Links at rest (the
+    base link) give rates of +-0 and intervals starting at -0: the signs of zeros must match too."""
+    compared = 0
+    for _ in range(60):
+        q, dq = random_state(speed=1.5)
+        state = compute_state(robot, data, q, dq)
+        obstacles = np.array([_random_obstacle(rng, state) for _ in range(3)])
+        result = wire_nearest(state.points, state.point_velocities, obstacles)
+        assert len(result.links) == len(result.approaches) == len(obstacles)
+        for k, obstacle in enumerate(obstacles):
+            assert result.links[k] == nearest_on_links(state.points.tolist(), obstacle.tolist())
+            expected = _approach_on_every_interval(state, obstacle)
+            for found in (result.approaches[k], approaching_point(state.points, state.point_velocities, obstacle)):
+                if expected is None:
+                    assert found is None
+                    continue
+                compared += 1
+                link, s, distance, direction = found
+                assert (link, s, distance) == expected[:3]
+                assert np.copysign(1.0, s) == np.copysign(1.0, expected[1])
+                assert direction.tobytes() == expected[3].tobytes()
+    assert compared > 100

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from safeqp_cli.config import HumanConfig
-from safeqp_cli.geometry import point_jacobian, points_at
-from safeqp_cli.human import find_contacts, human_reaction
+from safeqp_cli.geometry import nearest_on_links, point_jacobian, points_at
+from safeqp_cli.human import any_contact, contacts_from_nearest, find_contacts, human_reaction
 from safeqp_cli.robot import compute_state
 
 HUMAN = HumanConfig()
@@ -114,3 +114,25 @@ def test_random_contacts_follow_eq32(robot, data, rng, random_state):
             np.testing.assert_allclose(forces[n], force, rtol=1e-12, atol=1e-12)
             expected_tau += contacts.jacobian[n].T @ force
         np.testing.assert_allclose(tau_e, expected_tau, rtol=0, atol=SUM_TOL * np.abs(expected_tau).max())
+
+
+def test_contacts_from_nearest_is_find_contacts(robot, data, rng, random_state):
+    """contacts_from_nearest on nearest_on_links of each obstacle gives find_contacts' Contacts bitwise, and
+    any_contact says whether it has any contact; for obstacles in contact with random links and far away."""
+    seen = set()
+    for _ in range(20):
+        q, dq = random_state()
+        state = compute_state(robot, data, q, dq)
+        link = rng.integers(0, robot.n_links)
+        base = points_at(state.points[link : link + 2], np.array([rng.uniform()]))[0]
+        near = base + rng.uniform(0.0, 2 * R_PHI) * rng.normal(size=3) / np.sqrt(3)
+        for obstacles in (near[None], np.array([near, [5.0, 5.0, 5.0]]), np.array([[5.0, 5.0, 5.0]])):
+            expected = find_contacts(state, obstacles, R_PHI)
+            nearest = [nearest_on_links(state.points.tolist(), o) for o in obstacles.tolist()]
+            contacts = contacts_from_nearest(state, nearest, R_PHI)
+            assert any_contact(nearest, R_PHI) == (expected.count > 0)
+            seen.add(expected.count > 0)
+            for name in ("distance_map", "s_map", "obstacle", "link", "s", "distance", "normal", "jacobian"):
+                a, b = getattr(contacts, name), getattr(expected, name)
+                assert a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes(), name
+    assert seen == {True, False}

@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 
 from safeqp_cli.config import LimitsConfig, SolverConfig
-from safeqp_cli.geometry import points_at
+from safeqp_cli.geometry import approaching_point, points_at
 from safeqp_cli.qp import QPStatus, acceleration_qp, solve, torque_qp
 from safeqp_cli.robot import compute_state
 from safeqp_cli.safety import energy_limit, impact_energy_rows
+from safeqp_cli.safety.impact import ImpactDiagnostics, impact_rows_at
 
 DT = 0.002  # the paper's time step [s]
 EPS = 0.01  # the paper's QP regularization
@@ -201,3 +202,25 @@ def test_acceleration_row_is_the_torque_row_mapped(robot, data, rng):
         tau = rng.normal(0.0, 100.0, 6)
         ddq = minv @ (tau + tau_e - state.gamma)
         np.testing.assert_allclose(acc.A @ ddq - acc.b, rows.A @ tau - rows.b, rtol=0, atol=1e-10)
+
+
+def test_impact_rows_at_given_approaches_is_impact_energy_rows(hand_case):
+    """impact_rows_at on each obstacle's approaching_point gives impact_energy_rows' rows and diagnostics
+    bitwise, in both forms; obstacles without an approaching point give ImpactDiagnostics.none's NaNs."""
+    state, obstacle, _ = hand_case
+    obstacles = np.array([[0.0, 0.3, 1.35], obstacle, obstacle + [0.0, -0.2, 0.1]])
+    approaches = [approaching_point(state.points, state.point_velocities, o) for o in obstacles]
+    assert approaches[0] is None and None not in approaches[1:]
+    tau_e = np.array([1.0, -2.0, 3.0, 0.5, 0.0, -1.0])
+    none = ImpactDiagnostics.none(1, 6)
+    for formulation in ("torque", "acceleration"):
+        rows, diag = impact_rows_at(state, approaches, tau_e, DT, LIMITS, formulation)
+        expected_rows, expected = impact_energy_rows(state, obstacles, tau_e, DT, LIMITS, formulation)
+        assert rows.variable == expected_rows.variable == formulation
+        assert rows.A.tobytes() == expected_rows.A.tobytes() and rows.b.tobytes() == expected_rows.b.tobytes()
+        for name in ("energy", "limit", "distance", "velocity", "mass", "jacobian_norm", "link", "s", "row_jacobian"):
+            a, b = getattr(diag, name), getattr(expected, name)
+            assert a.shape == b.shape and np.array_equal(a, b, equal_nan=True), name
+            assert np.array_equal(a[:1], getattr(none, name), equal_nan=True), name
+    rows, diag = impact_rows_at(state, [], tau_e, DT, LIMITS)
+    assert rows.count == 0 and diag.energy.shape == (0,) and diag.row_jacobian.shape == (0, 6)

@@ -44,6 +44,18 @@ class ContactDiagnostics:
     degenerate: np.ndarray
     jacobian_norm: np.ndarray
 
+    @staticmethod
+    def none(shape: tuple[int, int], nv: int) -> ContactDiagnostics:
+        """Diagnostics for K obstacles and L links, ``shape`` = (K, L), without any contact."""
+        maps = np.full((3,) + shape, np.nan)
+        return ContactDiagnostics(
+            force_map=np.full(shape + (nv,), np.nan),
+            distance=maps[0],
+            s=maps[1],
+            degenerate=np.zeros(shape, dtype=bool),
+            jacobian_norm=maps[2],
+        )
+
     def force(self, tau: np.ndarray) -> np.ndarray:
         """F_cphi = J_F tau [N] for the torque ``tau`` [N m], (K, L), NaN where no contact."""
         return self.force_map @ tau
@@ -68,15 +80,7 @@ def contact_force_rows(
         degenerate_norm: flag contact Jacobians with a smaller spectral norm [m/rad].
     """
     nv = len(state.dq)
-    shape = contacts.distance_map.shape
-    maps = np.full((3,) + shape, np.nan)
-    diag = ContactDiagnostics(
-        force_map=np.full(shape + (nv,), np.nan),
-        distance=maps[0],
-        s=maps[1],
-        degenerate=np.zeros(shape, dtype=bool),
-        jacobian_norm=maps[2],
-    )
+    diag = ContactDiagnostics.none(contacts.distance_map.shape, nv)
     if contacts.count == 0:
         return ConstraintRows.empty(nv, formulation), diag
     # pinv(J^T) of each (nv, 3) transposed Jacobian, batched; numpy's cutoff matches MATLAB's.

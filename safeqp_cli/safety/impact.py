@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import LimitsConfig
-from ..geometry import approaching_point, point_jacobian
+from ..geometry import Approach, approaching_point, point_jacobian
 from ..robot import RobotState
 from .rows import ConstraintRows, Formulation
 
@@ -72,6 +72,10 @@ class ImpactDiagnostics:
         return ImpactDiagnostics(*rows, row_jacobian=np.full((n_obstacles, nv), np.nan))
 
 
+#: The eight scalar diagnostics of an obstacle without an approaching point.
+_NO_APPROACH = (math.nan,) * 8
+
+
 def impact_energy_rows(
     state: RobotState,
     obstacles: np.ndarray,
@@ -94,13 +98,29 @@ def impact_energy_rows(
         Rows ``A x <= b`` and per-obstacle diagnostics.
     """
     obstacles = np.atleast_2d(np.asarray(obstacles, dtype=float))
+    approaches = [approaching_point(state.points, state.point_velocities, o) for o in obstacles]
+    return impact_rows_at(state, approaches, tau_external, dt, limits, formulation)
+
+
+def impact_rows_at(
+    state: RobotState,
+    approaches: list[Approach | None],
+    tau_external: np.ndarray,
+    dt: float,
+    limits: LimitsConfig,
+    formulation: Formulation = "torque",
+) -> tuple[ConstraintRows, ImpactDiagnostics]:
+    """``impact_energy_rows`` given each obstacle's ``geometry.approaching_point`` (None where none)."""
     nv = len(state.dq)
-    diag = ImpactDiagnostics.none(len(obstacles), nv)
+    # The scalar diagnostics are gathered as floats, one tuple per obstacle in field order, and
+    # turned into arrays once: item assignment into NaN-filled arrays costs more per step.
+    values = []
+    row_jacobian = np.full((len(approaches), nv), np.nan)
     rows_a, rows_b = [], []
     free_acceleration = None
-    for k, obstacle in enumerate(obstacles):
-        found = approaching_point(state.points, state.point_velocities, obstacle)
+    for k, found in enumerate(approaches):
         if found is None:
+            values.append(_NO_APPROACH)
             continue
         link, s, distance, u = found
         j_ap = u @ point_jacobian(state.point_jacobians, link, s)
@@ -109,20 +129,13 @@ def impact_energy_rows(
         velocity = float(j_ap @ state.dq)
         e_lim = float(energy_limit(distance, limits))
         speed_limit = math.sqrt(2.0 * e_lim * max(inv_mass, 0.0))
-        diag.limit[k] = e_lim
-        diag.distance[k] = distance
-        diag.velocity[k] = velocity
         if inv_mass > 0:
-            diag.mass[k] = 1.0 / inv_mass
-            diag.energy[k] = 0.5 * velocity * velocity / inv_mass
+            mass, energy = 1.0 / inv_mass, 0.5 * velocity * velocity / inv_mass
         else:
             # J_ap = 0 (a point on a joint axis): infinite mass but zero speed, so no energy.
-            diag.mass[k] = np.inf
-            diag.energy[k] = 0.0
-        diag.jacobian_norm[k] = math.sqrt(j_ap @ j_ap)
-        diag.link[k] = link + 1
-        diag.s[k] = s
-        diag.row_jacobian[k] = j_ap
+            mass, energy = math.inf, 0.0
+        values.append((energy, e_lim, distance, velocity, mass, math.sqrt(j_ap @ j_ap), link + 1, s))
+        row_jacobian[k] = j_ap
         if formulation == "torque":
             if free_acceleration is None:
                 free_acceleration = state.mass_matrix_inv @ (tau_external - state.gamma)
@@ -132,6 +145,7 @@ def impact_energy_rows(
         else:
             rows_a.append(dt * j_ap)
             rows_b.append(speed_limit - velocity)
+    diag = ImpactDiagnostics(*np.array(values, dtype=float).reshape(-1, 8).T, row_jacobian=row_jacobian)
     if not rows_a:
         return ConstraintRows.empty(nv, formulation), diag
     return ConstraintRows(np.array(rows_a), np.array(rows_b), formulation), diag

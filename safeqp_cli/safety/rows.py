@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Literal
 
@@ -26,8 +27,9 @@ class ConstraintRows:
 
     @staticmethod
     def empty(nv: int, variable: Formulation) -> ConstraintRows:
-        """No rows."""
-        return ConstraintRows(np.zeros((0, nv)), np.zeros(0), variable)
+        """No rows: one shared instance per (nv, variable), immutable (frozen, read-only
+        zero-size arrays), since every step of a simulation asks for it several times."""
+        return _empty_rows(nv, variable)
 
     @property
     def count(self) -> int:
@@ -47,3 +49,15 @@ class ConstraintRows:
     def violation(self, x: np.ndarray) -> np.ndarray:
         """max(A x - b, 0) per row."""
         return np.maximum(self.A @ x - self.b, 0.0)
+
+
+@functools.lru_cache(maxsize=None)
+def _empty_rows(nv: int, variable: Formulation) -> ConstraintRows:
+    return ConstraintRows(_read_only((0, nv)), _read_only((0,)), variable)
+
+
+def _read_only(shape: tuple[int, ...]) -> np.ndarray:
+    """A read-only zero array that is a view: an array owning its data could still be resized in place."""
+    owner = np.zeros(shape)
+    owner.flags.writeable = False
+    return owner.view()
