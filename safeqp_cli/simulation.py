@@ -60,7 +60,9 @@ def safety_step(state: RobotState, obstacles: np.ndarray, config: Config, use_im
         tau_e = np.zeros(nv)
         force = ConstraintRows.empty(nv, cons.formulation)
         fdiag = ContactDiagnostics.none((len(nearest.links), len(state.points) - 1), nv)
-    impact, idiag = impact_rows_at(state, nearest.approaches, tau_e, config.simulation.dt, config.limits, cons.formulation)
+    impact, idiag = impact_rows_at(
+        state, nearest.approaches, tau_e, config.simulation.dt, config.limits, cons.formulation
+    )
     rows = ConstraintRows.empty(nv, cons.formulation)
     if use_impact:
         rows = rows.stack(impact)

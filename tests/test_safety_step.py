@@ -14,6 +14,9 @@ from safeqp_cli.safety.contact import ContactDiagnostics
 from safeqp_cli.simulation import safety_step
 
 
+IMPACT_FIELDS = ("energy", "limit", "distance", "velocity", "mass", "jacobian_norm", "link", "s", "row_jacobian")
+
+
 def _same(a: np.ndarray, b: np.ndarray) -> bool:
     return a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b, equal_nan=True)
 
@@ -38,7 +41,8 @@ def test_safety_step_is_the_public_pipeline(robot, data, rng, random_state, form
                 contacts = find_contacts(state, obstacles, radius)
                 with_contact.add(contacts.count > 0)
                 tau_e, _ = human_reaction(state, contacts, config.human)
-                impact, idiag = impact_energy_rows(state, obstacles, tau_e, config.simulation.dt, config.limits, formulation)
+                dt = config.simulation.dt
+                impact, idiag = impact_energy_rows(state, obstacles, tau_e, dt, config.limits, formulation)
                 force, fdiag = contact_force_rows(
                     state, contacts, tau_e, config.limits.force_safe, formulation, cons.degenerate_jacobian_norm
                 )
@@ -51,7 +55,7 @@ def test_safety_step_is_the_public_pipeline(robot, data, rng, random_state, form
                         expected = expected.stack(force) if use_force else expected
                         assert step.rows.variable == formulation
                         assert _same(step.rows.A, expected.A) and _same(step.rows.b, expected.b)
-                        for name in ("energy", "limit", "distance", "velocity", "mass", "jacobian_norm", "link", "s", "row_jacobian"):
+                        for name in IMPACT_FIELDS:
                             assert _same(getattr(step.impact, name), getattr(idiag, name)), name
                         for name in ("force_map", "distance", "s", "degenerate", "jacobian_norm"):
                             assert _same(getattr(step.contact, name), getattr(fdiag, name)), name
