@@ -50,6 +50,7 @@ class SafetyStep:
     rows: ConstraintRows
     impact: ImpactDiagnostics
     contact: ContactDiagnostics
+    in_contact: bool
 
 
 def safety_step(state: RobotState, obstacles: np.ndarray, config: Config, use_impact: bool, use_force: bool) -> SafetyStep:
@@ -62,7 +63,8 @@ def safety_step(state: RobotState, obstacles: np.ndarray, config: Config, use_im
     nv, radius = len(state.dq), config.human.radius
     # Contacts and approaching points share the per-link nearest points.
     nearest = wire_nearest(state.points, state.point_velocities, obstacles)
-    if any_contact(nearest.links, radius):
+    in_contact = any_contact(nearest.links, radius)
+    if in_contact:
         contacts = contacts_from_nearest(state, nearest.links, radius)
         tau_e, _ = human_reaction(state, contacts, config.human)
         force, fdiag = contact_force_rows(
@@ -82,7 +84,7 @@ def safety_step(state: RobotState, obstacles: np.ndarray, config: Config, use_im
         rows = rows.stack(impact)
     if use_force:
         rows = rows.stack(force)
-    return SafetyStep(tau_e, rows, idiag, fdiag)
+    return SafetyStep(tau_e, rows, idiag, fdiag, in_contact)
 
 
 def _check_scenario(robot: RobotModel, scenario: Scenario) -> None:
@@ -151,14 +153,14 @@ def simulate_many(
         np.array([end_effector_position(robot, data, s.q0) for s in scenarios]).reshape(-1, 3),
         np.array([s.goal for s in scenarios]).reshape(-1, 3),
     )
-    ee_jacobian, gravity, ddq = np.empty((count, 6, nv)), np.empty((count, nv)), np.empty((count, nv))
+    ee, ee_jacobian = np.empty((count, 3)), np.empty((count, 6, nv))
+    gravity, ddq = np.empty((count, nv)), np.empty((count, nv))
 
     for k in range(samples):
         t = k * dt
         n = len(active)
         # Row k of every scenario, or of those still running.
         at = k if n == count else (k, active)
-        ee = np.empty((n, 3))
         states: dict[int, tuple[RobotState, ConstraintRows]] = {}
         for j, b in enumerate(active):
             # The controller's inputs come from the same calls with or without obstacles.
@@ -169,7 +171,7 @@ def simulate_many(
                 if len(scenarios[b].obstacles):
                     step = safety_step(state, scenarios[b].obstacles, config, use_impact, use_force)
                     rows, tau_e[j] = step.rows, step.tau_external
-                    _record_diagnostics(traces[b].arrays, k, step.impact, step.contact, tau_prev[j])
+                    _record_diagnostics(traces[b].arrays, k, step, tau_prev[j])
                 states[j] = (state, rows)
 
         tau_star = impedance_torque(ee, ee_jacobian, dq, gravity, task, t, ctrl, limit)[1]
@@ -212,9 +214,9 @@ def simulate_many(
             break  # the state after the last sample is not recorded, nor judged
         dq_next = dq + dt * ddq
         # NaN compares false, so one test catches both a non-finite and a runaway state.
-        fastest = np.abs(dq_next).max(axis=1)
-        running = fastest <= speed_limit
-        if not running.all():
+        if not np.abs(dq_next).max() <= speed_limit:
+            fastest = np.abs(dq_next).max(axis=1)
+            running = fastest <= speed_limit
             for j in np.flatnonzero(~running):
                 _mark_diverged(traces[active[j]], fastest[j], speed_limit, t)
                 simulated[active[j]] = k + 1
@@ -223,7 +225,7 @@ def simulate_many(
             if not active:
                 break
             q, dq, dq_next, ddq, tau, tau_e = q[keep], dq[keep], dq_next[keep], ddq[keep], tau[keep], tau_e[keep]
-            ee_jacobian, gravity = ee_jacobian[keep], gravity[keep]
+            ee, ee_jacobian, gravity = ee[keep], ee_jacobian[keep], gravity[keep]
             task = ImpedanceTask(task.start[keep], task.goal[keep])
         q = q + dt * dq + (0.5 * dt * dt) * ddq
         dq, tau_prev = dq_next, tau
@@ -264,7 +266,8 @@ def _mark_diverged(trace: Trace, fastest: float, speed_limit: float, t: float) -
     )
 
 
-def _record_diagnostics(arr: dict, k: int, idiag, fdiag, tau_prev: np.ndarray) -> None:
+def _record_diagnostics(arr: dict, k: int, step: SafetyStep, tau_prev: np.ndarray) -> None:
+    idiag, fdiag = step.impact, step.contact
     arr["approach_energy"][k] = idiag.energy
     arr["approach_energy_limit"][k] = idiag.limit
     arr["approach_distance"][k] = idiag.distance
@@ -273,6 +276,8 @@ def _record_diagnostics(arr: dict, k: int, idiag, fdiag, tau_prev: np.ndarray) -
     arr["approach_jacobian_norm"][k] = idiag.jacobian_norm
     arr["approach_link"][k] = idiag.link
     arr["approach_s"][k] = idiag.s
+    if not step.in_contact:
+        return  # the contact fields are NaN (and 0) from the allocation, as without a contact
     # The force checked at k is the one of the torque applied over the previous step.
     arr["contact_force"][k] = fdiag.force(tau_prev)
     arr["contact_distance"][k] = fdiag.distance
