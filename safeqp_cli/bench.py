@@ -202,13 +202,12 @@ def bench_study(config: Config, workers: int = 2) -> tuple[BenchRow, dict[str, f
 
 
 def profile_step(config: Config, top: int = 15) -> str:
-    """cProfile of the constrained obstacle scenarios: where a step's time goes."""
+    """cProfile of the constrained obstacle scenarios stepped in lockstep: where a step's time goes."""
     _, placed = bench_scenarios(config)
     robot = load_robot(config.robot)
     profiler = cProfile.Profile()
     profiler.enable()
-    for scenario in placed:
-        simulate(config, scenario, True, robot=robot)
+    simulate_many(config, placed, True, robot=robot)
     profiler.disable()
     buffer = io.StringIO()
     pstats.Stats(profiler, stream=buffer).sort_stats("tottime").print_stats(top)

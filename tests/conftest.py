@@ -50,6 +50,24 @@ def random_state(rng):
     return sample
 
 
+@pytest.fixture
+def random_wire_point(rng):
+    """Sampler of a random interior point of a random link (2..L) of a state's wire.
+
+    ``random_wire_point(state)`` returns (link 0-based, point [m] (3,), unit direction (3,)):
+    an obstacle at ``point + r * direction`` is at distance about r from that link.
+    """
+    from safeqp_cli.geometry import points_at
+
+    def sample(state) -> tuple[int, np.ndarray, np.ndarray]:
+        link = int(rng.integers(1, len(state.points) - 1))
+        point = points_at(state.points[link : link + 2], np.array([rng.uniform(0.1, 0.9)]))[0]
+        direction = rng.normal(size=3)
+        return link, point, direction / np.linalg.norm(direction)
+
+    return sample
+
+
 # ----------------------------------------------------------------------------- CLI, store, search, study
 # Fixtures of tests/test_cli.py, test_store.py, test_scenarios.py and test_study.py: small studies that
 # run in a fraction of a second, and an HDF5 dump for comparing result files.

@@ -89,17 +89,15 @@ def test_several_obstacles_are_indexed(robot, data):
     assert contacts.distance_map.shape == (2, 6)
 
 
-def test_random_contacts_follow_eq32(robot, data, rng, random_state):
+def test_random_contacts_follow_eq32(robot, data, rng, random_state, random_wire_point):
     """On random states with an obstacle within the radius of a random link point: every contact's
     force is (k_h (r - d) + D_phi max(v, 0)) u_oc with v = -u_oc^T J_c dq, d and u_oc from the contact
     point, and tau_e = sum J_c^T F."""
     for _ in range(20):
         q, dq = random_state(speed=2.0)
         state = compute_state(robot, data, q, dq)
-        link = rng.integers(1, robot.n_links)
-        base = points_at(state.points[link : link + 2], np.array([rng.uniform(0.1, 0.9)]))[0]
-        direction = rng.normal(size=3)
-        obstacle = base + rng.uniform(0.001, 0.009) * direction / np.linalg.norm(direction)
+        link, base, direction = random_wire_point(state)
+        obstacle = base + rng.uniform(0.001, 0.009) * direction
         contacts = find_contacts(state, obstacle[None], R_PHI)
         assert link in contacts.link
         tau_e, forces = human_reaction(state, contacts, HUMAN)

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from safeqp_cli.config import Config, with_overrides
-from safeqp_cli.geometry import points_at
 from safeqp_cli.human import find_contacts, human_reaction
 from safeqp_cli.robot import compute_state
 from safeqp_cli.safety import ConstraintRows, contact_force_rows, impact_energy_rows
@@ -22,7 +21,7 @@ def _same(a: np.ndarray, b: np.ndarray) -> bool:
 
 
 @pytest.mark.parametrize("formulation", ["torque", "acceleration"])
-def test_safety_step_is_the_public_pipeline(robot, data, rng, random_state, formulation):
+def test_safety_step_is_the_public_pipeline(robot, data, random_state, random_wire_point, formulation):
     """safety_step (shared nearest points, no Contacts built without a contact) gives bitwise the tau_e,
     rows and diagnostics of find_contacts -> human_reaction -> impact_energy_rows / contact_force_rows
     stacked, with and without contacts, for one and two obstacles and every use_impact/use_force."""
@@ -32,11 +31,9 @@ def test_safety_step_is_the_public_pipeline(robot, data, rng, random_state, form
     for _ in range(12):
         q, dq = random_state(speed=1.5)
         state = compute_state(robot, data, q, dq)
-        link = rng.integers(1, robot.n_links)
-        base = points_at(state.points[link : link + 2], np.array([rng.uniform(0.1, 0.9)]))[0]
-        direction = rng.normal(size=3)
+        _, base, direction = random_wire_point(state)
         for offset in (0.5 * radius, 0.3):
-            near = base + offset * direction / np.linalg.norm(direction)
+            near = base + offset * direction
             for obstacles in (near[None], np.array([near, [0.4, -0.3, 0.9]])):
                 contacts = find_contacts(state, obstacles, radius)
                 with_contact.add(contacts.count > 0)
