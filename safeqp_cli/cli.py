@@ -89,9 +89,10 @@ def _load_robot(config: Config, source: str):
 def _interruptible() -> Iterator[Callable[[], None]]:
     """Treat SIGTERM like Ctrl-C, so that a terminated command ends as cleanly as an interrupted one.
 
-    Yields a check to call between units of work: Python drops an exception raised while
-    it runs a finalizer or a weakref callback, so the handler also records the signal and
-    the check raises KeyboardInterrupt again if the first one was lost.
+    Yields a check to call between units of work. Python drops an exception raised while
+    it runs a finalizer or a weakref callback (and prints it as "Exception ignored"), so the
+    handler also records the signal, such a dropped interrupt is not printed, and the check
+    raises KeyboardInterrupt again.
     """
     received: list[int] = []
 
@@ -103,10 +104,16 @@ def _interruptible() -> Iterator[Callable[[], None]]:
         if received:
             raise KeyboardInterrupt
 
+    def unraisable(args) -> None:
+        if not (received and issubclass(args.exc_type, KeyboardInterrupt)):
+            previous_hook(args)
+
     previous = {sig: signal.signal(sig, raise_interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
+    previous_hook, sys.unraisablehook = sys.unraisablehook, unraisable
     try:
         yield check
     finally:
+        sys.unraisablehook = previous_hook
         for sig, handler in previous.items():
             signal.signal(sig, handler)
 

@@ -849,3 +849,23 @@ def test_overwrite_of_one_arm_keeps_the_other_partial_arm(tmp_path, write_config
     run = read_run(out)
     assert run.indices["without"] == [0]
     assert run.arms["without"][0].arrays["q"].tobytes() == trace.arrays["q"].tobytes()
+
+
+def test_interrupt_dropped_in_a_finalizer_is_raised_at_the_next_check(monkeypatch):
+    """A SIGTERM whose KeyboardInterrupt lands in a finalizer (where Python drops it) is neither printed
+    nor lost: the command's next check between tries or scenarios raises it."""
+    reported = []
+    monkeypatch.setattr(sys, "unraisablehook", reported.append)  # what would print "Exception ignored"
+
+    class SignalledWhileFinalized:
+        def __del__(self):
+            signal.raise_signal(signal.SIGTERM)
+            # The handler runs at the next bytecode, still inside this finalizer.
+            self.handled = True
+
+    with cli._interruptible() as check:
+        SignalledWhileFinalized()
+        with pytest.raises(KeyboardInterrupt):
+            check()
+    assert reported == []
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL and sys.unraisablehook == reported.append
