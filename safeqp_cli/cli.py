@@ -340,7 +340,7 @@ def analyze_cmd(
     """
     from .analysis import build_tables, make_figures, tables_markdown
     from .analysis.tables import ARM_TITLES, DEGENERATE_REASON
-    from .store import read_run
+    from .store import provenance, read_run
 
     with _user_errors():
         run = read_run(run_path)
@@ -356,6 +356,9 @@ def analyze_cmd(
                           f"{len(next(iter(arms.values())))} scenarios finished in arm(s) {', '.join(arms)}",
                           soft_wrap=True)
         tables = build_tables(arms, run.config)
+        # What the numbers come from and what computed them, as the HDF5 files record it.
+        tables["source"] = {"run_file": str(Path(run_path).resolve()), "run_complete": run.complete,
+                            "scenarios_sha256": run.scenarios_sha256, "run": run.provenance, "analysis": provenance()}
         (out_dir / "tables.json").write_text(json.dumps(tables, indent=2, allow_nan=False) + "\n")
         (out_dir / "tables.md").write_text(tables_markdown(tables))
         figures = make_figures(arms, run.config, out_dir)

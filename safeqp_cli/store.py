@@ -252,6 +252,7 @@ class RunData:
     arms: dict[str, list[Trace]]
     complete: bool
     indices: dict[str, list[int]] = field(default_factory=dict)
+    provenance: dict[str, str] = field(default_factory=dict)
 
     def finished_in_every_arm(self) -> dict[str, list[Trace]]:
         """The traces of the scenarios present in every non-empty arm, in scenario order.
@@ -294,8 +295,9 @@ def read_run(path: Path, arms: tuple[str, ...] = ARMS) -> RunData:
                 except KeyError as exc:  # an external link whose checkpoint file is gone
                     raise StoreError(f"{path}:/{arm}: a scenario cannot be read ({exc})") from None
                 indices[arm] = [scenario_index(n) for n in names]
+        made = {key: str(f.attrs[key]) for key in (*dict(_build_info()), "created") if key in f.attrs}
         return RunData(config, sset, str(f.attrs.get("scenarios_sha256", "")), data,
-                       bool(f.attrs.get("complete", False)), indices)
+                       bool(f.attrs.get("complete", False)), indices, made)
 
 
 class RunWriter:

@@ -472,6 +472,12 @@ def test_analyze_tables_json(study):
         assert set(tables["table2"][arm]) == TABLE2_KEYS
     # The counts are those of the stored traces.
     run = read_run(study["run"])
+    # Where they come from: the run file with its provenance, and what computed the tables.
+    source = tables["source"]
+    assert source["run_file"] == str(Path(study["run"]).resolve()) and source["run_complete"] is True
+    assert source["scenarios_sha256"] == run.scenarios_sha256 and len(run.scenarios_sha256) == 64
+    assert source["run"] == run.provenance and source["run"]["git_commit"] and source["run"]["created"]
+    assert {"safeqp_version", "git_commit", "created", "pinocchio_version"} <= set(source["analysis"])
     assert tables["excluded_degenerate"] == []
     dt_ = run.config.simulation.dt
     for arm, traces in run.arms.items():
