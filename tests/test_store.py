@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from safeqp_cli import store
+from safeqp_cli.store import scenario_files
 from safeqp_cli.config import Config, with_overrides
 from safeqp_cli.scenarios import Scenario, ScenarioSet
 from safeqp_cli.store import (
@@ -88,7 +89,7 @@ def test_scenarios_round_trip(tmp_path, sset, monkeypatch):
     # Two writes of the same content at different times.
     stamps = iter(["2024-01-01T00:00:00+00:00", "2024-06-01T12:00:00+00:00"])
     real = store.provenance
-    monkeypatch.setattr(store, "provenance", lambda: {**real(), "created": next(stamps)})
+    monkeypatch.setattr(scenario_files, "provenance", lambda: {**real(), "created": next(stamps)})
     d1 = write_scenarios(tmp_path / "a.h5", sset, config)
     d2 = write_scenarios(tmp_path / "b.h5", sset, config)
 

@@ -1,204 +1,25 @@
-"""HDF5 result store: scenario files and run files (layout in docs/store.md).
-
-Files are never modified in place: each is written to a temporary file in the
-same folder and renamed over the target, so a reader never sees a half-written
-file. A run checkpoints every finished scenario as its own small file in
-``<run>.parts/`` (also written by rename); ``--resume`` reuses them and the final
-run file is assembled from them.
-"""
+"""Run files: the traces of every scenario in each arm, checkpointed as they finish."""
 
 from __future__ import annotations
 
-import datetime as _dt
-import functools
 import hashlib
 import io
-import importlib.metadata as _md
 import os
 import shutil
-import subprocess
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterator
 
 import h5py
 import numpy as np
 
-from .config import Config, ConfigError, config_from_text
-from .scenarios import Scenario, ScenarioSet
-from .trace import FIELD_NAMES, FIELD_UNITS, Trace
+from ..config import Config
+from ..scenarios import ScenarioSet
+from ..trace import FIELD_NAMES, FIELD_UNITS, Trace
+from .files import _COMPRESSION, RUN_KIND, StoreError, _build_info, _config_of, _open, _replacing, atomic_h5, provenance
+from .scenario_files import _scenarios_from_group, _write_scenarios_group
 
+#: The study's arms: without and with the safety constraints.
 ARMS = ("without", "with")
-SCENARIOS_KIND = "safeqp-scenarios"
-RUN_KIND = "safeqp-run"
-_COMPRESSION = dict(compression="gzip", compression_opts=1, shuffle=True)
-
-
-class StoreError(ValueError):
-    """A result file is missing, unreadable or not what the command needs."""
-
-
-def _version(package: str) -> str:
-    try:
-        return _md.version(package)
-    except _md.PackageNotFoundError:
-        return "unknown"
-
-
-@functools.lru_cache(maxsize=1)
-def _build_info() -> tuple[tuple[str, str], ...]:
-    # What made this process's files does not change while it runs: ask git once.
-    root = Path(__file__).resolve().parent.parent
-    commit, dirty = "unknown", "unknown"
-    try:
-        commit = subprocess.run(
-            ["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5, check=True
-        ).stdout.strip()
-        status = subprocess.run(
-            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-            capture_output=True, text=True, timeout=5, check=True,
-        ).stdout
-        dirty = "true" if status.strip() else "false"
-    except (OSError, subprocess.SubprocessError):
-        pass
-    return (
-        ("safeqp_version", _version("safeqp")),
-        ("git_commit", commit),
-        ("git_dirty", dirty),
-        ("pinocchio_version", _version("pin")),
-        ("clarabel_version", _version("clarabel")),
-        ("numpy_version", _version("numpy")),
-        ("h5py_version", _version("h5py")),
-    )
-
-
-def provenance() -> dict[str, str]:
-    """What made a file: package and library versions, git commit and dirtiness, time."""
-    info = dict(_build_info())
-    info["created"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
-    return info
-
-
-@contextmanager
-def _replacing(path: Path) -> Iterator[Path]:
-    """A temporary path beside ``path`` to write; renamed to ``path`` on success only."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        yield tmp
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-
-
-@contextmanager
-def atomic_h5(path: Path) -> Iterator[h5py.File]:
-    """Open a temporary HDF5 file beside ``path``; rename it to ``path`` on success only."""
-    with _replacing(path) as tmp, h5py.File(tmp, "w") as f:
-        yield f
-        f.flush()
-
-
-@contextmanager
-def _open(path: Path, kind: str) -> Iterator[h5py.File]:
-    """The file ``path`` of ``kind``, open for reading; any HDF5 read error in the body is a StoreError."""
-    path = Path(path)
-    if not path.is_file():
-        raise StoreError(f"{path}: file not found")
-    try:
-        f = h5py.File(path, "r")
-    except (OSError, RuntimeError) as exc:
-        raise StoreError(f"{path}: not a readable HDF5 file ({exc})") from None
-    with f:
-        if f.attrs.get("kind") != kind:
-            found = f.attrs.get("kind", "no 'kind' attribute")
-            raise StoreError(f"{path}: not a {kind} file (found {found})")
-        try:
-            yield f
-        except (OSError, RuntimeError) as exc:  # damaged data or metadata: h5py raises either
-            raise StoreError(f"{path}: damaged HDF5 file, a dataset cannot be read ({exc})") from None
-
-
-def _config_of(f: h5py.File, path: Path) -> Config:
-    try:
-        text = f["config"][()].decode()
-    except KeyError:
-        raise StoreError(f"{path}: has no 'config' dataset") from None
-    try:
-        return config_from_text(text, source=f"{path}:/config")
-    except ConfigError as exc:
-        raise StoreError(str(exc)) from None
-
-
-# ----------------------------------------------------------------------------- scenarios
-
-
-_SCENARIO_UNITS = {"q0": "rad", "goal": "m", "obstacles": "m", "contact_time": "s", "contact_link": "1", "contact_s": "1"}
-
-
-def content_hash(arrays: dict[str, np.ndarray], config_text: str) -> str:
-    """SHA-256 of the scenario datasets and the config text (independent of file timestamps)."""
-    h = hashlib.sha256(config_text.encode())
-    for name in sorted(arrays):
-        a = np.ascontiguousarray(arrays[name])
-        h.update(name.encode() + str(a.shape).encode() + str(a.dtype).encode() + a.tobytes())
-    return h.hexdigest()
-
-
-def _write_scenarios_group(f: h5py.File, arrays: dict[str, np.ndarray]) -> None:
-    g = f.create_group("scenarios")
-    for name, values in arrays.items():
-        ds = g.create_dataset(name, data=values)
-        ds.attrs["unit"] = _SCENARIO_UNITS[name]
-
-
-def write_scenarios(path: Path, scenario_set: ScenarioSet, config: Config) -> str:
-    """Write a scenarios file (a search checkpoint when ``scenario_set.complete`` is False); returns its content hash."""
-    arrays = scenario_set.arrays()
-    text = config.to_yaml()
-    digest = content_hash(arrays, text)
-    with atomic_h5(path) as f:
-        f.attrs.update(provenance())
-        f.attrs.update(kind=SCENARIOS_KIND, seed=scenario_set.seed, tries=scenario_set.tries,
-                       accepted=scenario_set.accepted, content_sha256=digest, complete=scenario_set.complete)
-        f.create_dataset("config", data=text)
-        _write_scenarios_group(f, arrays)
-    return digest
-
-
-def _scenarios_from_group(g: h5py.Group) -> list[Scenario]:
-    q0, goal, obstacles = g["q0"][()], g["goal"][()], g["obstacles"][()]
-    out = []
-    for i in range(len(q0)):
-        obs = obstacles[i]
-        out.append(Scenario(q0[i], goal[i], obs[~np.isnan(obs).any(axis=1)]))
-    return out
-
-
-def read_scenarios(path: Path) -> tuple[ScenarioSet, Config, str]:
-    """Scenarios, their config and content hash from a scenarios file."""
-    path = Path(path)
-    with _open(path, SCENARIOS_KIND) as f:
-        config = _config_of(f, path)
-        try:
-            g = f["scenarios"]
-            arrays = {name: g[name][()] for name in g}
-            scenarios = _scenarios_from_group(g)
-        except KeyError as exc:
-            raise StoreError(f"{path}: missing dataset {exc}") from None
-        digest = content_hash(arrays, f["config"][()].decode())
-        empty = np.zeros(0)
-        sset = ScenarioSet(
-            scenarios, int(f.attrs.get("seed", 0)), int(f.attrs.get("tries", len(scenarios))),
-            arrays.get("contact_time", empty), arrays.get("contact_link", empty), arrays.get("contact_s", empty),
-            bool(f.attrs.get("complete", True)),
-        )
-    return sset, config, digest
-
-
-# ----------------------------------------------------------------------------- runs
 
 
 def _write_trace(g: h5py.Group, trace: Trace) -> None:

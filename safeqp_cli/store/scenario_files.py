@@ -1,0 +1,75 @@
+"""Scenario files: the scenarios of a study (or a search checkpoint) and their content hash."""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from ..config import Config
+from ..scenarios import Scenario, ScenarioSet
+from .files import SCENARIOS_KIND, StoreError, _config_of, _open, atomic_h5, provenance
+
+_SCENARIO_UNITS = {"q0": "rad", "goal": "m", "obstacles": "m", "contact_time": "s", "contact_link": "1", "contact_s": "1"}
+
+
+def content_hash(arrays: dict[str, np.ndarray], config_text: str) -> str:
+    """SHA-256 of the scenario datasets and the config text (independent of file timestamps)."""
+    h = hashlib.sha256(config_text.encode())
+    for name in sorted(arrays):
+        a = np.ascontiguousarray(arrays[name])
+        h.update(name.encode() + str(a.shape).encode() + str(a.dtype).encode() + a.tobytes())
+    return h.hexdigest()
+
+
+def _write_scenarios_group(f: h5py.File, arrays: dict[str, np.ndarray]) -> None:
+    g = f.create_group("scenarios")
+    for name, values in arrays.items():
+        ds = g.create_dataset(name, data=values)
+        ds.attrs["unit"] = _SCENARIO_UNITS[name]
+
+
+def write_scenarios(path: Path, scenario_set: ScenarioSet, config: Config) -> str:
+    """Write a scenarios file (a search checkpoint when ``scenario_set.complete`` is False); returns its content hash."""
+    arrays = scenario_set.arrays()
+    text = config.to_yaml()
+    digest = content_hash(arrays, text)
+    with atomic_h5(path) as f:
+        f.attrs.update(provenance())
+        f.attrs.update(kind=SCENARIOS_KIND, seed=scenario_set.seed, tries=scenario_set.tries,
+                       accepted=scenario_set.accepted, content_sha256=digest, complete=scenario_set.complete)
+        f.create_dataset("config", data=text)
+        _write_scenarios_group(f, arrays)
+    return digest
+
+
+def _scenarios_from_group(g: h5py.Group) -> list[Scenario]:
+    q0, goal, obstacles = g["q0"][()], g["goal"][()], g["obstacles"][()]
+    out = []
+    for i in range(len(q0)):
+        obs = obstacles[i]
+        out.append(Scenario(q0[i], goal[i], obs[~np.isnan(obs).any(axis=1)]))
+    return out
+
+
+def read_scenarios(path: Path) -> tuple[ScenarioSet, Config, str]:
+    """Scenarios, their config and content hash from a scenarios file."""
+    path = Path(path)
+    with _open(path, SCENARIOS_KIND) as f:
+        config = _config_of(f, path)
+        try:
+            g = f["scenarios"]
+            arrays = {name: g[name][()] for name in g}
+            scenarios = _scenarios_from_group(g)
+        except KeyError as exc:
+            raise StoreError(f"{path}: missing dataset {exc}") from None
+        digest = content_hash(arrays, f["config"][()].decode())
+        empty = np.zeros(0)
+        sset = ScenarioSet(
+            scenarios, int(f.attrs.get("seed", 0)), int(f.attrs.get("tries", len(scenarios))),
+            arrays.get("contact_time", empty), arrays.get("contact_link", empty), arrays.get("contact_s", empty),
+            bool(f.attrs.get("complete", True)),
+        )
+    return sset, config, digest
