@@ -129,6 +129,8 @@ def bench_steps(config: Config, repeats: int = 5) -> list[BenchRow]:
         _row(f"step, both constraints, Clarabel, {batch}", "us",
              _step_times(clarabel, placed, True, repeats, lockstep=True), 100.0),
         _row("step, both constraints, DAQP, alone", "us", _step_times(daqp, placed, True, repeats), 100.0),
+        _row(f"step, both constraints, DAQP, {batch}", "us",
+             _step_times(daqp, placed, True, repeats, lockstep=True), 100.0),
     ]
 
 

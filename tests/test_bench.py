@@ -29,9 +29,9 @@ def test_run_benchmarks_on_a_short_config():
     """Every row is measured (positive, finite) on a 0.2 s config, without the whole-study row."""
     config = with_overrides(Config(), "simulation", duration=0.2)
     rows, stages = run_benchmarks(config, repeats=1, study=False, scaling_tasks=2)
-    assert [r.unit for r in rows] == ["us"] * 7 + ["x", "s"]
+    assert [r.unit for r in rows] == ["us"] * 8 + ["x", "s"]
     assert all(r.median > 0 for r in rows) and stages == {}
-    assert [r.target is None for r in rows] == [False] * 8 + [True]  # the pool start-up is information
+    assert [r.target is None for r in rows] == [False] * 9 + [True]  # the pool start-up is information
 
 
 @pytest.mark.parametrize("as_json", [False, True])
@@ -43,6 +43,6 @@ def test_bench_command(tmp_path, as_json):
     assert result.exit_code == 0, result.output
     if as_json:
         doc = json.loads(result.stdout)
-        assert len(doc["rows"]) == 9 and {"median", "q25", "q75", "target", "verdict"} <= set(doc["rows"][0])
+        assert len(doc["rows"]) == 10 and {"median", "q25", "q75", "target", "verdict"} <= set(doc["rows"][0])
     else:
         assert "step, free motion" in result.output and "workers 1 -> 2" in result.output
