@@ -75,14 +75,22 @@ def _check_folder(folder: Path) -> None:
         raise UsageError(f"{folder}: cannot write there ({exc.strerror})") from None
 
 
-def _load_robot(config: Config, source: str):
-    """The robot of ``config``; a bad URDF or robot key is reported with the config it came from."""
+def _load_robot(config: Config, source: str, stored: bool = False):
+    """The robot of ``config``; a bad URDF or robot key is reported with the config it came from.
+
+    ``stored``: the config is the one a result file recorded, whose ``robot.urdf`` is the
+    absolute path of the machine and checkout that made it.
+    """
     from .robot import load_robot
 
     try:
         return load_robot(config.robot)
     except RobotModelError as exc:
-        raise RobotModelError(f"{source}: {exc}") from None
+        hint = ""
+        if stored and not Path(config.robot.urdf).is_file():
+            hint = ("; the file was made in another checkout or on another machine: pass --config with the "
+                    "study's YAML (its robot.urdf resolves against the YAML's folder)")
+        raise RobotModelError(f"{source}: {exc}{hint}") from None
 
 
 @contextmanager
@@ -279,7 +287,8 @@ def run_cmd(
             raise UsageError(f"{scenarios_path}: an interrupted scenario search ({sset.accepted} found so far); "
                              "finish it with 'safeqp find-scenarios CONFIG --resume'")
         config = load_config(config_path) if config_path else stored_config
-        robot = _load_robot(config, str(config_path) if config_path else f"{scenarios_path}:/config")
+        robot = _load_robot(config, str(config_path) if config_path else f"{scenarios_path}:/config",
+                            stored=config_path is None)
         check_scenarios(sset.scenarios, robot, source=str(scenarios_path))
         _check_folder(out_path.parent)
         writer = RunWriter(out_path, sset, digest, config, arms)

@@ -269,6 +269,20 @@ def test_bad_urdf_in_a_run_config_override(tmp_path, study, write_config, no_sim
     assert not (tmp_path / "run.h5").exists() and not (tmp_path / "run.h5.parts").exists()
 
 
+def test_run_of_scenarios_whose_stored_urdf_is_gone(tmp_path, write_config, wire_scenarios, no_simulation):
+    """Scenarios made with a URDF that is no longer where their stored config says (another checkout or
+    machine): the error names the stored config and the missing file and says to pass --config."""
+    _urdf(tmp_path, "robot.urdf", lambda t: t)
+    cfg = write_config(tmp_path / "cfg.yaml", explicit=wire_scenarios, sections={"robot": {"urdf": "robot.urdf"}})
+    scen = tmp_path / "scenarios.h5"
+    assert invoke("find-scenarios", cfg, "--out", scen).exit_code == 0
+    (tmp_path / "robot.urdf").unlink()
+    result = invoke("run", "-s", scen, "-o", tmp_path / "run.h5")
+    assert_usage_error(result, f"{scen}:/config", str(tmp_path / "robot.urdf"), "URDF file not found",
+                       "another checkout", "--config")
+    assert not (tmp_path / "run.h5").exists()
+
+
 # ----------------------------------------------------------------------------- bad HDF5 inputs
 
 
