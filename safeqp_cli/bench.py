@@ -121,7 +121,7 @@ def bench_steps(config: Config, repeats: int = 5) -> list[BenchRow]:
     return [
         _row("step, free motion, alone", "us", _step_times(config, [free], False, repeats), 30.0),
         _row(f"step, free motion, {len(tries)} search tries in lockstep", "us",
-             _step_times(config, tries, False, max(1, repeats // 2), lockstep=True), 30.0),
+             _step_times(config, tries, False, repeats, lockstep=True), 30.0),
         _row("step, obstacle, constraints off, alone", "us", _step_times(config, placed, False, repeats), 50.0),
         _row(f"step, obstacle, constraints off, {batch}", "us",
              _step_times(config, placed, False, repeats, lockstep=True), 50.0),
@@ -136,9 +136,9 @@ def bench_steps(config: Config, repeats: int = 5) -> list[BenchRow]:
 
 def _search_time(config: Config, blocks: list[range], pool: LocalPool | None) -> float:
     """Wall time [s] of the search tasks ``blocks`` in this process (``pool`` None) or on ``pool``."""
+    robot = load_robot(config.robot)  # as the pool's workers have theirs before the clock starts
     started = time.perf_counter()
     if pool is None:
-        robot = load_robot(config.robot)
         for block in blocks:
             evaluate_tries(config, robot, None, block)
     else:

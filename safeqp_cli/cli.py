@@ -232,6 +232,7 @@ def find_scenarios_cmd(
                 try:
                     sset = search_scenarios(config, workers=jobs, on_try=on_try, resume_from=previous,
                                             on_checkpoint=lambda partial: write_scenarios(out_path, partial, config))
+                    check_interrupt()  # one that came while the workers were being ended
                 except (RuntimeError, ConfigError) as exc:
                     raise UsageError(f"{config_path}: {exc}") from None
                 except KeyboardInterrupt:
@@ -308,6 +309,7 @@ def run_cmd(
 
             try:
                 run_arms(config, sset, arms, writer, workers=jobs, resume=resume, on_done=on_done)
+                check_interrupt()  # one that came while the workers were being ended
             except KeyboardInterrupt:
                 progress.stop()
                 writer.sync()  # the signal may have come between a checkpoint and its index

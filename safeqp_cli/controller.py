@@ -49,6 +49,11 @@ def transpose_times(jacobian: np.ndarray, vector: np.ndarray) -> np.ndarray:
     return out
 
 
+def matrix_times(matrix: np.ndarray, vector: np.ndarray) -> np.ndarray:
+    """A v for A (..., m, n) and v (..., n), as fixed-order elementwise sums (see ``transpose_times``)."""
+    return transpose_times(np.swapaxes(matrix, -1, -2), vector)
+
+
 def impedance_torque(
     ee_position: np.ndarray,
     ee_jacobian: np.ndarray,

@@ -108,7 +108,11 @@ class LocalPool:
                     os.environ[var] = value
 
     def map(self, fn: Callable[[Config, RobotModel, Any, Any], T], items: Iterable[Any]) -> Iterator[T]:
-        """Yield ``fn(config, robot, context, item)`` for each item, in order, a few tasks per worker in flight."""
+        """Yield ``fn(config, robot, context, item)`` for each item, in order, a few tasks per worker in flight.
+
+        A consumer that stops early leaves the tasks in flight running on the pool until it
+        is closed (``map_tasks`` closes it at once).
+        """
         window = 4 * self.workers
         pending: deque = deque()
         for item in items:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 from dataclasses import dataclass, field
 from typing import Callable
@@ -203,7 +204,8 @@ def check_scenarios(scenarios: list[Scenario], robot, source: str, key: str = "s
 
 
 #: Tries per task: their free motions are stepped in lockstep, which shares the per-step
-#: arithmetic; a search stops at most one task's tries after its last accepted one.
+#: arithmetic. The accepted set does not depend on it; a search computes up to a few tasks
+#: per worker beyond its last accepted try (those in flight are ended unused).
 TRIES_PER_TASK = 32
 
 #: A search under way is checkpointed after every accepted try and at least every this many tries.
@@ -266,17 +268,20 @@ def search_scenarios(
     if len(accepted) >= sc.count:
         return snapshot(True)
     blocks = (range(i, min(i + TRIES_PER_TASK, sc.max_tries)) for i in range(tries, sc.max_tries, TRIES_PER_TASK))
+    # closing(): the workers are ended in this frame also when the search returns early; left to
+    # garbage collection, that teardown would run as a finalizer, where an interrupt is dropped.
     try:
-        for result in itertools.chain.from_iterable(map_tasks(evaluate_tries, config, blocks, workers)):
-            tries += 1
-            if result.accepted:
-                accepted.append(result)
-            if on_try is not None:
-                on_try(result, len(accepted))
-            if len(accepted) == sc.count:
-                return snapshot(True)
-            if on_checkpoint is not None and (result.accepted or tries % CHECKPOINT_TRIES == 0):
-                on_checkpoint(snapshot(False))
+        with contextlib.closing(map_tasks(evaluate_tries, config, blocks, workers)) as results:
+            for result in itertools.chain.from_iterable(results):
+                tries += 1
+                if result.accepted:
+                    accepted.append(result)
+                if on_try is not None:
+                    on_try(result, len(accepted))
+                if len(accepted) == sc.count:
+                    return snapshot(True)
+                if on_checkpoint is not None and (result.accepted or tries % CHECKPOINT_TRIES == 0):
+                    on_checkpoint(snapshot(False))
     except KeyboardInterrupt:
         if on_checkpoint is not None:
             on_checkpoint(snapshot(False))

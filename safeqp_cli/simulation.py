@@ -11,9 +11,9 @@ with tau_k the QP solution clipped to +-tau_max (eq. 53; deliberately not a QP b
 ``simulate_many`` steps several scenarios in lockstep: Pinocchio, the safety rows and
 the QPs run per scenario, the controller and the integration once for all of them on
 arrays with a leading scenario axis. Every operation on those arrays is elementwise,
-so each scenario gets exactly the bits it gets alone (``simulate`` is a batch of one),
-and a scenario with an obstacle follows its free motion bit for bit until it first
-touches the obstacle.
+so each scenario gets exactly the bits it gets alone (``simulate`` is a batch of one).
+Without constraints, a scenario with an obstacle follows its free motion bit for bit
+until it first touches the obstacle: the scenario search places obstacles on free motions.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import Config
-from .controller import ImpedanceTask, fallback_torque, impedance_torque, transpose_times
+from .controller import ImpedanceTask, fallback_torque, impedance_torque, matrix_times
 from .geometry import wire_nearest
 from .human import any_contact, contacts_from_nearest, human_reaction
 from .qp import QPSolver, QPStatus, acceleration_qp
@@ -128,6 +128,8 @@ def simulate_many(
     robot = robot or load_robot(config.robot)
     for scenario in scenarios:
         _check_scenario(robot, scenario)
+    if not scenarios:
+        return []
     data = robot.create_data()
     sim, ctrl, cons = config.simulation, config.controller, config.constraints
     dt, samples, nv, count = sim.dt, sim.samples, robot.nv, len(scenarios)
@@ -249,7 +251,7 @@ def _record_goal(recorded: dict[str, np.ndarray], ee_jacobian: np.ndarray, goal:
     everywhere in the lockstep loop, so that a trace does not depend on its batch.
     """
     to_goal = goal - recorded["ee"]
-    velocity = transpose_times(np.swapaxes(ee_jacobian, -1, -2), recorded["dq"])
+    velocity = matrix_times(ee_jacobian, recorded["dq"])
     x, y, z = to_goal[..., 0], to_goal[..., 1], to_goal[..., 2]
     error = np.sqrt(x * x + y * y + z * z)
     toward = x * velocity[..., 0] + y * velocity[..., 1] + z * velocity[..., 2]

@@ -6,6 +6,7 @@ scenarios, hands them here with a ``store.RunWriter``, and reports progress.
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 from dataclasses import dataclass
 from typing import Callable
@@ -72,7 +73,7 @@ def run_arms(
     """
     todo = []
     done = {arm: writer.done(arm) if resume else set() for arm in arms}
-    # Scenario by scenario, both arms together: an interrupted run holds comparable arms.
+    # Scenarios in order, both arms of each block together: an interrupted run holds comparable arms.
     for index in range(scenario_set.accepted):
         for arm in arms:
             if index in done[arm]:
@@ -80,16 +81,17 @@ def run_arms(
                     on_done(arm, index, None)
             else:
                 todo.append((arm, index))
-    tasks = []
-    for start in range(0, scenario_set.accepted, SCENARIOS_PER_TASK):
-        block = range(start, start + SCENARIOS_PER_TASK)
-        for arm in arms:
-            indices = [i for a, i in todo if a == arm and i in block]
-            if indices:
-                tasks.append((arm, indices))
+    # Tasks of SCENARIOS_PER_TASK consecutive scenarios of one arm, block after block, arm after arm.
+    by_block: dict[tuple[int, str], list[int]] = {}
+    for arm, index in todo:
+        by_block.setdefault((index // SCENARIOS_PER_TASK, arm), []).append(index)
+    tasks = [(arm, by_block[block, arm]) for block in sorted({b for b, _ in by_block}) for arm in arms
+             if (block, arm) in by_block]
+    # closing(): the workers are ended in this frame, not later by a finalizer (see search_scenarios).
     results = map_tasks(encoded_simulate_task, config, tasks, workers, context=scenario_set.scenarios)
-    for arm, index, outcome, blob in itertools.chain.from_iterable(results):
-        writer.save_encoded(arm, index, blob)
-        if on_done is not None:
-            on_done(arm, index, outcome)
+    with contextlib.closing(results):
+        for arm, index, outcome, blob in itertools.chain.from_iterable(results):
+            writer.save_encoded(arm, index, blob)
+            if on_done is not None:
+                on_done(arm, index, outcome)
     return todo

@@ -476,7 +476,8 @@ def test_analyze_tables_json(study):
     source = tables["source"]
     assert source["run_file"] == str(Path(study["run"]).resolve()) and source["run_complete"] is True
     assert source["scenarios_sha256"] == run.scenarios_sha256 and len(run.scenarios_sha256) == 64
-    assert source["run"] == run.provenance and source["run"]["git_commit"] and source["run"]["created"]
+    assert source["run"] == run.provenance and re.fullmatch("[0-9a-f]{40}", source["run"]["git_commit"])
+    assert source["analysis"]["git_commit"] == source["run"]["git_commit"] and source["run"]["created"]
     assert {"safeqp_version", "git_commit", "created", "pinocchio_version"} <= set(source["analysis"])
     assert tables["excluded_degenerate"] == []
     dt_ = run.config.simulation.dt

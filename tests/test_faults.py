@@ -877,9 +877,10 @@ def test_interrupt_dropped_in_a_finalizer_is_raised_at_the_next_check(monkeypatc
             # The handler runs at the next bytecode, still inside this finalizer.
             self.handled = True
 
+    handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
     with cli._interruptible() as check:
         SignalledWhileFinalized()
         with pytest.raises(KeyboardInterrupt):
             check()
     assert reported == []
-    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL and sys.unraisablehook == reported.append
+    assert {sig: signal.getsignal(sig) for sig in handlers} == handlers and sys.unraisablehook == reported.append

@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import contextlib
+import multiprocessing
+import os
+
 import numpy as np
 import pytest
 
 from safeqp_cli.config import Config, with_overrides
-from safeqp_cli.parallel import Executor, map_tasks
-from safeqp_cli.scenarios import evaluate_try, search_scenarios
+from safeqp_cli.parallel import Executor, LocalPool, map_tasks
+from safeqp_cli.scenarios import evaluate_tries, evaluate_try, search_scenarios
 from safeqp_cli.study import simulate_task
 from safeqp_cli.trace import FIELD_NAMES
 
@@ -37,6 +41,44 @@ def _same_tries(a, b) -> None:
             assert x.scenario.q0.tobytes() == y.scenario.q0.tobytes()
             assert x.scenario.obstacles.tobytes() == y.scenario.obstacles.tobytes()
             assert (x.contact_time, x.contact_link, x.contact_s) == (y.contact_time, y.contact_link, y.contact_s)
+
+
+def _pid(config, robot, context, item) -> int:
+    """A task answering which worker process ran it."""
+    return os.getpid()
+
+
+def _gone(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    return False
+
+
+def test_local_pool_serves_several_maps_and_ends_its_workers():
+    """A started pool answers two maps in order, with the results of one process; leaving it ends its workers."""
+    config = _relaxed_config()
+    with LocalPool(config, 2) as pool:
+        pool.wait_ready()
+        first = list(pool.map(evaluate_tries, [range(0, 3), range(3, 5)]))
+        second = list(pool.map(evaluate_tries, [range(3, 5)]))
+        pids = set(pool.map(_pid, range(8)))
+    _same_tries(first[1], second[0])
+    _same_tries(first[0] + first[1], list(map_tasks(evaluate_try, config, range(5), 1)))
+    assert len(pids) == 2 and os.getpid() not in pids
+    assert all(_gone(pid) for pid in pids)
+
+
+def test_a_consumer_that_fails_ends_the_workers():
+    """An exception in the loop that consumes map_tasks, closed as the search and the run close it,
+    ends the pool's workers at once."""
+    before = set(multiprocessing.active_children())
+    with pytest.raises(RuntimeError, match="consumer"):
+        with contextlib.closing(map_tasks(_pid, _relaxed_config(), range(100), 2)) as results:
+            for _ in results:
+                raise RuntimeError("consumer failed")
+    assert set(multiprocessing.active_children()) <= before
 
 
 def test_local_pool_keeps_order_and_results():

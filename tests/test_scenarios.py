@@ -20,6 +20,7 @@ from safeqp_cli.scenarios import (
     TryResult,
     draw_goal,
     draw_start,
+    evaluate_tries,
     evaluate_try,
     search_scenarios,
     try_generator,
@@ -178,6 +179,25 @@ def test_search_with_two_workers_is_identical(mixed_search):
     assert sorted(a1) == sorted(a2)
     for name in a1:
         assert a1[name].tobytes() == a2[name].tobytes(), name
+
+
+@pytest.mark.parametrize("per_task", [1, 7])
+def test_search_does_not_depend_on_the_tries_per_task(mixed_search, monkeypatch, per_task):
+    """Tasks of 1 or 7 tries instead of 32 (lockstep batches of other sizes, other block edges):
+    the same tries, in the same order, with the same scenarios."""
+    import safeqp_cli.scenarios as scenarios
+
+    config, sset, calls, _ = mixed_search
+    monkeypatch.setattr(scenarios, "TRIES_PER_TASK", per_task)
+    again = []
+    other = search_scenarios(config, workers=1, on_try=lambda r, n: again.append((r.index, r.accepted, n)))
+    assert other.tries == sset.tries and again == calls
+    for name, values in sset.arrays().items():
+        assert other.arrays()[name].tobytes() == values.tobytes(), name
+
+
+def test_evaluate_tries_of_no_try(robot):
+    assert evaluate_tries(Config(), robot, None, range(3, 3)) == []
 
 
 def test_search_checkpoints_and_resumes_to_the_same_set(mixed_search):

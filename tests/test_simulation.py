@@ -12,7 +12,7 @@ import pytest
 from safeqp_cli import TRACE_FIELDS, Config, Scenario, simulate
 from safeqp_cli.simulation import simulate_many
 from safeqp_cli import load_robot
-from safeqp_cli.config import ConstraintsConfig, RobotConfig, SimulationConfig
+from safeqp_cli.config import ConstraintsConfig, RobotConfig, SimulationConfig, with_overrides
 from safeqp_cli.human import find_contacts, human_reaction
 from safeqp_cli.qp import QPStatus
 from safeqp_cli.robot import compute_state, wire_points
@@ -310,22 +310,33 @@ def _assert_same_trace(a, b, label: str) -> None:
         assert np.array_equal(a[name], b[name], equal_nan=True), f"{label}: {name}"
 
 
+@pytest.mark.parametrize("spring", ["point", "paper_code"])
+@pytest.mark.parametrize("formulation", ["torque", "acceleration"])
 @pytest.mark.parametrize("with_constraints", [False, True], ids=["without", "with"])
-def test_lockstep_batch_is_bitwise_each_scenario_alone(robot_model, obstacle, with_constraints):
+def test_lockstep_batch_is_bitwise_each_scenario_alone(robot_model, obstacle, with_constraints, formulation, spring):
     """simulate_many gives every scenario the bits simulate gives it alone, in a batch mixing free motion,
-    an obstacle and a scenario that diverges and leaves the batch half-way."""
+    an obstacle and scenarios that diverge and leave the batch half-way, ahead of the obstacle scenario
+    (whose per-scenario state must then move up a row), in both formulations and with both springs."""
+    base = with_overrides(with_overrides(Config(), "constraints", formulation=formulation),
+                          "controller", spring_wrench=spring)
     near = np.array(Q0) + 0.3
-    batch = [Scenario(Q0, GOAL), Scenario(Q0, GOAL, obstacle[None]), Scenario(near, GOAL), Scenario(-near, GOAL)]
-    probe = Config(simulation=SimulationConfig(duration=0.6))
-    fastest = [np.abs(simulate(probe, s, with_constraints, robot=robot_model).dq).max() for s in batch]
-    # A speed cap between the slowest and the fastest scenario: some complete, some diverge.
-    cfg = Config(simulation=SimulationConfig(duration=0.6, max_joint_velocity=0.5 * (min(fastest) + max(fastest))))
+    free = [Scenario(Q0, GOAL), Scenario(near, GOAL), Scenario(-near, GOAL)]
+    probe = with_overrides(base, "simulation", duration=0.6)
+    fastest = [np.abs(simulate(probe, s, with_constraints, robot=robot_model).dq).max() for s in free]
+    # A speed cap below the fastest free scenario: it diverges; the obstacle scenario comes last.
+    batch = [free[i] for i in np.argsort(fastest)[::-1]] + [Scenario(Q0, GOAL, obstacle[None])]
+    cap = 0.5 * (sorted(fastest)[-1] + sorted(fastest)[-2])
+    cfg = with_overrides(probe, "simulation", max_joint_velocity=cap)
     traces = simulate_many(cfg, batch, with_constraints, robot=robot_model)
     alone = [simulate(cfg, s, with_constraints, robot=robot_model) for s in batch]
     statuses = [t.status for t in alone]
-    assert "diverged" in statuses and "completed" in statuses, "the batch must lose a member on the way"
+    assert statuses[0] == "diverged" and "completed" in statuses, "the batch must lose its first member on the way"
     for i, (got, want) in enumerate(zip(traces, alone)):
         _assert_same_trace(got, want, f"scenario {i}")
+
+
+def test_empty_batch(robot_model):
+    assert simulate_many(Config(), [], False, robot=robot_model) == []
 
 
 def test_obstacle_run_follows_the_free_motion_until_contact(robot_model, free_run, unconstrained_run):

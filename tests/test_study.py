@@ -52,7 +52,7 @@ def serial_run(tmp_path_factory, study):
 
 def test_run_arms_simulates_every_scenario_in_every_arm(serial_run, study):
     path, todo, calls = serial_run
-    # Scenario by scenario, both arms of each together: an interrupted run holds comparable arms.
+    # The work list is scenario by scenario, both arms of each together: an interrupted run holds comparable arms.
     expected = [(arm, i) for i in range(3) for arm in ARMS]
     assert todo == expected
     # Tasks hold SCENARIOS_PER_TASK scenarios of one arm; they are reported task by task.
