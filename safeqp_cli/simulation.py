@@ -113,6 +113,41 @@ def simulate(
     return simulate_many(config, [scenario], with_constraints, robot)[0]
 
 
+@dataclass
+class _Running:
+    """Per-scenario quantities of the scenarios still running, one row each (``active[j]``: the
+    trace of row j). A scenario that diverges leaves: ``keep`` drops its rows from every array."""
+
+    active: list[int]
+    task: ImpedanceTask
+    q: np.ndarray  # [rad], (n, nv)
+    dq: np.ndarray  # [rad/s], (n, nv)
+    tau_prev: np.ndarray  # applied torque of the previous step [N m], (n, nv)
+    tau_e: np.ndarray  # the human's contact torque [N m], (n, nv)
+    ee: np.ndarray  # end point in world [m], (n, 3)
+    ee_jacobian: np.ndarray  # its LOCAL_WORLD_ALIGNED frame Jacobian, (n, 6, nv)
+    gravity: np.ndarray  # g(q) [N m], (n, nv)
+    ddq: np.ndarray  # [rad/s^2], (n, nv)
+
+    _ROWS = ("q", "dq", "tau_prev", "tau_e", "ee", "ee_jacobian", "gravity", "ddq")
+
+    @staticmethod
+    def start(robot: RobotModel, data, scenarios: list[Scenario]) -> _Running:
+        count, nv = len(scenarios), robot.nv
+        q = np.array([s.q0 for s in scenarios]).reshape(count, nv)
+        start = np.array([end_effector_position(robot, data, s.q0) for s in scenarios]).reshape(-1, 3)
+        task = ImpedanceTask(start, np.array([s.goal for s in scenarios]).reshape(-1, 3))
+        zeros = [np.zeros_like(q) for _ in range(3)]
+        return _Running(list(range(count)), task, q, *zeros, np.empty((count, 3)), np.empty((count, 6, nv)),
+                        np.empty((count, nv)), np.empty((count, nv)))
+
+    def keep(self, rows: np.ndarray) -> None:
+        self.active = [self.active[j] for j in rows]
+        for name in self._ROWS:
+            setattr(self, name, getattr(self, name)[rows])
+        self.task = ImpedanceTask(self.task.start[rows], self.task.goal[rows])
+
+
 def simulate_many(
     config: Config,
     scenarios: list[Scenario],
@@ -135,102 +170,67 @@ def simulate_many(
     dt, samples, nv, count = sim.dt, sim.samples, robot.nv, len(scenarios)
     use_impact = with_constraints and cons.enabled_impact
     use_force = with_constraints and cons.enabled_force
-    torque_form = cons.formulation == "torque"
     limit, eps, speed_limit = robot.torque_limit, ctrl.regularization, sim.max_joint_velocity
     recorded, traces = allocate_traces(count, samples, nv, [len(s.obstacles) for s in scenarios], robot.n_links)
     # A scenario needs the whole RobotState (M, M^-1, the wire) for its safety rows and for
     # the acceleration QP; free motion in the torque form needs only the end point.
-    needs_state = [len(s.obstacles) > 0 or not torque_form for s in scenarios]
+    needs_state = [len(s.obstacles) > 0 or cons.formulation != "torque" for s in scenarios]
     solvers = {b: QPSolver(config.solver) for b in range(count) if needs_state[b]}
     no_rows = ConstraintRows.empty(nv, cons.formulation)
-    # The end point's position and linear Jacobian at every sample; the goal quantities follow after the loop.
-    ee_rec, ee_jacobian_rec = recorded["ee"], np.full((samples, count, 3, nv), np.nan)
+    # The end point's linear Jacobian at every sample; the goal quantities follow after the loop.
+    ee_jacobian_rec = np.full((samples, count, 3, nv), np.nan)
     simulated = np.full(count, samples)
-
-    # Per-scenario state, one row per scenario still running (its trace: `active`).
-    active = list(range(count))
-    q = np.array([s.q0 for s in scenarios]).reshape(count, nv)
-    dq, tau_prev, tau_e = np.zeros_like(q), np.zeros_like(q), np.zeros_like(q)
-    task = ImpedanceTask(
-        np.array([end_effector_position(robot, data, s.q0) for s in scenarios]).reshape(-1, 3),
-        np.array([s.goal for s in scenarios]).reshape(-1, 3),
-    )
-    ee, ee_jacobian = np.empty((count, 3)), np.empty((count, 6, nv))
-    gravity, ddq = np.empty((count, nv)), np.empty((count, nv))
+    run = _Running.start(robot, data, scenarios)
 
     for k in range(samples):
         t = k * dt
-        n = len(active)
+        n = len(run.active)
         # Row k of every scenario, or of those still running.
-        at = k if n == count else (k, active)
+        at = k if n == count else (k, run.active)
         states: dict[int, tuple[RobotState, ConstraintRows]] = {}
-        for j, b in enumerate(active):
+        for j, b in enumerate(run.active):
             # The controller's inputs come from the same calls with or without obstacles.
-            ee[j], ee_jacobian[j], gravity[j] = end_point_terms(robot, data, q[j])
+            run.ee[j], run.ee_jacobian[j], run.gravity[j] = end_point_terms(robot, data, run.q[j])
             if needs_state[b]:
-                state = compute_state(robot, data, q[j], dq[j])
+                state = compute_state(robot, data, run.q[j], run.dq[j])
                 rows = no_rows
                 if len(scenarios[b].obstacles):
                     step = safety_step(state, scenarios[b].obstacles, config, use_impact, use_force)
-                    rows, tau_e[j] = step.rows, step.tau_external
-                    _record_diagnostics(traces[b].arrays, k, step, tau_prev[j])
+                    rows, run.tau_e[j] = step.rows, step.tau_external
+                    _record_diagnostics(traces[b].arrays, k, step, run.tau_prev[j])
                 states[j] = (state, rows)
 
-        tau_star = impedance_torque(ee, ee_jacobian, dq, gravity, task, t, ctrl, limit)[1]
-        # Without rows the torque QP's minimiser is tau*/(1 + eps) (closed form).
-        tau_qp = tau_star / (1.0 + eps)
-        qp_status, qp_rows = int(QPStatus.SOLVED), 0
-        if states:
-            qp_status, qp_rows = np.full(n, qp_status), np.zeros(n, dtype=int)
-        for j, (state, rows) in states.items():
-            if torque_form and rows.count == 0:
-                continue
-            solver = solvers[active[j]]
-            if torque_form:
-                tau_qp[j], status = solver.solve_torque(tau_star[j], eps, rows)
-            else:
-                offset = state.gamma - tau_e[j]
-                x, status = solver.solve(acceleration_qp(tau_star[j], eps, state.mass_matrix, offset, rows))
-                tau_qp[j] = state.mass_matrix @ x + offset
-            if not status.usable:
-                tau_qp[j] = fallback_torque(state, ctrl, limit)
-            qp_status[j], qp_rows[j] = status, rows.count
+        tau_star = impedance_torque(run.ee, run.ee_jacobian, run.dq, run.gravity, run.task, t, ctrl, limit)[1]
+        tau_qp, qp_status, qp_rows = _solve_qps(config, states, tau_star, run, solvers, limit)
         tau = np.minimum(np.maximum(tau_qp, -limit), limit)
-        applied = (tau + tau_e) - robot.friction(dq)
+        applied = (tau + run.tau_e) - robot.friction(run.dq)
         for j in range(n):
-            ddq[j] = forward_dynamics(robot, data, q[j], dq[j], applied[j])
+            run.ddq[j] = forward_dynamics(robot, data, run.q[j], run.dq[j], applied[j])
 
-        recorded["q"][at] = q
-        recorded["dq"][at] = dq
-        recorded["ddq"][at] = ddq
-        recorded["tau_des"][at] = tau_star
-        recorded["tau_qp"][at] = tau_qp
-        recorded["tau"][at] = tau
-        recorded["tau_contact"][at] = tau_e
-        recorded["qp_status"][at] = qp_status
-        recorded["qp_rows"][at] = qp_rows
-        ee_rec[at] = ee
-        ee_jacobian_rec[at] = ee_jacobian[:, :3]
+        for name, value in (("q", run.q), ("dq", run.dq), ("ddq", run.ddq), ("tau_des", tau_star),
+                            ("tau_qp", tau_qp), ("tau", tau), ("tau_contact", run.tau_e),
+                            ("qp_status", qp_status), ("qp_rows", qp_rows), ("ee", run.ee)):
+            recorded[name][at] = value
+        ee_jacobian_rec[at] = run.ee_jacobian[:, :3]
 
         if k == samples - 1:
             break  # the state after the last sample is not recorded, nor judged
-        dq_next = dq + dt * ddq
+        dq_next = run.dq + dt * run.ddq
+        run.tau_prev = tau
         # NaN compares false, so one test catches both a non-finite and a runaway state.
         if not np.abs(dq_next).max() <= speed_limit:
             fastest = np.abs(dq_next).max(axis=1)
             running = fastest <= speed_limit
             for j in np.flatnonzero(~running):
-                _mark_diverged(traces[active[j]], fastest[j], speed_limit, t)
-                simulated[active[j]] = k + 1
+                _mark_diverged(traces[run.active[j]], fastest[j], speed_limit, t)
+                simulated[run.active[j]] = k + 1
             keep = np.flatnonzero(running)
-            active = [active[j] for j in keep]
-            if not active:
+            if not len(keep):
                 break
-            q, dq, dq_next, ddq, tau, tau_e = q[keep], dq[keep], dq_next[keep], ddq[keep], tau[keep], tau_e[keep]
-            ee, ee_jacobian, gravity = ee[keep], ee_jacobian[keep], gravity[keep]
-            task = ImpedanceTask(task.start[keep], task.goal[keep])
-        q = q + dt * dq + (0.5 * dt * dt) * ddq
-        dq, tau_prev = dq_next, tau
+            run.keep(keep)
+            dq_next = dq_next[keep]
+        run.q = run.q + dt * run.dq + (0.5 * dt * dt) * run.ddq
+        run.dq = dq_next
 
     _record_goal(recorded, ee_jacobian_rec, np.array([s.goal for s in scenarios]).reshape(-1, 3))
     sc = config.scenarios
@@ -241,6 +241,42 @@ def simulate_many(
             arr["goal_error"], arr["goal_velocity"], sc.success_tolerance, sc.success_velocity, sc.success_samples
         )
     return traces
+
+
+def _solve_qps(
+    config: Config,
+    states: dict[int, tuple[RobotState, ConstraintRows]],
+    tau_star: np.ndarray,
+    run: _Running,
+    solvers: dict[int, QPSolver],
+    limit: float,
+) -> tuple[np.ndarray, np.ndarray | int, np.ndarray | int]:
+    """tau_qp [N m] (n, nv) of every running scenario, with its QP status and row count.
+
+    Without rows the torque QP's minimiser is tau*/(1 + eps) (closed form); the scenarios
+    in ``states`` (row j -> its state and safety rows) that have a QP to solve are solved
+    one by one, each with its own solver.
+    """
+    ctrl, torque_form = config.controller, config.constraints.formulation == "torque"
+    eps = ctrl.regularization
+    tau_qp = tau_star / (1.0 + eps)
+    if not states:
+        return tau_qp, int(QPStatus.SOLVED), 0
+    qp_status, qp_rows = np.full(len(tau_star), int(QPStatus.SOLVED)), np.zeros(len(tau_star), dtype=int)
+    for j, (state, rows) in states.items():
+        if torque_form and rows.count == 0:
+            continue
+        solver = solvers[run.active[j]]
+        if torque_form:
+            tau_qp[j], status = solver.solve_torque(tau_star[j], eps, rows)
+        else:
+            offset = state.gamma - run.tau_e[j]
+            x, status = solver.solve(acceleration_qp(tau_star[j], eps, state.mass_matrix, offset, rows))
+            tau_qp[j] = state.mass_matrix @ x + offset
+        if not status.usable:
+            tau_qp[j] = fallback_torque(state, ctrl, limit)
+        qp_status[j], qp_rows[j] = status, rows.count
+    return tau_qp, qp_status, qp_rows
 
 
 def _record_goal(recorded: dict[str, np.ndarray], ee_jacobian: np.ndarray, goal: np.ndarray) -> None:
