@@ -77,7 +77,7 @@ def safety_step(state: RobotState, obstacles: np.ndarray, config: Config, use_im
         force = ConstraintRows.empty(nv, cons.formulation)
         fdiag = ContactDiagnostics.none((len(nearest.links), len(state.points) - 1), nv)
     impact, idiag = impact_rows_at(
-        state, nearest.approaches, tau_e, config.simulation.dt, config.limits, cons.formulation
+        state, nearest.approaches, tau_e, config.simulation.dt, config.limits, cons.formulation, with_rows=use_impact
     )
     rows = ConstraintRows.empty(nv, cons.formulation)
     if use_impact:

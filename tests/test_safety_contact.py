@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -9,6 +11,7 @@ from safeqp_cli.geometry import points_at
 from safeqp_cli.human import find_contacts
 from safeqp_cli.robot import compute_state
 from safeqp_cli.safety import contact_force_rows
+from safeqp_cli.safety.contact import ContactDiagnostics
 
 F_SAFE = 150.0  # [N]
 R_PHI = 0.01  # [m]
@@ -141,3 +144,22 @@ def test_no_contact_no_rows(robot, data):
         assert diag.force_map.shape == (2, 6, 6)
         assert np.all(np.isnan(diag.force(np.ones(6))))
         assert not diag.degenerate.any()
+
+
+def test_no_contact_diagnostics_are_one_immutable_instance(robot, data):
+    """ContactDiagnostics.none is shared per shape (most steps ask for it), so it must be immutable:
+    frozen fields and read-only arrays that cannot be written, resized or made writable again."""
+    state = compute_state(robot, data, np.zeros(6), np.zeros(6))
+    contacts = find_contacts(state, np.array([[1.0, 1.0, 1.0]]), R_PHI)
+    diag = contact_force_rows(state, contacts, np.zeros(6), F_SAFE)[1]
+    assert diag is ContactDiagnostics.none((1, 6), 6) and diag is not ContactDiagnostics.none((2, 6), 6)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        diag.distance = np.zeros((1, 6))
+    for field in dataclasses.fields(diag):
+        values = getattr(diag, field.name)
+        with pytest.raises(ValueError):
+            values[...] = 0
+        with pytest.raises(ValueError):
+            values.resize(0)
+        with pytest.raises(ValueError):
+            values.flags.writeable = True

@@ -224,3 +224,16 @@ def test_impact_rows_at_given_approaches_is_impact_energy_rows(hand_case):
             assert np.array_equal(a[:1], getattr(none, name), equal_nan=True), name
     rows, diag = impact_rows_at(state, [], tau_e, DT, LIMITS)
     assert rows.count == 0 and diag.energy.shape == (0,) and diag.row_jacobian.shape == (0, 6)
+
+
+def test_impact_diagnostics_without_rows(hand_case):
+    """with_rows=False (the impact constraint off) gives the same diagnostics, bitwise, and no row."""
+    state, obstacle, _ = hand_case
+    approaches = [approaching_point(state.points, state.point_velocities, obstacle)]
+    tau_e = np.array([1.0, -2.0, 3.0, 0.5, 0.0, -1.0])
+    for formulation in ("torque", "acceleration"):
+        rows, diag = impact_rows_at(state, approaches, tau_e, DT, LIMITS, formulation)
+        no_rows, same = impact_rows_at(state, approaches, tau_e, DT, LIMITS, formulation, with_rows=False)
+        assert rows.count == 1 and no_rows.count == 0 and no_rows.variable == formulation
+        for name in ("energy", "limit", "distance", "velocity", "mass", "jacobian_norm", "link", "s", "row_jacobian"):
+            assert getattr(same, name).tobytes() == getattr(diag, name).tobytes(), name

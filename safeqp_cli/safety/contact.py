@@ -17,16 +17,18 @@ diagnostics, not hidden, and their rows are kept as the paper does.
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..human import Contacts
 from ..robot import RobotState
-from .rows import ConstraintRows, Formulation
+from .rows import ConstraintRows, Formulation, read_only
 
 
-@dataclass
+@dataclass(frozen=True)
 class ContactDiagnostics:
     """Per (obstacle, link) contact quantities, NaN where not in contact; maps are (K, L).
 
@@ -46,19 +48,30 @@ class ContactDiagnostics:
 
     @staticmethod
     def none(shape: tuple[int, int], nv: int) -> ContactDiagnostics:
-        """Diagnostics for K obstacles and L links, ``shape`` = (K, L), without any contact."""
-        maps = np.full((3,) + shape, np.nan)
-        return ContactDiagnostics(
-            force_map=np.full(shape + (nv,), np.nan),
-            distance=maps[0],
-            s=maps[1],
-            degenerate=np.zeros(shape, dtype=bool),
-            jacobian_norm=maps[2],
-        )
+        """Diagnostics for K obstacles and L links, ``shape`` = (K, L), without any contact.
+
+        One shared instance per (shape, nv), immutable (frozen, read-only arrays): most
+        steps of a simulation have no contact and ask for it.
+        """
+        return _no_contact(tuple(shape), nv)
 
     def force(self, tau: np.ndarray) -> np.ndarray:
         """F_cphi = J_F tau [N] for the torque ``tau`` [N m], (K, L), NaN where no contact."""
         return self.force_map @ tau
+
+
+def _nan_diagnostics(shape: tuple[int, int], nv: int) -> ContactDiagnostics:
+    """Writable diagnostics of (K, L) = ``shape`` without contact, to be filled."""
+    maps = np.full((3,) + shape, np.nan)
+    return ContactDiagnostics(np.full(shape + (nv,), np.nan), maps[0], maps[1], np.zeros(shape, dtype=bool), maps[2])
+
+
+@functools.lru_cache(maxsize=None)
+def _no_contact(shape: tuple[int, int], nv: int) -> ContactDiagnostics:
+    diag = _nan_diagnostics(shape, nv)
+    # Copies: each array must own its data for read_only to lock it (a view of a writable
+    # stack could be made writable again).
+    return ContactDiagnostics(*(read_only(getattr(diag, f.name).copy()) for f in dataclasses.fields(diag)))
 
 
 def contact_force_rows(
@@ -80,9 +93,9 @@ def contact_force_rows(
         degenerate_norm: flag contact Jacobians with a smaller spectral norm [m/rad].
     """
     nv = len(state.dq)
-    diag = ContactDiagnostics.none(contacts.distance_map.shape, nv)
     if contacts.count == 0:
-        return ConstraintRows.empty(nv, formulation), diag
+        return ConstraintRows.empty(nv, formulation), ContactDiagnostics.none(contacts.distance_map.shape, nv)
+    diag = _nan_diagnostics(contacts.distance_map.shape, nv)
     # pinv(J^T) of each (nv, 3) transposed Jacobian, batched; numpy's cutoff matches MATLAB's.
     pinv_jt = np.linalg.pinv(np.swapaxes(contacts.jacobian, 1, 2))
     force_rows = np.einsum("ni,nij->nj", -contacts.normal, pinv_jt)

@@ -109,8 +109,13 @@ def impact_rows_at(
     dt: float,
     limits: LimitsConfig,
     formulation: Formulation = "torque",
+    with_rows: bool = True,
 ) -> tuple[ConstraintRows, ImpactDiagnostics]:
-    """``impact_energy_rows`` given each obstacle's ``geometry.approaching_point`` (None where none)."""
+    """``impact_energy_rows`` given each obstacle's ``geometry.approaching_point`` (None where none).
+
+    ``with_rows=False`` computes the diagnostics only (no rows): a simulation without the
+    impact constraint still records them.
+    """
     nv = len(state.dq)
     # The scalar diagnostics are gathered as floats, one tuple per obstacle in field order, and
     # turned into arrays once: item assignment into NaN-filled arrays costs more per step.
@@ -136,6 +141,8 @@ def impact_rows_at(
             mass, energy = math.inf, 0.0
         values.append((energy, e_lim, distance, velocity, mass, math.sqrt(j_ap @ j_ap), link + 1, s))
         row_jacobian[k] = j_ap
+        if not with_rows:
+            continue
         if formulation == "torque":
             if free_acceleration is None:
                 free_acceleration = state.mass_matrix_inv @ (tau_external - state.gamma)

@@ -53,11 +53,13 @@ class ConstraintRows:
 
 @functools.lru_cache(maxsize=None)
 def _empty_rows(nv: int, variable: Formulation) -> ConstraintRows:
-    return ConstraintRows(_read_only((0, nv)), _read_only((0,)), variable)
+    return ConstraintRows(read_only(np.zeros((0, nv))), read_only(np.zeros(0)), variable)
 
 
-def _read_only(shape: tuple[int, ...]) -> np.ndarray:
-    """A read-only zero array that is a view: an array owning its data could still be resized in place."""
-    owner = np.zeros(shape)
-    owner.flags.writeable = False
-    return owner.view()
+def read_only(values: np.ndarray) -> np.ndarray:
+    """A read-only view of ``values`` (taken over, not copied) for a shared immutable instance.
+
+    A view, because an array that owns its data could still be resized in place.
+    """
+    values.flags.writeable = False
+    return values.view()
