@@ -113,12 +113,11 @@ def allocate_traces(
     element: a lockstep loop records step k of every trace with ``shared[name][k] = values``.
     """
     shapes = {"(S,)": (samples,), "(S, n)": (samples, nv), "(S, 3)": (samples, 3)}
-    shared = {}
-    for spec in TRACE_FIELDS:
-        if spec.shape in _SHARED_SHAPES:
-            dtype = _INTEGER_FIELDS.get(spec.name)
-            shape = (samples, count, *shapes[spec.shape][1:])
-            shared[spec.name] = np.zeros(shape, dtype=dtype) if dtype else np.full(shape, np.nan)
+    shared = {
+        spec.name: _blank(spec.name, (samples, count, *shapes[spec.shape][1:]))
+        for spec in TRACE_FIELDS
+        if spec.shape in _SHARED_SHAPES
+    }
     # Samples never simulated (after a divergence) have no QP.
     shared["qp_status"][:] = -1
     traces = []
@@ -129,7 +128,12 @@ def allocate_traces(
                 arrays[spec.name] = shared[spec.name][:, b]
             else:
                 shape = (samples, k) if spec.shape == "(S, K)" else (samples, k, n_links)
-                dtype = _INTEGER_FIELDS.get(spec.name)
-                arrays[spec.name] = np.zeros(shape, dtype=dtype) if dtype else np.full(shape, np.nan)
+                arrays[spec.name] = _blank(spec.name, shape)
         traces.append(Trace(arrays))
     return shared, traces
+
+
+def _blank(name: str, shape: tuple[int, ...]) -> np.ndarray:
+    """The not-yet-recorded value of field ``name``: zeros for integer fields, NaN otherwise."""
+    dtype = _INTEGER_FIELDS.get(name)
+    return np.zeros(shape, dtype=dtype) if dtype else np.full(shape, np.nan)

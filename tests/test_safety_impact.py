@@ -10,7 +10,7 @@ from safeqp_cli.geometry import approaching_point, points_at
 from safeqp_cli.qp import QPStatus, acceleration_qp, solve, torque_qp
 from safeqp_cli.robot import compute_state
 from safeqp_cli.safety import energy_limit, impact_energy_rows
-from safeqp_cli.safety.impact import ImpactDiagnostics, impact_rows_at
+from safeqp_cli.safety.impact import impact_rows_at
 
 DT = 0.002  # the paper's time step [s]
 EPS = 0.01  # the paper's QP regularization
@@ -206,13 +206,12 @@ def test_acceleration_row_is_the_torque_row_mapped(robot, data, rng):
 
 def test_impact_rows_at_given_approaches_is_impact_energy_rows(hand_case):
     """impact_rows_at on each obstacle's approaching_point gives impact_energy_rows' rows and diagnostics
-    bitwise, in both forms; obstacles without an approaching point give ImpactDiagnostics.none's NaNs."""
+    bitwise, in both forms; obstacles without an approaching point give NaNs."""
     state, obstacle, _ = hand_case
     obstacles = np.array([[0.0, 0.3, 1.35], obstacle, obstacle + [0.0, -0.2, 0.1]])
     approaches = [approaching_point(state.points, state.point_velocities, o) for o in obstacles]
     assert approaches[0] is None and None not in approaches[1:]
     tau_e = np.array([1.0, -2.0, 3.0, 0.5, 0.0, -1.0])
-    none = ImpactDiagnostics.none(1, 6)
     for formulation in ("torque", "acceleration"):
         rows, diag = impact_rows_at(state, approaches, tau_e, DT, LIMITS, formulation)
         expected_rows, expected = impact_energy_rows(state, obstacles, tau_e, DT, LIMITS, formulation)
@@ -221,7 +220,7 @@ def test_impact_rows_at_given_approaches_is_impact_energy_rows(hand_case):
         for name in ("energy", "limit", "distance", "velocity", "mass", "jacobian_norm", "link", "s", "row_jacobian"):
             a, b = getattr(diag, name), getattr(expected, name)
             assert a.shape == b.shape and np.array_equal(a, b, equal_nan=True), name
-            assert np.array_equal(a[:1], getattr(none, name), equal_nan=True), name
+            assert np.array_equal(a[:1], np.full_like(a[:1], np.nan), equal_nan=True), name
     rows, diag = impact_rows_at(state, [], tau_e, DT, LIMITS)
     assert rows.count == 0 and diag.energy.shape == (0,) and diag.row_jacobian.shape == (0, 6)
 

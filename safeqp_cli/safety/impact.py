@@ -65,12 +65,6 @@ class ImpactDiagnostics:
     s: np.ndarray
     row_jacobian: np.ndarray
 
-    @staticmethod
-    def none(n_obstacles: int, nv: int) -> ImpactDiagnostics:
-        """Diagnostics for K obstacles without any approaching point."""
-        rows = np.full((8, n_obstacles), np.nan)
-        return ImpactDiagnostics(*rows, row_jacobian=np.full((n_obstacles, nv), np.nan))
-
 
 #: The eight scalar diagnostics of an obstacle without an approaching point.
 _NO_APPROACH = (math.nan,) * 8
