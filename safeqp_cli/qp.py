@@ -152,19 +152,35 @@ class _ClarabelWorkspace:
 
 
 class _DaqpWorkspace:
-    """DAQP, a dual active-set solver for small dense QPs."""
+    """DAQP, a dual active-set solver for small dense QPs.
+
+    ``SolverConfig`` maps onto DAQP's keyword settings of ``daqp.solve``:
+
+    * ``max_iter`` -> ``iter_limit``: DAQP's cap on active-set iterations (each adds a row to
+      or removes one from the working set); reaching it is exit flag -4, ``MAX_ITERATIONS``.
+    * ``tolerance`` -> ``primal_tol``, DAQP's primal feasibility tolerance: the row violation it
+      accepts when it stops. A dual active-set method keeps its iterates dual feasible and stops
+      once the primal iterate satisfies every row to ``primal_tol``, so this is the setting
+      that plays the role of Clarabel's ``tol_feas`` (DAQP has no duality gap to bound).
+      ``dual_tol`` (the multipliers' sign test) keeps DAQP's default.
+
+    DAQP's own defaults (``iter_limit`` 10000, ``primal_tol`` 1e-6) are thus replaced by the
+    config's (200 and 1e-8 by default).
+    """
 
     def __init__(self, cfg: SolverConfig):
         import daqp
 
         self._daqp = daqp
         self.cfg = cfg
+        self.settings = {"iter_limit": cfg.max_iter, "primal_tol": cfg.tolerance}
 
     def solve(self, qp: QuadraticProgram, a: np.ndarray, b: np.ndarray):
         lower = np.full(len(b), -1e30)
         sense = np.zeros(len(b), dtype=np.int32)
         x, _, exitflag, _ = self._daqp.solve(
-            np.ascontiguousarray(qp.H), np.ascontiguousarray(qp.f), np.ascontiguousarray(a), b, lower, sense
+            np.ascontiguousarray(qp.H), np.ascontiguousarray(qp.f), np.ascontiguousarray(a), b, lower, sense,
+            **self.settings,
         )
         x = np.asarray(x)
         if exitflag >= 1:

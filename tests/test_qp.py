@@ -197,3 +197,51 @@ def test_solve_torque_matches_solve_bitwise(rng):
     a, _ = solver.solve_torque(np.zeros(6), EPS, row)
     b, _ = QPSolver(SolverConfig()).solve(torque_qp(np.zeros(6), EPS, row))
     np.testing.assert_allclose(a, b, rtol=0, atol=1e-9)
+
+
+# Three rows x_i <= 0 that all bind at tau* = 100 (the unconstrained minimiser is tau*/(1 + eps) > 0): an
+# active-set method needs one iteration per row it adds plus one to confirm, an interior-point method a
+# handful (measured: the smallest caps that give SOLVED are 5 for DAQP and 6 for Clarabel at the default
+# tolerance), so a cap of one iteration cannot reach the optimum.
+CAPPED_ITERATIONS = 1
+# One unit-norm row that the unconstrained minimiser violates by VIOLATION [N m]; a tolerance above it
+# lets a solver stop far from the optimum, the default 1e-8 does not.
+VIOLATION = 0.5
+LOOSE_TOLERANCE = 1.0
+# Error of the raw solver output (before the polish) at the default tolerance [N m]: DAQP is exact,
+# Clarabel stops ~7e-5 inside the row (measured); a loose tolerance costs at least VIOLATION / 2 (measured:
+# DAQP returns the unconstrained minimiser, 0.5 off; Clarabel stops ~0.8 inside).
+DEFAULT_TOLERANCE_ERROR = 1e-3
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_iteration_cap_reaches_the_solver(solver):
+    """SolverConfig.max_iter is passed to the solver: a QP with three binding rows is SOLVED with the default
+    cap and reported as MAX_ITERATIONS (not usable) with max_iter = 1. Guards a backend ignoring the cap."""
+    rows = ConstraintRows(np.eye(6)[:3], np.zeros(3), "torque")
+    problem = torque_qp(np.full(6, 100.0), EPS, rows)
+    x, status = solve(problem, SolverConfig(name=solver))
+    assert status is QPStatus.SOLVED
+    np.testing.assert_allclose(x, np.r_[np.zeros(3), np.full(3, 100.0 / (1 + EPS))], rtol=0, atol=SOLUTION_TOL[solver])
+    _, status = solve(problem, SolverConfig(name=solver, max_iter=CAPPED_ITERATIONS))
+    assert status is QPStatus.MAX_ITERATIONS and not status.usable
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_tolerance_reaches_the_solver(solver):
+    """SolverConfig.tolerance is passed to the solver: with a tolerance above a row's violation by the
+    unconstrained minimiser the solver's own output is off the optimum by at least half that violation, at the
+    default tolerance it is accurate. Checked on the workspace's raw output: the polish that QPSolver.solve
+    applies afterwards would turn DAQP's loose answer (the row violated within tolerance) into the exact one."""
+    tau_star = np.full(6, 100.0)
+    t = tau_star / (1 + EPS)
+    a, b = np.eye(6)[:1], np.array([t[0] - VIOLATION])
+    problem = torque_qp(tau_star, EPS, ConstraintRows(a, b, "torque"))
+    optimum = np.r_[b, t[1:]]
+    errors = {}
+    for tolerance in (SolverConfig().tolerance, LOOSE_TOLERANCE):
+        x, status = qp_module._WORKSPACES[solver](SolverConfig(name=solver, tolerance=tolerance)).solve(problem, a, b)
+        assert status is QPStatus.SOLVED
+        errors[tolerance] = np.abs(x - optimum).max()
+    assert errors[SolverConfig().tolerance] <= DEFAULT_TOLERANCE_ERROR
+    assert errors[LOOSE_TOLERANCE] >= VIOLATION / 2
