@@ -13,9 +13,10 @@ from safeqp_cli import TRACE_FIELDS, Config, Scenario, simulate
 from safeqp_cli.simulation import simulate_many
 from safeqp_cli import load_robot
 from safeqp_cli.config import ConstraintsConfig, RobotConfig, SimulationConfig, with_overrides
+from safeqp_cli.controller import ImpedanceTask, impedance_torque
 from safeqp_cli.human import find_contacts, human_reaction
 from safeqp_cli.qp import QPStatus
-from safeqp_cli.robot import compute_state, wire_points
+from safeqp_cli.robot import compute_state, end_effector_position, end_point_terms, wire_points
 from safeqp_cli.safety import contact_force_rows, impact_energy_rows
 
 Q0 = (1.578662, 2.06186, -0.095958, -1.745759, 0.829282, 2.577516)
@@ -29,6 +30,10 @@ ROW_TOL = 1e-7  # recorded torque vs recomputed rows: Clarabel feasibility 1e-8 
 FORMULATION_TOL = 1e-5  # torque vs acceleration formulation over 1 s: QP accuracy (~1e-8), amplified by the dynamics [N m]
 ROUND_VEL = 1e-12  # approach speed at the root of the rate, zero up to rounding of O(1) products [m/s]
 INACTIVE_TOL = 1e-6  # |tau_qp - tau*/(1 + eps)| above this means a row binds [N m]
+# Samples at which the recorded controller output is recomputed: the start, the first steps, the moving spring
+# end (t < T* = 2.5 s, sample 1250) including the middle of the run and the obstacle's sample, the moment the spring
+# end stops, and the settled end.
+CONTROLLER_SAMPLES = (0, 1, 2, 417, 999, 1000, 1249, 1250, 1251, 2000, 2500)
 
 
 @pytest.fixture(scope="module")
@@ -109,6 +114,24 @@ def test_step_is_the_papers_integration(free_run, robot_model):
         expected = state.mass_matrix_inv @ (trace.tau[k] + trace.tau_contact[k] - state.gamma)
         np.testing.assert_allclose(ddq[k], expected, rtol=0, atol=DYN_TOL)
         np.testing.assert_allclose(trace.ee[k], state.points[-1], rtol=0, atol=0)
+
+
+@pytest.mark.parametrize("run", ["free_run", "constrained_run"])
+def test_recorded_tau_des_is_the_controller_at_the_recorded_sample(request, robot_model, run):
+    """tau_des[k] is bitwise the controller's output at the recorded sample itself: impedance_torque at
+    (q[k], dq[k], t_k = k dt), with the end point, its LOCAL_WORLD_ALIGNED Jacobian and g(q) from
+    end_point_terms(q[k]) and the task from the start's end point to the goal. Guards the loop's order:
+    a controller run one step ahead (at t_{k+1}, or at q_{k+1} / dq_{k+1}) records a different tau_des[k].
+    Bitwise: the loop calls the same functions on the same values, and every operation on its batch axis is
+    elementwise (module docstring of simulation.py), so a batch of one has the bits of the unbatched call."""
+    trace, ctrl, dt = request.getfixturevalue(run), Config().controller, Config().simulation.dt
+    data = robot_model.create_data()
+    task = ImpedanceTask(end_effector_position(robot_model, data, np.array(Q0)), np.array(GOAL))
+    for k in CONTROLLER_SAMPLES:
+        position, jacobian, gravity = (a.copy() for a in end_point_terms(robot_model, data, trace.q[k]))
+        _, tau_star = impedance_torque(position, jacobian, trace.dq[k], gravity, task, k * dt, ctrl,
+                                       robot_model.torque_limit)
+        np.testing.assert_array_equal(trace.tau_des[k], tau_star, err_msg=f"sample {k}")
 
 
 def test_identical_reruns_are_bitwise_identical(robot_model, obstacle, constrained_run):
