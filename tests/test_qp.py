@@ -245,3 +245,49 @@ def test_tolerance_reaches_the_solver(solver):
         errors[tolerance] = np.abs(x - optimum).max()
     assert errors[SolverConfig().tolerance] <= DEFAULT_TOLERANCE_ERROR
     assert errors[LOOSE_TOLERANCE] >= VIOLATION / 2
+
+
+# The polish's wrong candidate: row 2 is inactive at the optimum x* (which row 1 fixes) by a slack of
+# POLISH_SLACK_REL (1 + max |x*|), far below the candidate slack ACTIVE_SLACK (1 + max |x|), and at an angle
+# with sine POLISH_ROW_SINE to row 1. Forcing row 2 to equality moves x along row 1's plane by
+# slack / sine (~0.11 N m here), so the polished point is far from x*, with a negative multiplier on row 2.
+POLISH_SLACK_REL = 1e-7
+POLISH_ROW_SINE = 1e-4
+# The returned minimiser vs x* [N m]: with the polish rejected it is the solver's own output, exact for DAQP,
+# ~1e-7 for Clarabel (measured: 9e-8; the nearly parallel rows pin Clarabel to row 1's plane), while the
+# wrongly polished point is ~0.11 off: a tolerance between the two tells them apart.
+POLISH_OPTIMUM_TOL = 1e-6
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_polish_rejects_an_inactive_candidate_row(solver):
+    """A row inactive at the optimum but within the polish's candidate slack of the solver's solution makes
+    the active-set KKT system give it a negative multiplier: the polish must then be discarded and the
+    returned minimiser is still the true optimum (closed form: the projection onto the active row, which the
+    inactive row's slack shows feasible). Guards the multiplier sign test of qp._polish; also checks that the
+    situation arises (the row is a candidate for this solver's solution, its multiplier negative)."""
+    tau_star = np.array([120.0, -80.0, 60.0, 40.0, -30.0, 90.0])
+    t = tau_star / (1 + EPS)
+    e1, e2 = np.eye(6)[0], np.eye(6)[1]
+    a1, b1 = e1, t[0] - 10.0  # binds: t violates it by 10 N m
+    optimum = np.r_[b1, t[1:]]  # projection of t onto row 1
+    slack = POLISH_SLACK_REL * (1 + np.abs(optimum).max())
+    a2 = np.sqrt(1 - POLISH_ROW_SINE**2) * e1 + POLISH_ROW_SINE * e2  # unit norm, nearly parallel to row 1
+    b2 = a2 @ optimum + slack  # inactive at the optimum by `slack`
+    a, b = np.vstack([a1, a2]), np.array([b1, b2])
+    problem = torque_qp(tau_star, EPS, ConstraintRows(a, b, "torque"))
+
+    # The situation: row 2 is a polish candidate at the solver's own solution ...
+    raw, status = qp_module._WORKSPACES[solver](SolverConfig(name=solver)).solve(problem, a, b)
+    assert status is QPStatus.SOLVED
+    assert b2 - a2 @ raw < qp_module.ACTIVE_SLACK * (1 + np.abs(raw).max())
+    # ... and on both rows' equality (x* moved by slack / sine along e2) its multiplier is negative.
+    both = optimum + slack / POLISH_ROW_SINE * e2
+    np.testing.assert_allclose(a @ both, b, rtol=0, atol=1e-12 * (1 + np.abs(b).max()))
+    multipliers = np.linalg.solve(a @ a.T, -a @ (problem.H @ both + problem.f))
+    assert multipliers[1] < 0
+    assert np.abs(both - optimum).max() > 10 * POLISH_OPTIMUM_TOL
+
+    x, status = solve(problem, SolverConfig(name=solver))
+    assert status is QPStatus.SOLVED
+    np.testing.assert_allclose(x, optimum, rtol=0, atol=POLISH_OPTIMUM_TOL)
