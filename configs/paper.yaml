@@ -30,9 +30,20 @@ limits:
   force_safe: 150.0                 # F_safe [N]
 
 constraints:
-  enabled_impact: true              # impact-energy row, one per obstacle
-  enabled_force: true               # contact-force row, one per link in contact
+  safety:                           # the safety constraints of the QP, each chosen by its type
+    - type: impact_energy           # impact-energy row (eq. 24), one per obstacle with an approaching point
+      per_link: false               # true: one row per link with an approaching part
+      predict: false                # true: rows at the pose predicted for the end of the step
+      margin: 0.0                   # rows hold E_imp <= (1 - margin) E_lim [-]
+      min_jacobian_norm: 0.0        # below this |J_ap| the point's kinetic-energy bound replaces the row [m/rad]
+    - type: contact_force           # contact-force row (eq. 25), one per link in contact
+      activation_distance: 0.0      # rows for links within r_phi + this distance, before contact [m]
+      pose: current                 # current | predicted | both: where contact points and Jacobians are taken
+      margin: 0.0                   # rows hold F <= (1 - margin) F_safe [-]
+  # Also available: {type: speed_barrier, decay: 0.2, margin: 0.0, braking_deceleration: 0.0} (docs/method.md)
   formulation: torque               # torque (eq. 24, 25) | acceleration (eq. 23, 26)
+  torque_limit: clip                # clip: QP solution clipped to +-tau_max (eq. 53) | qp: limits inside the QP
+  slack_penalty: 100000.0           # cost per N m of slack of a softened safety row (torque_limit: qp) [1/(N m)]
   degenerate_jacobian_norm: 0.001   # contact Jacobians below this norm are flagged [m/rad]
 
 simulation:

@@ -10,7 +10,7 @@ Library entry points::
 
 from .config import Config, ConfigError, load_config
 from .robot import RobotModel, RobotState, compute_state, load_robot
-from .scenarios import Scenario
+from .scenario import Scenario
 from .simulation import simulate, simulate_many
 from .trace import TRACE_FIELDS, Trace
 

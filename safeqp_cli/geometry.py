@@ -128,11 +128,12 @@ def approaching_point(points: np.ndarray, velocities: np.ndarray, obstacle: np.n
     return _approach(edges, offsets, velocities.tolist(), _nearest_on_links(edges, offsets))
 
 
-def _approach(edges: list, offsets: list, velocities: list, whole: list) -> Approach | None:
+def _approach(edges: list, offsets: list, velocities: list, whole: list, candidates: list | None = None) -> Approach | None:
     """``approaching_point`` from the ``_edges`` of the wire, the obstacle's ``_offsets`` and the point velocities.
 
     ``whole`` is ``_nearest_on_links(edges, offsets)``: a link whose two ends both
     approach approaches along all of [0, 1], so its nearest point is the whole link's.
+    ``candidates``, when given, receives each link's approaching point as (link, s, distance, o - p).
     """
     rates = _approach_rates(offsets, velocities)
     best = None
@@ -147,6 +148,8 @@ def _approach(edges: list, offsets: list, velocities: list, whole: list) -> Appr
                 continue
             s, distance, offset = _nearest(edges[i], offsets[i], *interval)
         # A point at the obstacle itself has no direction toward it.
+        if distance > ZERO_DISTANCE and candidates is not None:
+            candidates.append((i, s, distance, offset))
         if ZERO_DISTANCE < distance < best_distance:
             best, best_distance = (i, s, offset), distance
     if best is None:
@@ -156,11 +159,25 @@ def _approach(edges: list, offsets: list, velocities: list, whole: list) -> Appr
     return Approach(link, s, best_distance, np.array((dx / best_distance, dy / best_distance, dz / best_distance)))
 
 
+def approach_candidates(points: np.ndarray, velocities: np.ndarray, obstacle: np.ndarray) -> list[Approach]:
+    """Each link's approaching point for one obstacle: the nearest point of its approaching part.
+
+    The approaching point of ``approaching_point`` is the nearest of these.
+    """
+    pts = points.tolist()
+    edges, offsets = _edges(pts), _offsets(pts, obstacle.tolist())
+    found: list = []
+    _approach(edges, offsets, velocities.tolist(), _nearest_on_links(edges, offsets), found)
+    return [Approach(i, s, d, np.array(offset) / d) for i, s, d, offset in found]
+
+
 class WireNearest(NamedTuple):
-    """Per obstacle (K lists): ``nearest_on_links`` of each obstacle and its ``approaching_point``."""
+    """Per obstacle (K lists): ``nearest_on_links`` of each obstacle, its ``approaching_point``, and
+    each link's approaching point as (link, s, distance [m], o - p [m]) (``approach_candidates``)."""
 
     links: list[list[tuple[float, float, tuple[float, float, float]]]]
     approaches: list[Approach | None]
+    candidates: list[list[tuple[int, float, float, tuple[float, float, float]]]]
 
 
 def wire_nearest(points: np.ndarray, velocities: np.ndarray, obstacles: np.ndarray) -> WireNearest:
@@ -171,13 +188,14 @@ def wire_nearest(points: np.ndarray, velocities: np.ndarray, obstacles: np.ndarr
     """
     pts, vels = points.tolist(), velocities.tolist()
     edges = _edges(pts)
-    links, approaches = [], []
+    links, approaches, candidates = [], [], []
     for o in np.asarray(obstacles, dtype=float).reshape(-1, 3).tolist():
         offsets = _offsets(pts, o)
         whole = _nearest_on_links(edges, offsets)
         links.append(whole)
-        approaches.append(_approach(edges, offsets, vels, whole))
-    return WireNearest(links, approaches)
+        candidates.append([])
+        approaches.append(_approach(edges, offsets, vels, whole, candidates[-1]))
+    return WireNearest(links, approaches, candidates)
 
 
 def point_jacobian(jacobians: np.ndarray, link: int, s: float) -> np.ndarray:

@@ -13,29 +13,13 @@ when that minimiser already satisfies every row.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from enum import IntEnum
-
 import numpy as np
 
 from .config import SolverConfig
 from .safety.rows import ConstraintRows
+from .trace import QPStatus
 
-
-class QPStatus(IntEnum):
-    """Outcome of one QP, stored per sample as ``qp_status``."""
-
-    SOLVED = 0  #: solved by the solver, or the closed form (no rows, or none binding)
-    ALMOST_SOLVED = 1  #: solved to reduced accuracy; solution used
-    INFEASIBLE = 2  #: primal infeasible: rows contradict each other; fallback torque used
-    MAX_ITERATIONS = 3  #: iteration or time cap reached; fallback torque used
-    NUMERICAL_ERROR = 4  #: numerical error or insufficient progress; fallback torque used
-    SOLVER_ERROR = 5  #: the solver raised; fallback torque used
-    NO_QP = -1  #: sample not simulated (after a divergence)
-
-    @property
-    def usable(self) -> bool:
-        """Whether the solution may be applied."""
-        return self in (QPStatus.SOLVED, QPStatus.ALMOST_SOLVED)
+__all__ = ["QPSolver", "QPStatus", "QuadraticProgram", "acceleration_qp", "solve", "torque_qp"]
 
 
 @dataclass(frozen=True)
@@ -213,6 +197,19 @@ class QPSolver:
             return tau_star / (1.0 + regularization), QPStatus.SOLVED
         return self.solve(torque_qp(tau_star, regularization, rows))
 
+    def solve_within(self, qp: QuadraticProgram, hard: ConstraintRows, penalty: float) -> tuple[np.ndarray, QPStatus]:
+        """Minimiser of ``qp`` with the ``hard`` rows (the torque limits) added.
+
+        When its rows and the hard rows cannot all hold, the rows of ``qp`` are softened
+        (``softened``) and the minimiser of that QP is returned: the rows then hold as
+        nearly as the hard rows allow.
+        """
+        x, status = self.solve(QuadraticProgram(qp.hessian, qp.f, qp.rows.stack(hard), qp.identity_scale))
+        if status.usable or qp.rows.count == 0:
+            return x, status
+        x, status = self.solve(softened(qp, hard, penalty))
+        return x[: len(qp.f)], status
+
     def solve(self, qp: QuadraticProgram) -> tuple[np.ndarray, QPStatus]:
         """Minimiser of ``qp`` and its status; the closed form when no row binds it.
 
@@ -272,6 +269,30 @@ def _polish(qp: QuadraticProgram, a: np.ndarray, b: np.ndarray, x: np.ndarray) -
     if np.all(multipliers >= 0) and np.all(a @ polished - b <= 1e-12 * scale):
         return polished
     return x
+
+
+#: Curvature [1/(N m)^2 per unit of objective] of the slack variables: keeps the slack QP strictly
+#: convex (DAQP needs a positive definite Hessian) while the linear penalty decides the slack.
+SLACK_CURVATURE = 1e-6
+
+
+def softened(qp: QuadraticProgram, hard: ConstraintRows, penalty: float) -> QuadraticProgram:
+    """``qp`` with each of its rows, scaled to unit norm, relaxed by a slack s_i >= 0 costing ``penalty`` s_i.
+
+    Variables (x, s): min 1/2 x^T H x + f^T x + penalty sum s + SLACK_CURVATURE/2 |s|^2 s.t.
+    A_i x / |A_i| - s_i <= b_i / |A_i|, s >= 0 and the ``hard`` rows. Always feasible when the hard rows
+    are; with a penalty above every multiplier of the rows, s = 0 whenever the rows can hold (exact penalty).
+    """
+    a, b, _ = _normalized(qp.rows)
+    n, m = len(qp.f), len(b)
+    hessian = np.zeros((n + m, n + m))
+    hessian[:n, :n] = qp.H
+    hessian[n:, n:] = SLACK_CURVATURE * np.eye(m)
+    eye = np.eye(m)
+    rows_a = np.block([[a, -eye], [np.zeros((m, n)), -eye], [hard.A, np.zeros((hard.count, m))]])
+    rows_b = np.concatenate([b, np.zeros(m), hard.b])
+    f = np.concatenate([qp.f, np.full(m, float(penalty))])
+    return QuadraticProgram(hessian, f, ConstraintRows(rows_a, rows_b, qp.rows.variable))
 
 
 def solve(qp: QuadraticProgram, cfg: SolverConfig) -> tuple[np.ndarray, QPStatus]:

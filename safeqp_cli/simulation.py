@@ -19,6 +19,8 @@ until it first touches the obstacle: the scenario search places obstacles on fre
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import partial
+from typing import Callable
 
 import numpy as np
 
@@ -26,7 +28,7 @@ from .config import Config
 from .controller import ImpedanceTask, fallback_torque, impedance_torque, matrix_times
 from .geometry import wire_nearest
 from .human import any_contact, contacts_from_nearest, human_reaction
-from .qp import QPSolver, QPStatus, acceleration_qp
+from .qp import QPSolver, acceleration_qp, torque_qp
 from .robot import (
     RobotModel,
     RobotState,
@@ -36,55 +38,73 @@ from .robot import (
     forward_dynamics,
     load_robot,
 )
-from .safety import ConstraintRows, ContactDiagnostics, ImpactDiagnostics, contact_force_rows
-from .safety.impact import impact_rows_at
-from .scenarios import Scenario
-from .trace import Trace, allocate_traces, reached_goal
+from .safety import ConstraintRows, ContactDiagnostics, ImpactDiagnostics
+from .safety.contact import measure_contacts
+from .safety.context import PredictedPose, SafetyContext, predict_pose
+from .safety.impact import measure_approach
+from .safety.registry import SafetyConstraint, build_constraints, constraint_fields
+from .scenario import Scenario
+from .trace import QPStatus, Trace, allocate_traces, reached_goal
+
+#: Violations of a safety row [N m] below this are solver round-off and recorded as qp_slack = 0
+#: (an interior-point solution meets its rows to about the solver tolerance, 1e-8 relative).
+SLACK_ROUNDOFF = 1e-6
 
 
 @dataclass
 class SafetyStep:
-    """Contact torque, safety rows and diagnostics of one step with obstacles."""
+    """Contact torque, safety rows and diagnostics of one step with obstacles.
+
+    ``rows`` are in the QP's decision variable, ``torque_rows`` the same rows on the torque.
+    """
 
     tau_external: np.ndarray
     rows: ConstraintRows
+    torque_rows: ConstraintRows
     impact: ImpactDiagnostics
     contact: ContactDiagnostics
     in_contact: bool
+    diagnostics: dict[str, object]
 
 
-def safety_step(state: RobotState, obstacles: np.ndarray, config: Config, use_impact: bool, use_force: bool) -> SafetyStep:
-    """Contacts, the human's torque tau_e and the enabled safety rows at ``state``.
+def safety_step(
+    state: RobotState,
+    obstacles: np.ndarray,
+    config: Config,
+    constraints: tuple[SafetyConstraint, ...] = (),
+    predictor: Callable[[SafetyContext], PredictedPose] | None = None,
+) -> SafetyStep:
+    """Contacts, the human's torque tau_e, the measurements and the rows of ``constraints`` at ``state``.
 
-    Diagnostics are computed whether or not the rows are used, so that both arms of
-    a study record the same quantities.
+    The measurements (approaching points, contact forces) are taken whatever the constraints,
+    so that every run records the same quantities. ``predictor(context)`` gives the pose at
+    the end of the step to the constraints that ask for it.
     """
     cons = config.constraints
     nv, radius = len(state.dq), config.human.radius
     # Contacts and approaching points share the per-link nearest points.
     nearest = wire_nearest(state.points, state.point_velocities, obstacles)
     in_contact = any_contact(nearest.links, radius)
+    contacts = None
     if in_contact:
         contacts = contacts_from_nearest(state, nearest.links, radius)
         tau_e, _ = human_reaction(state, contacts, config.human)
-        force, fdiag = contact_force_rows(
-            state, contacts, tau_e, config.limits.force_safe, cons.formulation, cons.degenerate_jacobian_norm
-        )
+        fdiag = measure_contacts(contacts, nv, cons.degenerate_jacobian_norm)
     else:
-        # Most steps: what find_contacts, human_reaction and contact_force_rows give without
-        # a contact (no torque, no rows, NaN diagnostics), without building empty Contacts.
+        # Most steps: no torque and NaN diagnostics, without building empty Contacts.
         tau_e = np.zeros(nv)
-        force = ConstraintRows.empty(nv, cons.formulation)
         fdiag = ContactDiagnostics.none((len(nearest.links), len(state.points) - 1), nv)
-    impact, idiag = impact_rows_at(
-        state, nearest.approaches, tau_e, config.simulation.dt, config.limits, cons.formulation, with_rows=use_impact
-    )
-    rows = ConstraintRows.empty(nv, cons.formulation)
-    if use_impact:
-        rows = rows.stack(impact)
-    if use_force:
-        rows = rows.stack(force)
-    return SafetyStep(tau_e, rows, idiag, fdiag, in_contact)
+    idiag = measure_approach(state, nearest.approaches, config.limits)
+    context = SafetyContext(state, obstacles, nearest, contacts, tau_e, config.simulation.dt, idiag, fdiag)
+    if predictor is not None:
+        context.predict = lambda: predictor(context)
+    rows = ConstraintRows.empty(nv, "torque")
+    diagnostics: dict[str, object] = {}
+    for constraint in constraints:
+        found, values = constraint.compute(context)
+        rows = rows.stack(found)
+        diagnostics.update(values)
+    return SafetyStep(tau_e, context.in_formulation(rows, cons.formulation), rows, idiag, fdiag, in_contact, diagnostics)
 
 
 def _check_scenario(robot: RobotModel, scenario: Scenario) -> None:
@@ -168,15 +188,17 @@ def simulate_many(
     data = robot.create_data()
     sim, ctrl, cons = config.simulation, config.controller, config.constraints
     dt, samples, nv, count = sim.dt, sim.samples, robot.nv, len(scenarios)
-    use_impact = with_constraints and cons.enabled_impact
-    use_force = with_constraints and cons.enabled_force
+    # Both arms record the same fields; only the arm with constraints computes them.
+    declared = build_constraints(config)
+    constraints = declared if with_constraints else ()
     limit, eps, speed_limit = robot.torque_limit, ctrl.regularization, sim.max_joint_velocity
-    recorded, traces = allocate_traces(count, samples, nv, [len(s.obstacles) for s in scenarios], robot.n_links)
+    recorded, traces = allocate_traces(count, samples, nv, [len(s.obstacles) for s in scenarios], robot.n_links,
+                                       constraint_fields(declared))
     # A scenario needs the whole RobotState (M, M^-1, the wire) for its safety rows and for
     # the acceleration QP; free motion in the torque form needs only the end point.
     needs_state = [len(s.obstacles) > 0 or cons.formulation != "torque" for s in scenarios]
     solvers = {b: QPSolver(config.solver) for b in range(count) if needs_state[b]}
-    no_rows = ConstraintRows.empty(nv, cons.formulation)
+    no_rows = ConstraintRows.empty(nv, cons.formulation), ConstraintRows.empty(nv, "torque")
     # The end point's linear Jacobian at every sample; the goal quantities follow after the loop.
     ee_jacobian_rec = np.full((samples, count, 3, nv), np.nan)
     simulated = np.full(count, samples)
@@ -187,29 +209,37 @@ def simulate_many(
         n = len(run.active)
         # Row k of every scenario, or of those still running.
         at = k if n == count else (k, run.active)
-        states: dict[int, tuple[RobotState, ConstraintRows]] = {}
-        for j, b in enumerate(run.active):
+        for j in range(n):
             # The controller's inputs come from the same calls with or without obstacles.
             run.ee[j], run.ee_jacobian[j], run.gravity[j] = end_point_terms(robot, data, run.q[j])
+        tau_star = impedance_torque(run.ee, run.ee_jacobian, run.dq, run.gravity, run.task, t, ctrl, limit)[1]
+        states: dict[int, tuple[RobotState, ConstraintRows, ConstraintRows]] = {}
+        for j, b in enumerate(run.active):
             if needs_state[b]:
                 state = compute_state(robot, data, run.q[j], run.dq[j])
                 rows = no_rows
                 if len(scenarios[b].obstacles):
-                    step = safety_step(state, scenarios[b].obstacles, config, use_impact, use_force)
-                    rows, run.tau_e[j] = step.rows, step.tau_external
+                    # The pose at the end of the step is predicted under the controller's torque.
+                    predictor = partial(predict_pose, robot, data, tau=tau_star[j])
+                    step = safety_step(state, scenarios[b].obstacles, config, constraints, predictor)
+                    rows, run.tau_e[j] = (step.rows, step.torque_rows), step.tau_external
                     _record_diagnostics(traces[b].arrays, k, step, run.tau_prev[j])
-                states[j] = (state, rows)
+                states[j] = (state, *rows)
 
-        tau_star = impedance_torque(run.ee, run.ee_jacobian, run.dq, run.gravity, run.task, t, ctrl, limit)[1]
         tau_qp, qp_status, qp_rows = _solve_qps(config, states, tau_star, run, solvers, limit)
         tau = np.minimum(np.maximum(tau_qp, -limit), limit)
+        slack = np.zeros(n)
+        for j, (_, _, torque_rows) in states.items():
+            if torque_rows.count:
+                violation = torque_rows.largest_violation(tau[j])
+                slack[j] = violation if violation > SLACK_ROUNDOFF else 0.0
         applied = (tau + run.tau_e) - robot.friction(run.dq)
         for j in range(n):
             run.ddq[j] = forward_dynamics(robot, data, run.q[j], run.dq[j], applied[j])
 
         for name, value in (("q", run.q), ("dq", run.dq), ("ddq", run.ddq), ("tau_des", tau_star),
                             ("tau_qp", tau_qp), ("tau", tau), ("tau_contact", run.tau_e),
-                            ("qp_status", qp_status), ("qp_rows", qp_rows), ("ee", run.ee)):
+                            ("qp_status", qp_status), ("qp_rows", qp_rows), ("qp_slack", slack), ("ee", run.ee)):
             recorded[name][at] = value
         ee_jacobian_rec[at] = run.ee_jacobian[:, :3]
 
@@ -245,7 +275,7 @@ def simulate_many(
 
 def _solve_qps(
     config: Config,
-    states: dict[int, tuple[RobotState, ConstraintRows]],
+    states: dict[int, tuple[RobotState, ConstraintRows, ConstraintRows]],
     tau_star: np.ndarray,
     run: _Running,
     solvers: dict[int, QPSolver],
@@ -253,30 +283,43 @@ def _solve_qps(
 ) -> tuple[np.ndarray, np.ndarray | int, np.ndarray | int]:
     """tau_qp [N m] (n, nv) of every running scenario, with its QP status and row count.
 
-    Without rows the torque QP's minimiser is tau*/(1 + eps) (closed form); the scenarios
-    in ``states`` (row j -> its state and safety rows) that have a QP to solve are solved
-    one by one, each with its own solver.
+    Without rows the torque QP's minimiser is tau*/(1 + eps) (closed form), inside the torque
+    limits since tau* is; the scenarios in ``states`` (row j -> its state and safety rows in
+    the QP's variable and on the torque) that have a QP to solve are solved one by one, each
+    with its own solver. With ``constraints.torque_limit: qp`` the limits are rows of the QP.
     """
-    ctrl, torque_form = config.controller, config.constraints.formulation == "torque"
-    eps = ctrl.regularization
+    ctrl, cons = config.controller, config.constraints
+    torque_form, eps = cons.formulation == "torque", ctrl.regularization
     tau_qp = tau_star / (1.0 + eps)
     if not states:
         return tau_qp, int(QPStatus.SOLVED), 0
     qp_status, qp_rows = np.full(len(tau_star), int(QPStatus.SOLVED)), np.zeros(len(tau_star), dtype=int)
-    for j, (state, rows) in states.items():
+    for j, (state, rows, _) in states.items():
         if torque_form and rows.count == 0:
             continue
         solver = solvers[run.active[j]]
+        offset = state.gamma - run.tau_e[j]
         if torque_form:
-            tau_qp[j], status = solver.solve_torque(tau_star[j], eps, rows)
+            qp = torque_qp(tau_star[j], eps, rows)
         else:
-            offset = state.gamma - run.tau_e[j]
-            x, status = solver.solve(acceleration_qp(tau_star[j], eps, state.mass_matrix, offset, rows))
-            tau_qp[j] = state.mass_matrix @ x + offset
+            qp = acceleration_qp(tau_star[j], eps, state.mass_matrix, offset, rows)
+        if cons.torque_limit == "qp":
+            box = _torque_box(len(tau_star[j]), limit)
+            box = box if torque_form else box.in_acceleration(state.mass_matrix, offset)
+            x, status = solver.solve_within(qp, box, cons.slack_penalty)
+        else:
+            x, status = solver.solve(qp)
+        tau_qp[j] = x if torque_form else state.mass_matrix @ x + offset
         if not status.usable:
             tau_qp[j] = fallback_torque(state, ctrl, limit)
         qp_status[j], qp_rows[j] = status, rows.count
     return tau_qp, qp_status, qp_rows
+
+
+def _torque_box(nv: int, limit: float) -> ConstraintRows:
+    """-tau_max <= tau <= tau_max as torque rows."""
+    eye = np.eye(nv)
+    return ConstraintRows(np.vstack([eye, -eye]), np.full(2 * nv, float(limit)), "torque")
 
 
 def _record_goal(recorded: dict[str, np.ndarray], ee_jacobian: np.ndarray, goal: np.ndarray) -> None:
@@ -314,6 +357,8 @@ def _record_diagnostics(arr: dict, k: int, step: SafetyStep, tau_prev: np.ndarra
     arr["approach_jacobian_norm"][k] = idiag.jacobian_norm
     arr["approach_link"][k] = idiag.link
     arr["approach_s"][k] = idiag.s
+    for name, value in step.diagnostics.items():
+        arr[name][k] = value
     if not step.in_contact:
         return  # the contact fields are NaN (and 0) from the allocation, as without a contact
     # The force checked at k is the one of the torque applied over the previous step.

@@ -14,7 +14,8 @@ from typing import Callable
 from .config import Config
 from .parallel import Executor, map_tasks
 from .robot import RobotModel
-from .scenarios import Scenario, ScenarioSet
+from .scenario import Scenario
+from .scenarios import ScenarioSet
 from .simulation import simulate_many
 from .store import RunWriter, encode_trace
 

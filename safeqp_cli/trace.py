@@ -1,15 +1,35 @@
 """The record of one simulated scenario: one array per quantity, one row per sample.
 
-``TRACE_FIELDS`` is the single list of recorded quantities, their units and shapes;
-the result store names its datasets after it and the docs are checked against it.
-Shapes use S samples, n joints, K obstacles, L links.
+``TRACE_FIELDS`` lists the quantities every trace records, with their units and shapes;
+each safety constraint declares the further fields it records (``SafetyConstraint.fields``),
+and a trace carries the specs of all its fields, so the result store and the analysis
+take names, units and shapes from the trace itself. Shapes use S samples, n joints,
+K obstacles, L links.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import IntEnum
 
 import numpy as np
+
+
+class QPStatus(IntEnum):
+    """Outcome of one QP, stored per sample as ``qp_status``."""
+
+    SOLVED = 0  #: solved by the solver, or the closed form (no rows, or none binding)
+    ALMOST_SOLVED = 1  #: solved to reduced accuracy; solution used
+    INFEASIBLE = 2  #: primal infeasible: rows contradict each other; fallback torque used
+    MAX_ITERATIONS = 3  #: iteration or time cap reached; fallback torque used
+    NUMERICAL_ERROR = 4  #: numerical error or insufficient progress; fallback torque used
+    SOLVER_ERROR = 5  #: the solver raised; fallback torque used
+    NO_QP = -1  #: sample not simulated (after a divergence)
+
+    @property
+    def usable(self) -> bool:
+        """Whether the solution may be applied."""
+        return self in (QPStatus.SOLVED, QPStatus.ALMOST_SOLVED)
 
 
 @dataclass(frozen=True)
@@ -20,6 +40,13 @@ class FieldSpec:
     unit: str
     shape: str
     description: str
+    dtype: str = "float64"
+
+    def blank(self, shape: tuple[int, ...]) -> np.ndarray:
+        """The not-yet-recorded value: zeros for integer fields (-1 for ``qp_status``), NaN otherwise."""
+        if self.dtype == "float64":
+            return np.full(shape, np.nan)
+        return np.full(shape, -1 if self.name == "qp_status" else 0, dtype=self.dtype)
 
 
 TRACE_FIELDS: tuple[FieldSpec, ...] = (
@@ -47,23 +74,27 @@ TRACE_FIELDS: tuple[FieldSpec, ...] = (
         "u_cphi^T pinv(J_c^T) tau_(k-1): force toward the human, checked against F_safe; NaN without contact",
     ),
     FieldSpec("contact_distance", "m", "(S, K, L)", "distance from the contact point to the obstacle; NaN without contact"),
-    FieldSpec("contact_degenerate", "1", "(S, K, L)", "1 where the contact Jacobian norm is below the degenerate threshold"),
+    FieldSpec("contact_degenerate", "1", "(S, K, L)", "1 where the contact Jacobian norm is below the degenerate threshold",
+              "uint8"),
     FieldSpec("qp_status", "1", "(S,)", "QPStatus code: 0 solved, 1 almost solved, 2 infeasible, 3 max iterations, "
-              "4 numerical error, 5 solver error, -1 not simulated"),
-    FieldSpec("qp_rows", "1", "(S,)", "number of safety rows in the QP"),
+              "4 numerical error, 5 solver error, -1 not simulated", "int8"),
+    FieldSpec("qp_rows", "1", "(S,)", "number of safety rows in the QP", "int16"),
+    FieldSpec("qp_slack", "N m", "(S,)", "largest violation of a safety row by the applied torque, rows of unit norm in "
+              "the torque (the QP slack, or what the torque limit undid); 0 where every row holds"),
 )
 
 FIELD_NAMES = tuple(f.name for f in TRACE_FIELDS)
 FIELD_UNITS = {f.name: f.unit for f in TRACE_FIELDS}
-_INTEGER_FIELDS = {"qp_status": np.int8, "qp_rows": np.int16, "contact_degenerate": np.uint8}
+#: Shape codes a field may have.
+SHAPES = ("(S,)", "(S, n)", "(S, 3)", "(S, K)", "(S, K, L)")
 
 
 @dataclass
 class Trace:
-    """Arrays of one scenario (see ``TRACE_FIELDS``) plus its outcome.
+    """Arrays of one scenario plus its outcome: ``TRACE_FIELDS`` and the fields its constraints declared.
 
-    ``status`` is ``"completed"`` or ``"diverged"``; after a divergence the
-    remaining samples are NaN and ``message`` says why.
+    ``fields`` holds the spec of every array. ``status`` is ``"completed"`` or
+    ``"diverged"``; after a divergence the remaining samples are NaN and ``message`` says why.
     """
 
     arrays: dict[str, np.ndarray]
@@ -71,11 +102,12 @@ class Trace:
     message: str = ""
     goal_reached: bool = False
     extra: dict[str, object] = field(default_factory=dict)
+    fields: tuple[FieldSpec, ...] = TRACE_FIELDS
 
     @staticmethod
-    def allocate(samples: int, nv: int, n_obstacles: int, n_links: int) -> Trace:
+    def allocate(samples: int, nv: int, n_obstacles: int, n_links: int, extra_fields: tuple[FieldSpec, ...] = ()) -> Trace:
         """Arrays of the right shapes, filled with NaN (zeros for integer fields)."""
-        return allocate_traces(1, samples, nv, [n_obstacles], n_links)[1][0]
+        return allocate_traces(1, samples, nv, [n_obstacles], n_links, extra_fields)[1][0]
 
     def __getattr__(self, name: str) -> np.ndarray:
         arrays = self.__dict__.get("arrays", {})
@@ -103,37 +135,44 @@ def reached_goal(goal_error: np.ndarray, goal_velocity: np.ndarray, tolerance: f
 _SHARED_SHAPES = ("(S,)", "(S, n)", "(S, 3)")
 
 
-def allocate_traces(
-    count: int, samples: int, nv: int, n_obstacles: list[int], n_links: int
-) -> tuple[dict[str, np.ndarray], list[Trace]]:
-    """``count`` traces, NaN-filled (zeros for integer fields, -1 for ``qp_status``).
+def check_fields(fields: tuple[FieldSpec, ...]) -> None:
+    """Raise ValueError for a field with an unknown shape code or a name used twice."""
+    names = [f.name for f in fields]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise ValueError(f"trace fields declared twice: {', '.join(twice)}")
+    for f in fields:
+        if f.shape not in SHAPES:
+            raise ValueError(f"trace field {f.name}: shape {f.shape} is not one of {', '.join(SHAPES)}")
 
-    The fields whose shape does not depend on the obstacles are views of one array per
-    field, (S, count, ...) with the traces on the second axis, returned as the first
+
+def allocate_traces(
+    count: int, samples: int, nv: int, n_obstacles: list[int], n_links: int,
+    extra_fields: tuple[FieldSpec, ...] = (),
+) -> tuple[dict[str, np.ndarray], list[Trace]]:
+    """``count`` traces of ``TRACE_FIELDS`` and ``extra_fields``, each at its blank value.
+
+    The core fields whose shape does not depend on the obstacles are views of one array
+    per field, (S, count, ...) with the traces on the second axis, returned as the first
     element: a lockstep loop records step k of every trace with ``shared[name][k] = values``.
     """
+    fields = TRACE_FIELDS + tuple(extra_fields)
+    check_fields(fields)
     shapes = {"(S,)": (samples,), "(S, n)": (samples, nv), "(S, 3)": (samples, 3)}
     shared = {
-        spec.name: _blank(spec.name, (samples, count, *shapes[spec.shape][1:]))
+        spec.name: spec.blank((samples, count, *shapes[spec.shape][1:]))
         for spec in TRACE_FIELDS
         if spec.shape in _SHARED_SHAPES
     }
-    # Samples never simulated (after a divergence) have no QP.
-    shared["qp_status"][:] = -1
     traces = []
     for b, k in enumerate(n_obstacles):
         arrays = {}
-        for spec in TRACE_FIELDS:
-            if spec.shape in _SHARED_SHAPES:
+        for spec in fields:
+            if spec.name in shared:
                 arrays[spec.name] = shared[spec.name][:, b]
             else:
-                shape = (samples, k) if spec.shape == "(S, K)" else (samples, k, n_links)
-                arrays[spec.name] = _blank(spec.name, shape)
-        traces.append(Trace(arrays))
+                shape = {"(S, K)": (samples, k), "(S, K, L)": (samples, k, n_links)}.get(
+                    spec.shape, (samples, *shapes.get(spec.shape, (samples,))[1:]))
+                arrays[spec.name] = spec.blank(shape)
+        traces.append(Trace(arrays, fields=fields))
     return shared, traces
-
-
-def _blank(name: str, shape: tuple[int, ...]) -> np.ndarray:
-    """The not-yet-recorded value of field ``name``: zeros for integer fields, NaN otherwise."""
-    dtype = _INTEGER_FIELDS.get(name)
-    return np.zeros(shape, dtype=dtype) if dtype else np.full(shape, np.nan)

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from safeqp_cli import Config, ConfigError, load_config
-from safeqp_cli.config import DEFAULT_URDF
+from safeqp_cli.config import DEFAULT_URDF, ContactForceConfig, ImpactEnergyConfig
 
 
 def test_defaults_are_the_papers():
@@ -33,7 +33,12 @@ def test_defaults_are_the_papers():
     assert lim.energy_slope == pytest.approx((10.0 - 3.0) / (0.5 - 0.1), abs=1e-12)
 
     cons = cfg.constraints
-    assert cons.enabled_impact and cons.enabled_force and cons.formulation == "torque"
+    assert [entry.type for entry in cons.safety] == ["impact_energy", "contact_force"]
+    assert cons.safety == (ImpactEnergyConfig(), ContactForceConfig())
+    impact, force = cons.safety
+    assert not (impact.per_link or impact.predict) and impact.margin == 0 and impact.min_jacobian_norm == 0
+    assert force.activation_distance == 0 and force.pose == "current" and force.margin == 0
+    assert cons.formulation == "torque" and cons.torque_limit == "clip"
 
     sim = cfg.simulation
     assert (sim.dt, sim.duration, sim.samples) == (0.002, 5.0, 2501)

@@ -160,6 +160,7 @@ def test_clarabel_and_daqp_agree_on_recorded_qps(robot):
     from safeqp_cli import Scenario, simulate
     from safeqp_cli.config import Config, with_overrides
     from safeqp_cli.robot import compute_state, wire_points
+    from safeqp_cli.safety import build_constraints
     from safeqp_cli.simulation import safety_step
 
     q0 = (1.578662, 2.06186, -0.095958, -1.745759, 0.829282, 2.577516)
@@ -175,7 +176,7 @@ def test_clarabel_and_daqp_agree_on_recorded_qps(robot):
     clarabel, daqp = QPSolver(SolverConfig(name="clarabel")), QPSolver(SolverConfig(name="daqp"))
     for k in binding:
         state = compute_state(robot, data, trace.q[k], trace.dq[k])
-        rows = safety_step(state, np.array([obstacle]), config, True, True).rows
+        rows = safety_step(state, np.array([obstacle]), config, build_constraints(config)).rows
         qp = torque_qp(trace.tau_des[k], EPS, rows)
         x_c, s_c = clarabel.solve(qp)
         x_d, s_d = daqp.solve(qp)

@@ -10,7 +10,7 @@ from safeqp_cli.geometry import approaching_point, points_at
 from safeqp_cli.qp import QPStatus, acceleration_qp, solve, torque_qp
 from safeqp_cli.robot import compute_state
 from safeqp_cli.safety import energy_limit, impact_energy_rows
-from safeqp_cli.safety.impact import impact_rows_at
+from safeqp_cli.safety.impact import impact_rows_at, measure_approach
 
 DT = 0.002  # the paper's time step [s]
 EPS = 0.01  # the paper's QP regularization
@@ -225,14 +225,15 @@ def test_impact_rows_at_given_approaches_is_impact_energy_rows(hand_case):
     assert rows.count == 0 and diag.energy.shape == (0,) and diag.row_jacobian.shape == (0, 6)
 
 
-def test_impact_diagnostics_without_rows(hand_case):
-    """with_rows=False (the impact constraint off) gives the same diagnostics, bitwise, and no row."""
+def test_measurement_is_the_rows_diagnostics(hand_case):
+    """measure_approach (what every run records, with or without constraints) gives bitwise the
+    diagnostics of impact_rows_at, and the rows do not change them."""
     state, obstacle, _ = hand_case
     approaches = [approaching_point(state.points, state.point_velocities, obstacle)]
     tau_e = np.array([1.0, -2.0, 3.0, 0.5, 0.0, -1.0])
     for formulation in ("torque", "acceleration"):
         rows, diag = impact_rows_at(state, approaches, tau_e, DT, LIMITS, formulation)
-        no_rows, same = impact_rows_at(state, approaches, tau_e, DT, LIMITS, formulation, with_rows=False)
-        assert rows.count == 1 and no_rows.count == 0 and no_rows.variable == formulation
+        same = measure_approach(state, approaches, LIMITS)
+        assert rows.count == 1 and rows.variable == formulation
         for name in ("energy", "limit", "distance", "velocity", "mass", "jacobian_norm", "link", "s", "row_jacobian"):
             assert getattr(same, name).tobytes() == getattr(diag, name).tobytes(), name

@@ -5,13 +5,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from safeqp_cli.config import Config, with_overrides
+from safeqp_cli.config import Config, ContactForceConfig, ImpactEnergyConfig, with_overrides
 from safeqp_cli.human import find_contacts, human_reaction
 from safeqp_cli.robot import compute_state
-from safeqp_cli.safety import ConstraintRows, contact_force_rows, impact_energy_rows
+from safeqp_cli.safety import ConstraintRows, build_constraints, contact_force_rows, impact_energy_rows
 from safeqp_cli.safety.contact import ContactDiagnostics
 from safeqp_cli.simulation import safety_step
 
+
+#: Rows mapped torque -> acceleration through M and back agree to a few ulps of their largest
+#: entries: M (entries up to ~10 kg m^2) times M^-1 adds ~1e-15 relative per product.
+MAPPED_RTOL, MAPPED_ATOL = 1e-9, 1e-9
 
 IMPACT_FIELDS = ("energy", "limit", "distance", "velocity", "mass", "jacobian_norm", "link", "s", "row_jacobian")
 
@@ -20,13 +24,22 @@ def _same(a: np.ndarray, b: np.ndarray) -> bool:
     return a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b, equal_nan=True)
 
 
+#: The paper's two constraints, each alone, both, and none (the arm without constraints).
+CONSTRAINT_SETS = {
+    "none": (),
+    "impact": (ImpactEnergyConfig(),),
+    "force": (ContactForceConfig(),),
+    "both": (ImpactEnergyConfig(), ContactForceConfig()),
+}
+
+
 @pytest.mark.parametrize("formulation", ["torque", "acceleration"])
 def test_safety_step_is_the_public_pipeline(robot, data, random_state, random_wire_point, formulation):
-    """safety_step (shared nearest points, no Contacts built without a contact) gives bitwise the tau_e,
-    rows and diagnostics of find_contacts -> human_reaction -> impact_energy_rows / contact_force_rows
-    stacked, with and without contacts, for one and two obstacles and every use_impact/use_force."""
-    config = with_overrides(Config(), "constraints", formulation=formulation)
-    radius, cons = config.human.radius, config.constraints
+    """safety_step (shared nearest points, no Contacts built without a contact, rows from the constraint
+    interface mapped to the QP's variable in one place) gives bitwise the tau_e, rows and diagnostics of
+    find_contacts -> human_reaction -> impact_energy_rows / contact_force_rows stacked, with and without
+    contacts, for one and two obstacles and every subset of the paper's two constraints."""
+    radius = Config().human.radius
     with_contact = set()
     for _ in range(12):
         q, dq = random_state(speed=1.5)
@@ -37,25 +50,31 @@ def test_safety_step_is_the_public_pipeline(robot, data, random_state, random_wi
             for obstacles in (near[None], np.array([near, [0.4, -0.3, 0.9]])):
                 contacts = find_contacts(state, obstacles, radius)
                 with_contact.add(contacts.count > 0)
-                tau_e, _ = human_reaction(state, contacts, config.human)
-                dt = config.simulation.dt
-                impact, idiag = impact_energy_rows(state, obstacles, tau_e, dt, config.limits, formulation)
-                force, fdiag = contact_force_rows(
-                    state, contacts, tau_e, config.limits.force_safe, formulation, cons.degenerate_jacobian_norm
-                )
-                for use_impact in (False, True):
-                    for use_force in (False, True):
-                        step = safety_step(state, obstacles, config, use_impact, use_force)
-                        assert _same(step.tau_external, tau_e)
-                        expected = ConstraintRows.empty(6, formulation)
-                        expected = expected.stack(impact) if use_impact else expected
-                        expected = expected.stack(force) if use_force else expected
-                        assert step.rows.variable == formulation
-                        assert _same(step.rows.A, expected.A) and _same(step.rows.b, expected.b)
-                        for name in IMPACT_FIELDS:
-                            assert _same(getattr(step.impact, name), getattr(idiag, name)), name
-                        for name in ("force_map", "distance", "s", "degenerate", "jacobian_norm"):
-                            assert _same(getattr(step.contact, name), getattr(fdiag, name)), name
+                for name, entries in CONSTRAINT_SETS.items():
+                    config = with_overrides(Config(), "constraints", formulation=formulation, safety=entries)
+                    tau_e, _ = human_reaction(state, contacts, config.human)
+                    dt, cons = config.simulation.dt, config.constraints
+                    impact, idiag = impact_energy_rows(state, obstacles, tau_e, dt, config.limits, formulation)
+                    force, fdiag = contact_force_rows(
+                        state, contacts, tau_e, config.limits.force_safe, formulation, cons.degenerate_jacobian_norm
+                    )
+                    step = safety_step(state, obstacles, config, build_constraints(config))
+                    assert _same(step.tau_external, tau_e)
+                    expected = ConstraintRows.empty(6, formulation)
+                    expected = expected.stack(impact) if name in ("impact", "both") else expected
+                    expected = expected.stack(force) if name in ("force", "both") else expected
+                    assert step.rows.variable == formulation and step.torque_rows.variable == "torque"
+                    if formulation == "torque":
+                        assert _same(step.rows.A, expected.A) and _same(step.rows.b, expected.b), name
+                    else:
+                        # The impact row is mapped from its torque form: equal to round-off.
+                        np.testing.assert_allclose(step.rows.A, expected.A, rtol=MAPPED_RTOL, atol=MAPPED_ATOL)
+                        np.testing.assert_allclose(step.rows.b, expected.b, rtol=MAPPED_RTOL, atol=MAPPED_ATOL)
+                    for field in IMPACT_FIELDS:
+                        assert _same(getattr(step.impact, field), getattr(idiag, field)), field
+                    for field in ("force_map", "distance", "s", "degenerate", "jacobian_norm"):
+                        assert _same(getattr(step.contact, field), getattr(fdiag, field)), field
+                    assert step.diagnostics == {}  # the paper's constraints declare no field of their own
     assert with_contact == {True, False}
 
 

@@ -12,7 +12,7 @@ import pytest
 from safeqp_cli import TRACE_FIELDS, Config, Scenario, simulate
 from safeqp_cli.simulation import simulate_many
 from safeqp_cli import load_robot
-from safeqp_cli.config import ConstraintsConfig, RobotConfig, SimulationConfig, with_overrides
+from safeqp_cli.config import ConstraintsConfig, ContactForceConfig, RobotConfig, SimulationConfig, with_overrides
 from safeqp_cli.controller import ImpedanceTask, impedance_torque
 from safeqp_cli.human import find_contacts, human_reaction
 from safeqp_cli.qp import QPStatus
@@ -204,7 +204,7 @@ def test_force_rows_enter_at_contact(robot_model, obstacle):
     """With only the force constraint enabled the robot still meets the obstacle (no impact row slows it):
     each sample has one force row per link in contact and no other, every QP is solved, and the applied
     torque satisfies u_cphi^T pinv(J_c^T) tau <= F_safe rebuilt from the recorded state."""
-    cfg = Config(constraints=ConstraintsConfig(enabled_impact=False), simulation=SimulationConfig(duration=2.2))
+    cfg = Config(constraints=ConstraintsConfig(safety=(ContactForceConfig(),)), simulation=SimulationConfig(duration=2.2))
     trace = simulate(cfg, Scenario(Q0, GOAL, obstacle[None]), with_constraints=True, robot=robot_model)
     in_contact = np.isfinite(trace.contact_distance).sum(axis=(1, 2))
     assert in_contact.sum() > 0

@@ -17,7 +17,7 @@ from collections.abc import Collection, Mapping, Sequence
 import numpy as np
 
 from ..config import Config
-from ..qp import QPStatus
+from ..trace import QPStatus
 from ..trace import Trace
 from .samples import contact_sample_mask, contact_samples, impact_samples, recorded
 

@@ -1,19 +1,34 @@
-"""Human-safety inequality rows for a QP: impact energy and contact force.
+"""Human-safety inequality rows for a QP: impact energy, contact force, speed barrier.
 
-Each constraint returns plain matrices ``ConstraintRows(A, b)`` meaning
-``A x <= b`` for the decision variable ``x`` (torque or joint acceleration),
-together with its diagnostics. Only the QP builder stacks them.
+Each constraint returns plain matrices ``ConstraintRows(A, b)`` meaning ``A tau <= b``
+on the actuator torque, together with its diagnostics (``registry.SafetyConstraint``);
+only the QP builder maps them to its decision variable and stacks them.
 """
 
-from .contact import ContactDiagnostics, contact_force_rows
-from .impact import ImpactDiagnostics, energy_limit, impact_energy_rows
+from .barrier import SpeedBarrier
+from .contact import ContactDiagnostics, ContactForce, contact_force_rows, measure_contacts
+from .context import PredictedPose, SafetyContext, predict_pose
+from .impact import ImpactDiagnostics, ImpactEnergy, energy_limit, impact_energy_rows, measure_approach
+from .registry import CONSTRAINT_TYPES, SafetyConstraint, build_constraints, constraint_fields
 from .rows import ConstraintRows
 
 __all__ = [
+    "CONSTRAINT_TYPES",
     "ConstraintRows",
     "ContactDiagnostics",
+    "ContactForce",
     "ImpactDiagnostics",
+    "ImpactEnergy",
+    "PredictedPose",
+    "SafetyConstraint",
+    "SafetyContext",
+    "SpeedBarrier",
+    "build_constraints",
+    "constraint_fields",
     "contact_force_rows",
     "energy_limit",
     "impact_energy_rows",
+    "measure_approach",
+    "measure_contacts",
+    "predict_pose",
 ]

@@ -13,6 +13,11 @@ and the row keeps it at most F_safe:
 A contact Jacobian whose spectral norm is below ``degenerate_norm`` (a contact at a
 joint axis, e.g. joint 2) has a huge pseudo-inverse; such contacts are flagged in the
 diagnostics, not hidden, and their rows are kept as the paper does.
+
+The force checked at sample k+1 is that of the torque applied over step k, at the contact
+point and Jacobian of q_k+1, and a link that touches at k+1 had no row at k. ``ContactForce``
+offers both fixes as options: rows for links already within r_phi + an activation distance,
+and rows built at the pose predicted for the end of the step.
 """
 
 from __future__ import annotations
@@ -23,8 +28,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..human import Contacts
+from ..config import ContactForceConfig
+from ..human import Contacts, contacts_from_nearest
 from ..robot import RobotState
+from ..trace import FieldSpec
+from .context import SafetyContext
 from .rows import ConstraintRows, Formulation, read_only
 
 
@@ -74,6 +82,28 @@ def _no_contact(shape: tuple[int, int], nv: int) -> ContactDiagnostics:
     return ContactDiagnostics(*(read_only(getattr(diag, f.name).copy()) for f in dataclasses.fields(diag)))
 
 
+def force_rows(contacts: Contacts) -> np.ndarray:
+    """J_F = u_cphi^T pinv(J_{c,v}^T) of each contact, (n, nv) [1/m]: F_cphi = J_F tau [N]."""
+    # pinv(J^T) of each (nv, 3) transposed Jacobian, batched; numpy's cutoff matches MATLAB's.
+    pinv_jt = np.linalg.pinv(np.swapaxes(contacts.jacobian, 1, 2))
+    return np.einsum("ni,nij->nj", -contacts.normal, pinv_jt)
+
+
+def measure_contacts(contacts: Contacts, nv: int, degenerate_norm: float = 1e-3) -> ContactDiagnostics:
+    """Force maps, distances and degenerate flags of ``contacts`` (``human.find_contacts``)."""
+    if contacts.count == 0:
+        return ContactDiagnostics.none(contacts.distance_map.shape, nv)
+    diag = _nan_diagnostics(contacts.distance_map.shape, nv)
+    jac_norm = np.linalg.norm(contacts.jacobian, ord=2, axis=(1, 2))
+    idx = (contacts.obstacle, contacts.link)
+    diag.force_map[idx] = force_rows(contacts)
+    diag.distance[idx] = contacts.distance
+    diag.s[idx] = contacts.s
+    diag.degenerate[idx] = jac_norm < degenerate_norm
+    diag.jacobian_norm[idx] = jac_norm
+    return diag
+
+
 def contact_force_rows(
     state: RobotState,
     contacts: Contacts,
@@ -82,7 +112,7 @@ def contact_force_rows(
     formulation: Formulation = "torque",
     degenerate_norm: float = 1e-3,
 ) -> tuple[ConstraintRows, ContactDiagnostics]:
-    """One contact-force row per (obstacle, link) in contact.
+    """The paper's contact-force rows: one per (obstacle, link) in contact.
 
     Args:
         state: robot state at step k.
@@ -93,21 +123,55 @@ def contact_force_rows(
         degenerate_norm: flag contact Jacobians with a smaller spectral norm [m/rad].
     """
     nv = len(state.dq)
+    diag = measure_contacts(contacts, nv, degenerate_norm)
     if contacts.count == 0:
-        return ConstraintRows.empty(nv, formulation), ContactDiagnostics.none(contacts.distance_map.shape, nv)
-    diag = _nan_diagnostics(contacts.distance_map.shape, nv)
-    # pinv(J^T) of each (nv, 3) transposed Jacobian, batched; numpy's cutoff matches MATLAB's.
-    pinv_jt = np.linalg.pinv(np.swapaxes(contacts.jacobian, 1, 2))
-    force_rows = np.einsum("ni,nij->nj", -contacts.normal, pinv_jt)
-    jac_norm = np.linalg.norm(contacts.jacobian, ord=2, axis=(1, 2))
-    idx = (contacts.obstacle, contacts.link)
-    diag.force_map[idx] = force_rows
-    diag.distance[idx] = contacts.distance
-    diag.s[idx] = contacts.s
-    diag.degenerate[idx] = jac_norm < degenerate_norm
-    diag.jacobian_norm[idx] = jac_norm
-    b = np.full(contacts.count, float(force_safe))
+        return ConstraintRows.empty(nv, formulation), diag
+    rows = ConstraintRows(diag.force_map[contacts.obstacle, contacts.link], np.full(contacts.count, float(force_safe)),
+                          "torque")
     if formulation == "torque":
-        return ConstraintRows(force_rows, b, formulation), diag
-    a = force_rows @ state.mass_matrix
-    return ConstraintRows(a, b + force_rows @ (tau_external - state.gamma), formulation), diag
+        return rows, diag
+    return rows.in_acceleration(state.mass_matrix, state.gamma - np.asarray(tau_external, dtype=float)), diag
+
+
+class ContactForce:
+    """The contact-force rows; with the default options exactly the paper's (eq. 25).
+
+    Options (``ContactForceConfig``): ``activation_distance`` (rows for every link within
+    r_phi + that distance [m], at its nearest point, so the first contact sample is already
+    limited), ``pose`` (rows from the current pose, from the pose predicted for the end of the
+    step, or both) and ``margin`` (F_safe (1 - margin)).
+    """
+
+    def __init__(self, options: ContactForceConfig, force_safe: float, radius: float):
+        self.options, self.radius = options, radius
+        self.force_limit = float(force_safe) * (1.0 - options.margin)
+        self.paper = options.activation_distance == 0 and options.pose == "current"
+        self.fields: tuple[FieldSpec, ...] = () if self.paper else (
+            FieldSpec("force_rows", "1", "(S,)", "contact-force rows in the QP (links within r_phi + "
+                      "contact_force.activation_distance, at the current and/or predicted pose)", "int16"),
+        )
+
+    def compute(self, context: SafetyContext) -> tuple[ConstraintRows, dict[str, object]]:
+        """Rows A tau <= b on the torque, and the declared diagnostics."""
+        nv = len(context.state.dq)
+        if self.paper:
+            contacts = context.contacts
+            if contacts is None or contacts.count == 0:
+                return ConstraintRows.empty(nv, "torque"), {}
+            a = context.contact.force_map[contacts.obstacle, contacts.link]
+            return ConstraintRows(a, np.full(contacts.count, self.force_limit), "torque"), {}
+        reach = self.radius + self.options.activation_distance
+        poses = []
+        if self.options.pose in ("current", "both"):
+            poses.append((context.state, context.nearest.links))
+        if self.options.pose in ("predicted", "both"):
+            predicted = context.predicted()
+            poses.append((predicted.state, predicted.nearest.links))
+        blocks = []
+        for state, links in poses:
+            if any(n[1] < reach for row in links for n in row):
+                blocks.append(force_rows(contacts_from_nearest(state, links, reach)))
+        if not blocks:
+            return ConstraintRows.empty(nv, "torque"), {"force_rows": 0}
+        a = np.vstack(blocks)
+        return ConstraintRows(a, np.full(len(a), self.force_limit), "torque"), {"force_rows": len(a)}

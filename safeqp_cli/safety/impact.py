@@ -15,6 +15,10 @@ and the row keeps the next-step speed within the energy limit, v_ap,k+1 <= sqrt(
 
 sqrt(2 E_lim / m_ap) is evaluated as sqrt(2 E_lim J_ap M^-1 J_ap^T), so an infinite
 effective mass gives 0 instead of a division by zero.
+
+``ImpactEnergy`` is that constraint with the paper's proposed fixes as options: a row per
+link, the limit evaluated where the point will be at the end of the step, a relative
+margin, and a guard for the effective-mass singularity at small |J_ap|.
 """
 
 from __future__ import annotations
@@ -24,9 +28,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..config import LimitsConfig
-from ..geometry import Approach, approaching_point, point_jacobian
+from ..config import ImpactEnergyConfig, LimitsConfig
+from ..geometry import ZERO_DISTANCE, Approach, approaching_point, point_jacobian
 from ..robot import RobotState
+from ..trace import FieldSpec
+from .context import SafetyContext
 from .rows import ConstraintRows, Formulation
 
 
@@ -43,6 +49,8 @@ def energy_limit(distance: float | np.ndarray, limits: LimitsConfig) -> float | 
 class ImpactDiagnostics:
     """Per-obstacle quantities of the approaching point, NaN where there is none; each (K,).
 
+    These are what Table I measures at every sample, in every arm.
+
     Attributes:
         energy: E_imp [J].
         limit: E_lim(d) [J].
@@ -53,6 +61,8 @@ class ImpactDiagnostics:
         link: link of p_a, 1-based [-].
         s: position of p_a on its link [-].
         row_jacobian: J_ap, (K, nv) [m/rad].
+        minv_jacobian: M^-1 J_ap^T, (K, nv) [1/(kg m)].
+        speed_limit: sqrt(2 E_lim / m_ap) [m/s].
     """
 
     energy: np.ndarray
@@ -64,10 +74,182 @@ class ImpactDiagnostics:
     link: np.ndarray
     s: np.ndarray
     row_jacobian: np.ndarray
+    minv_jacobian: np.ndarray
+    speed_limit: np.ndarray
 
 
-#: The eight scalar diagnostics of an obstacle without an approaching point.
-_NO_APPROACH = (math.nan,) * 8
+#: The nine scalar diagnostics of an obstacle without an approaching point.
+_NO_APPROACH = (math.nan,) * 9
+
+
+def measure_approach(state: RobotState, approaches: list[Approach | None], limits: LimitsConfig) -> ImpactDiagnostics:
+    """E_imp, E_lim and the terms of the paper's row at each obstacle's approaching point (None: none)."""
+    nv = len(state.dq)
+    # The scalar diagnostics are gathered as floats, one tuple per obstacle in field order, and
+    # turned into arrays once: item assignment into NaN-filled arrays costs more per step.
+    values = []
+    row_jacobian = np.full((len(approaches), nv), np.nan)
+    minv_jacobian = np.full((len(approaches), nv), np.nan)
+    for k, found in enumerate(approaches):
+        if found is None:
+            values.append(_NO_APPROACH)
+            continue
+        link, s, distance, u = found
+        j_ap = u @ point_jacobian(state.point_jacobians, link, s)
+        minv_jt = state.mass_matrix_inv @ j_ap
+        inv_mass = float(j_ap @ minv_jt)
+        velocity = float(j_ap @ state.dq)
+        e_lim = float(energy_limit(distance, limits))
+        speed_limit = math.sqrt(2.0 * e_lim * max(inv_mass, 0.0))
+        if inv_mass > 0:
+            mass, energy = 1.0 / inv_mass, 0.5 * velocity * velocity / inv_mass
+        else:
+            # J_ap = 0 (a point on a joint axis): infinite mass but zero speed, so no energy.
+            mass, energy = math.inf, 0.0
+        values.append((energy, e_lim, distance, velocity, mass, math.sqrt(j_ap @ j_ap), link + 1, s, speed_limit))
+        row_jacobian[k] = j_ap
+        minv_jacobian[k] = minv_jt
+    return ImpactDiagnostics(*np.array(values, dtype=float).reshape(-1, 9).T[:8], row_jacobian=row_jacobian,
+                             minv_jacobian=minv_jacobian,
+                             speed_limit=np.array([v[8] for v in values], dtype=float))
+
+
+def speed_row(minv_jacobian: np.ndarray, row_jacobian: np.ndarray, speed_limit: float, context: SafetyContext,
+              offset: float = 0.0) -> tuple[np.ndarray, float]:
+    """Torque row of J dq_k+1 <= speed_limit - offset, dq_k+1 = dq + dt M^-1 (tau + tau_e - gamma).
+
+    ``minv_jacobian`` is M_k^-1 J^T (M of this step, which moves the state); ``row_jacobian`` J
+    may belong to another pose (the predicted one). M^-1 is symmetric: J M^-1 = (M^-1 J^T)^T.
+    """
+    dt, state = context.dt, context.state
+    return dt * minv_jacobian, speed_limit - offset - row_jacobian @ (state.dq + dt * context.free_acceleration)
+
+
+def _paper_rows(context: SafetyContext, margin: float) -> tuple[list, list]:
+    diag = context.impact
+    rows_a, rows_b = [], []
+    for k in np.flatnonzero(~np.isnan(diag.energy)):
+        limit = diag.speed_limit[k] if margin == 0.0 else diag.speed_limit[k] * math.sqrt(1.0 - margin)
+        a, b = speed_row(diag.minv_jacobian[k], diag.row_jacobian[k], limit, context)
+        rows_a.append(a)
+        rows_b.append(b)
+    return rows_a, rows_b
+
+
+@dataclass(frozen=True)
+class LinkPoint:
+    """A point on a link where a row is built: ``link`` (0-based), ``s``, ``distance`` [m] to the
+    obstacle, unit ``direction`` toward it (world), at the pose of ``state``."""
+
+    obstacle: int
+    link: int
+    s: float
+    distance: float
+    direction: np.ndarray
+
+
+def link_points(context: SafetyContext, predict: bool) -> tuple[RobotState, list[LinkPoint]]:
+    """The points of the per-link rows and the state they are taken at.
+
+    At the current pose: each link's approaching point (the nearest point of its approaching part,
+    ``geometry.approach_candidates``). At the pose predicted for the end of the step: each link's
+    nearest point. Which parts approach at k+1 depends on the torque still to be chosen; but the
+    approaching point of a link is either its nearest point or a point of zero approach speed (the
+    cut of its approaching part, where E_imp = 0), so the nearest points cover every E_imp at k+1.
+    """
+    if not predict:
+        found = [(k, *c) for k, cands in enumerate(context.nearest.candidates) for c in cands]
+        state = context.state
+    else:
+        state = context.predicted().state
+        found = [(k, link, s, d, offset) for k, row in enumerate(context.predicted().nearest.links)
+                 for link, (s, d, offset) in enumerate(row) if d > ZERO_DISTANCE]
+    return state, [LinkPoint(k, link, s, d, np.array(offset) / d) for k, link, s, d, offset in found]
+
+
+def point_terms(state: RobotState, point: LinkPoint, limits: LimitsConfig, margin: float) -> tuple[np.ndarray, float, float]:
+    """(J_ap (nv,), J_ap M^-1 J_ap^T, E_lim (1 - margin)) of ``point`` at ``state``'s pose."""
+    j = point.direction @ point_jacobian(state.point_jacobians, point.link, point.s)
+    inv_mass = float(j @ state.mass_matrix_inv @ j)
+    return j, inv_mass, float(energy_limit(point.distance, limits)) * (1.0 - margin)
+
+
+def guard_rows(state: RobotState, point: LinkPoint, energy: float, context: SafetyContext) -> tuple[np.ndarray, np.ndarray]:
+    """Rows bounding the point's whole kinetic energy 1/2 v^T Lambda v <= ``energy`` [J] at step k+1.
+
+    Lambda = (J M^-1 J^T)^-1 is the point's operational-space inertia, J its (3, nv) Jacobian at
+    ``state``; E_imp in any direction u is at most 1/2 v^T Lambda v (Rayleigh quotient), so the bound
+    protects whatever the direction, without the effective mass along u that is singular at small
+    |J_ap|. The ellipsoid is replaced by its inscribed box in Lambda's principal axes (w_i, lambda_i
+    the eigenpairs of J M^-1 J^T): |w_i^T J dq_k+1| <= sqrt(2 energy lambda_i / 3), six rows.
+    """
+    jacobian = point_jacobian(state.point_jacobians, point.link, point.s)
+    eigenvalues, axes = np.linalg.eigh(jacobian @ state.mass_matrix_inv @ jacobian.T)
+    rows_a, rows_b = [], []
+    for lam, w in zip(eigenvalues, axes.T):
+        bound = math.sqrt(2.0 * energy * max(float(lam), 0.0) / 3.0)
+        j = w @ jacobian
+        minv_jt = context.state.mass_matrix_inv @ j
+        for sign in (1.0, -1.0):
+            a, b = speed_row(sign * minv_jt, sign * j, bound, context)
+            rows_a.append(a)
+            rows_b.append(b)
+    return np.array(rows_a), np.array(rows_b)
+
+
+class ImpactEnergy:
+    """The impact-energy rows; with the default options exactly the paper's (eq. 24).
+
+    Options (``ImpactEnergyConfig``): ``per_link`` (a row per link instead of one at the nearest
+    approaching point), ``predict`` (rows at the pose predicted for the end of the step, with its
+    distance, direction, Jacobian and effective mass), ``margin`` (E_lim (1 - margin)) and
+    ``min_jacobian_norm`` (below it, ``guard_rows`` replace a row).
+    """
+
+    def __init__(self, options: ImpactEnergyConfig, limits: LimitsConfig):
+        self.options, self.limits = options, limits
+        self.paper = not (options.per_link or options.predict or options.min_jacobian_norm > 0)
+        self.fields: tuple[FieldSpec, ...] = ()
+        if not self.paper:
+            self.fields = (
+                FieldSpec("impact_rows", "1", "(S,)", "impact-energy rows in the QP", "int16"),
+                FieldSpec("impact_guarded", "1", "(S,)", "points whose |J_ap| was below impact_energy.min_jacobian_norm "
+                          "(kinetic-energy guard rows instead)", "int16"),
+            )
+
+    def compute(self, context: SafetyContext) -> tuple[ConstraintRows, dict[str, object]]:
+        """Rows A tau <= b on the torque, and the declared diagnostics."""
+        nv = len(context.state.dq)
+        opt = self.options
+        if self.paper:
+            rows_a, rows_b = _paper_rows(context, opt.margin)
+            rows = ConstraintRows(np.array(rows_a), np.array(rows_b), "torque") if rows_a else ConstraintRows.empty(nv, "torque")
+            return rows, {}
+        if not (opt.per_link or opt.predict):
+            points = [LinkPoint(k, *found) for k, found in enumerate(context.nearest.approaches) if found is not None]
+            state = context.state
+        else:
+            state, points = link_points(context, opt.predict)
+            if not opt.per_link:  # predicted, one row per obstacle: the nearest predicted point
+                nearest: dict[int, LinkPoint] = {}
+                for p in points:
+                    if p.obstacle not in nearest or p.distance < nearest[p.obstacle].distance:
+                        nearest[p.obstacle] = p
+                points = list(nearest.values())
+        blocks_a, blocks_b, guarded = [], [], 0
+        for point in points:
+            j, inv_mass, e_lim = point_terms(state, point, self.limits, opt.margin)
+            if math.sqrt(j @ j) < opt.min_jacobian_norm:
+                a, b = guard_rows(state, point, e_lim, context)
+                guarded += 1
+            else:
+                a, b = speed_row(context.state.mass_matrix_inv @ j, j, math.sqrt(2.0 * e_lim * max(inv_mass, 0.0)), context)
+                a, b = a[None], np.array([b])
+            blocks_a.append(a)
+            blocks_b.append(b)
+        rows = ConstraintRows(np.vstack(blocks_a), np.concatenate(blocks_b), "torque") if blocks_a else \
+            ConstraintRows.empty(nv, "torque")
+        return rows, {"impact_rows": rows.count, "impact_guarded": guarded}
 
 
 def impact_energy_rows(
@@ -78,7 +260,7 @@ def impact_energy_rows(
     limits: LimitsConfig,
     formulation: Formulation = "torque",
 ) -> tuple[ConstraintRows, ImpactDiagnostics]:
-    """One impact-energy row per obstacle that has an approaching point.
+    """The paper's impact-energy rows: one per obstacle that has an approaching point.
 
     Args:
         state: robot state at step k (``robot.compute_state``).
@@ -103,50 +285,11 @@ def impact_rows_at(
     dt: float,
     limits: LimitsConfig,
     formulation: Formulation = "torque",
-    with_rows: bool = True,
 ) -> tuple[ConstraintRows, ImpactDiagnostics]:
-    """``impact_energy_rows`` given each obstacle's ``geometry.approaching_point`` (None where none).
-
-    ``with_rows=False`` computes the diagnostics only (no rows): a simulation without the
-    impact constraint still records them.
-    """
+    """``impact_energy_rows`` given each obstacle's approaching point (None where none): the caller's own."""
+    diag = measure_approach(state, approaches, limits)
+    context = SafetyContext(state, np.zeros((0, 3)), None, None, np.asarray(tau_external, dtype=float), dt, diag)
+    rows_a, rows_b = _paper_rows(context, 0.0)
     nv = len(state.dq)
-    # The scalar diagnostics are gathered as floats, one tuple per obstacle in field order, and
-    # turned into arrays once: item assignment into NaN-filled arrays costs more per step.
-    values = []
-    row_jacobian = np.full((len(approaches), nv), np.nan)
-    rows_a, rows_b = [], []
-    free_acceleration = None
-    for k, found in enumerate(approaches):
-        if found is None:
-            values.append(_NO_APPROACH)
-            continue
-        link, s, distance, u = found
-        j_ap = u @ point_jacobian(state.point_jacobians, link, s)
-        minv_jt = state.mass_matrix_inv @ j_ap
-        inv_mass = float(j_ap @ minv_jt)
-        velocity = float(j_ap @ state.dq)
-        e_lim = float(energy_limit(distance, limits))
-        speed_limit = math.sqrt(2.0 * e_lim * max(inv_mass, 0.0))
-        if inv_mass > 0:
-            mass, energy = 1.0 / inv_mass, 0.5 * velocity * velocity / inv_mass
-        else:
-            # J_ap = 0 (a point on a joint axis): infinite mass but zero speed, so no energy.
-            mass, energy = math.inf, 0.0
-        values.append((energy, e_lim, distance, velocity, mass, math.sqrt(j_ap @ j_ap), link + 1, s))
-        row_jacobian[k] = j_ap
-        if not with_rows:
-            continue
-        if formulation == "torque":
-            if free_acceleration is None:
-                free_acceleration = state.mass_matrix_inv @ (tau_external - state.gamma)
-            # M^-1 is symmetric, so J_ap M^-1 = (M^-1 J_ap^T)^T.
-            rows_a.append(dt * minv_jt)
-            rows_b.append(speed_limit - j_ap @ (state.dq + dt * free_acceleration))
-        else:
-            rows_a.append(dt * j_ap)
-            rows_b.append(speed_limit - velocity)
-    diag = ImpactDiagnostics(*np.array(values, dtype=float).reshape(-1, 8).T, row_jacobian=row_jacobian)
-    if not rows_a:
-        return ConstraintRows.empty(nv, formulation), diag
-    return ConstraintRows(np.array(rows_a), np.array(rows_b), formulation), diag
+    rows = ConstraintRows(np.array(rows_a), np.array(rows_b), "torque") if rows_a else ConstraintRows.empty(nv, "torque")
+    return context.in_formulation(rows, formulation), diag

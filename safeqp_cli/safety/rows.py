@@ -1,4 +1,10 @@
-"""Linear inequality rows ``A x <= b``."""
+"""Linear inequality rows ``A x <= b``, and their one mapping from the torque to the acceleration.
+
+Every safety constraint writes its rows in one canonical form, on the actuator torque
+tau [N m] applied over the step. The QP's decision variable is tau (paper eq. 24, 25)
+or the joint acceleration ddq (eq. 23, 26); ``ConstraintRows.in_acceleration`` is the
+only place where rows change variable, through ddq = M^-1 (tau + tau_e - gamma).
+"""
 
 from __future__ import annotations
 
@@ -49,6 +55,28 @@ class ConstraintRows:
     def violation(self, x: np.ndarray) -> np.ndarray:
         """max(A x - b, 0) per row."""
         return np.maximum(self.A @ x - self.b, 0.0)
+
+    def in_acceleration(self, mass_matrix: np.ndarray, torque_offset: np.ndarray) -> ConstraintRows:
+        """These torque rows on x = ddq, where tau = M ddq + c, c = ``torque_offset`` = gamma - tau_e [N m].
+
+        A tau <= b becomes (A M) ddq <= b + A (tau_e - gamma).
+        """
+        if self.variable != "torque":
+            raise ValueError(f"rows on the {self.variable} cannot be mapped to the acceleration")
+        if self.count == 0:
+            return ConstraintRows.empty(self.A.shape[1], "acceleration")
+        return ConstraintRows(self.A @ mass_matrix, self.b + self.A @ -torque_offset, "acceleration")
+
+    def largest_violation(self, tau: np.ndarray) -> float:
+        """max over rows of (A tau - b) / |A|, at least 0: how far [N m] the torque ``tau`` lies
+        outside the rows' half-spaces, each row scaled to unit norm (zero rows ignored)."""
+        if self.count == 0:
+            return 0.0
+        norms = np.linalg.norm(self.A, axis=1)
+        keep = norms > 0
+        if not keep.any():
+            return 0.0
+        return max(float(np.max((self.A[keep] @ tau - self.b[keep]) / norms[keep])), 0.0)
 
 
 @functools.lru_cache(maxsize=None)

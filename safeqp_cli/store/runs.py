@@ -14,7 +14,7 @@ import numpy as np
 
 from ..config import Config
 from ..scenarios import ScenarioSet
-from ..trace import FIELD_NAMES, FIELD_UNITS, Trace
+from ..trace import FIELD_NAMES, TRACE_FIELDS, FieldSpec, Trace
 from .files import _COMPRESSION, RUN_KIND, StoreError, _build_info, _config_of, _open, _replacing, atomic_h5, provenance
 from .scenario_files import _scenarios_from_group, _write_scenarios_group
 
@@ -23,12 +23,12 @@ ARMS = ("without", "with")
 
 
 def _write_trace(g: h5py.Group, trace: Trace) -> None:
-    for name in FIELD_NAMES:
-        values = trace.arrays[name]
+    for spec in trace.fields:
+        values = trace.arrays[spec.name]
         chunks = (min(len(values), 512),) + values.shape[1:] if values.size else None
         opts = _COMPRESSION if values.size else {}
-        ds = g.create_dataset(name, data=values, chunks=chunks, **opts)
-        ds.attrs["unit"] = FIELD_UNITS[name]
+        ds = g.create_dataset(spec.name, data=values, chunks=chunks, **opts)
+        ds.attrs.update(unit=spec.unit, shape=spec.shape, description=spec.description)
     g.attrs.update(goal_reached=bool(trace.goal_reached), status=trace.status, message=trace.message)
 
 
@@ -45,12 +45,19 @@ def encode_trace(trace: Trace) -> bytes:
 
 
 def _read_trace(g: h5py.Group) -> Trace:
-    arrays = {name: g[name][()] for name in FIELD_NAMES if name in g}
-    missing = set(FIELD_NAMES) - set(arrays)
+    """A stored trace: the fields of every trace, then those its constraints declared, as stored."""
+    missing = set(FIELD_NAMES) - set(g)
     if missing:
         raise StoreError(f"{g.file.filename}:{g.name}: missing datasets {sorted(missing)}")
-    return Trace(arrays, status=str(g.attrs.get("status", "unknown")), message=str(g.attrs.get("message", "")),
-                 goal_reached=bool(g.attrs.get("goal_reached", False)))
+    declared = []
+    for name in sorted(set(g) - set(FIELD_NAMES)):
+        attrs, values = g[name].attrs, g[name]
+        declared.append(FieldSpec(name, str(attrs.get("unit", "")), str(attrs.get("shape", "")),
+                                  str(attrs.get("description", "")), values.dtype.name))
+    fields = TRACE_FIELDS + tuple(declared)
+    return Trace({spec.name: g[spec.name][()] for spec in fields}, status=str(g.attrs.get("status", "unknown")),
+                 message=str(g.attrs.get("message", "")), goal_reached=bool(g.attrs.get("goal_reached", False)),
+                 fields=fields)
 
 
 def scenario_name(index: int) -> str:

@@ -9,7 +9,8 @@ import h5py
 import numpy as np
 
 from ..config import Config
-from ..scenarios import Scenario, ScenarioSet
+from ..scenario import Scenario
+from ..scenarios import ScenarioSet
 from .files import SCENARIOS_KIND, StoreError, _config_of, _open, atomic_h5, provenance
 
 _SCENARIO_UNITS = {"q0": "rad", "goal": "m", "obstacles": "m", "contact_time": "s", "contact_link": "1", "contact_s": "1"}
