@@ -19,7 +19,7 @@ import numpy as np
 from ..config import Config
 from ..qp import QPStatus
 from ..trace import Trace
-from .samples import contact_sample_mask, contact_samples, impact_samples, recorded
+from .samples import Samples, contact_sample_mask, contact_samples, impact_samples, recorded
 
 ARMS = ("without", "with")
 ARM_TITLES = {"without": "Without constraints", "with": "With constraints"}
@@ -63,8 +63,13 @@ def impact_table(traces: Sequence[Trace], config: Config) -> dict:
     counts them as ``energy_nonfinite_samples``.
     """
     del config  # E_lim is recorded per sample; kept for a uniform signature
-    excess = impact_samples(traces).excess
-    return positive_error_stats(excess[np.isfinite(excess)])
+    return positive_error_stats(table1_samples(traces).excess)
+
+
+def table1_samples(traces: Sequence[Trace]) -> Samples:
+    """Table I's sample set: the ``impact_samples`` records with a finite excess E_imp - E_lim."""
+    records = impact_samples(traces)
+    return records.where(np.isfinite(records.excess))
 
 
 def contact_table(traces: Sequence[Trace], config: Config, excluded: Collection[int] = ()) -> dict:
@@ -156,7 +161,8 @@ def build_tables(arms: Mapping[str, Sequence[Trace]], config: Config) -> dict:
     }
 
 
-def _fmt(value: object, pct: bool = False) -> str:
+def format_value(value: object, pct: bool = False) -> str:
+    """A table cell: n/a for None, integers as such, floats to 4 significant digits (or as a percentage)."""
     if value is None:
         return "n/a"
     if isinstance(value, (bool, int, np.integer)):
@@ -168,16 +174,20 @@ def table_cells(tables: dict, section: str) -> tuple[list[str], list[list[str]]]
     """Column headers and formatted rows of ``section`` ("table1", "table2" or "summary")."""
     arms = [arm for arm in ARMS if arm in tables[section]]
     rows = [
-        [label] + [_fmt(tables[section][a][key], key.endswith("_pct")) for a in arms]
+        [label] + [format_value(tables[section][a][key], key.endswith("_pct")) for a in arms]
         for label, key in SECTION_ROWS[section]
     ]
     return [""] + [ARM_TITLES[a] for a in arms], rows
 
 
-def _markdown_table(tables: dict, section: str) -> list[str]:
-    headers, rows = table_cells(tables, section)
+def markdown_table(headers: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
+    """Lines of a Markdown table."""
     lines = ["| " + " | ".join(headers) + " |", "|---|" + "---|" * (len(headers) - 1)]
     return lines + ["| " + " | ".join(row) + " |" for row in rows]
+
+
+def _markdown_table(tables: dict, section: str) -> list[str]:
+    return markdown_table(*table_cells(tables, section))
 
 
 _TABLE1_ROWS = (
@@ -229,8 +239,8 @@ def tables_markdown(tables: dict) -> str:
     for e in excluded:
         out.append(
             f"- scenario {e['scenario']} ({ARM_TITLES[e['arm']].lower()}): {e['degenerate_samples']} degenerate samples, "
-            f"{_fmt(e['contact_seconds'])} s of contact, max force {_fmt(e['max_force'])} N, "
-            f"max |force| {_fmt(e['max_abs_force'])} N"
+            f"{format_value(e['contact_seconds'])} s of contact, max force {format_value(e['max_force'])} N, "
+            f"max |force| {format_value(e['max_abs_force'])} N"
         )
     out += ["", "## Summary", ""]
     out += _markdown_table(tables, "summary")
