@@ -18,6 +18,8 @@ from typing import Annotated, Callable, Iterator, Optional
 
 import typer
 from rich.console import Console
+from rich.markup import escape
+from rich.measure import Measurement
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
@@ -324,19 +326,32 @@ def run_cmd(
     out.print(f"{sset.accepted} scenarios x {len(arms)} arm(s) in {time.perf_counter() - started:.1f} s -> {out_path}{note}")
 
 
+def _table(title: str, headers: list[str], rows: list[list[str]], label_header: str = "") -> Table:
+    """A rich table whose label column (header ``label_header``) is left-aligned and the others right-aligned."""
+    table = Table(title=escape(title), title_justify="left")
+    for h in headers:
+        table.add_column(escape(h), justify="left" if h == label_header else "right", overflow="fold")
+    for row in rows:
+        table.add_row(*map(escape, row))  # units such as [s] are text, not rich markup
+    return table
+
+
+def _print_wide_table(title: str, headers: list[str], rows: list[list[str]], label_header: str = "") -> None:
+    """One row per item if that fits the terminal unwrapped, else transposed (one column per item)."""
+    table = _table(title, headers, rows, label_header)
+    if Measurement.get(out, out.options.update_width(1_000_000), table).maximum > out.width:
+        transposed = [[h, *(row[i] for row in rows)] for i, h in enumerate(headers) if i]
+        table = _table(title, [headers[0], *(row[0] for row in rows)], transposed, headers[0])
+    out.print(table)
+
+
 def _print_tables(tables: dict) -> None:
     from .analysis.tables import table_cells
 
     titles = {"table1": "Table I: impact energy E_imp - E_lim", "table2": "Table II: contact force F - F_safe",
               "summary": "Summary"}
     for section, title in titles.items():
-        headers, rows = table_cells(tables, section)
-        table = Table(title=title, title_justify="left")
-        for h in headers:
-            table.add_column(h, justify="left" if not h else "right")
-        for row in rows:
-            table.add_row(*row)
-        out.print(table)
+        out.print(_table(title, *table_cells(tables, section)))
 
 
 @app.command("analyze")
@@ -388,6 +403,86 @@ def analyze_cmd(
         )
     out.print(f"tables: {out_dir / 'tables.md'}, {out_dir / 'tables.json'}")
     out.print(f"figures: {len(figures)} PNG files in {out_dir}/ (fig05a.png ... fig14.png)")
+
+
+COMPARE_OUTPUTS = ("compare.md", "compare.json", "compare.png")
+COMPARE_ARMS = ("with", "without", "both")
+
+
+def _compare_rows(run_paths: list[Path], runs: list, arm: str) -> list[tuple[str, str, dict, Config]]:
+    """(file, arm, {scenario index: trace}, config) per row; the files must hold the same scenarios and the arm."""
+    from .store import ARMS
+
+    if len({r.scenarios_sha256 for r in runs}) > 1:
+        detail = ", ".join(f"{p} ({r.scenarios_sha256[:12] or 'none'})" for p, r in zip(run_paths, runs))
+        raise UsageError(f"run files of different scenario sets (scenarios_sha256 differ): {detail}; "
+                         "compare runs of the same scenarios file")
+    rows = []
+    for path, run in zip(run_paths, runs):
+        held = [a for a in ARMS if run.arms.get(a)]
+        if not held:
+            raise UsageError(f"{path}: holds no arm; run 'safeqp run' first")
+        if arm != "both" and arm not in held:
+            raise UsageError(f"{path}: has no arm {arm!r} (it holds: {', '.join(held) or 'none'}); "
+                             "pass --arm with one it holds, or --arm both")
+        rows += [(str(path), a, dict(zip(run.indices[a], run.arms[a])), run.config)
+                 for a in (held if arm == "both" else [arm])]
+    return rows
+
+
+@app.command("compare")
+def compare_cmd(
+    run_paths: Annotated[list[Path], typer.Argument(metavar="RUN.h5...", help="run files of the same scenarios")],
+    out_dir: Annotated[Path, typer.Option("--out", "-o", help="folder for the comparison")] = Path("results/compare"),
+    arm: Annotated[str, typer.Option("--arm", help="arm of each file: 'with', 'without' or 'both' (every arm it holds)")]
+    = "with",
+    seed: Annotated[int, typer.Option(min=0, help="seed of the bootstrap over scenarios")] = 0,
+    resamples: Annotated[int, typer.Option(min=1, help="bootstrap resamples")] = 1000,
+    overwrite: OverwriteOpt = False,
+) -> None:
+    """Compare runs of the same scenarios: one row per (run file, arm), with 95 % bootstrap intervals.
+
+    Each row is labelled by the config keys whose values differ between the rows. Columns: shares of samples
+    over the energy and force limits, worst and mean excesses, contact, goals reached and time to the goal,
+    QP fallbacks, slack use and step cost (docs/api.md, "Comparing runs"). Writes compare.md, compare.json
+    and compare.png to the output folder and prints the table.
+    """
+    from .analysis.compare import build_comparison, comparison_cells, comparison_figure, comparison_markdown, row_labels
+    from .store import provenance, read_run
+
+    with _user_errors():
+        if arm not in COMPARE_ARMS:
+            raise UsageError(f"--arm must be 'with', 'without' or 'both', not {arm!r}")
+        resolved = [p.resolve() for p in run_paths]
+        for i, p in enumerate(resolved):
+            if p in resolved[:i]:
+                raise UsageError(f"{run_paths[i]}: given twice")
+        runs = [read_run(p) for p in run_paths]
+        rows = _compare_rows(run_paths, runs, arm)
+        common = sorted(set.intersection(*(set(r[2]) for r in rows)))
+        if not common:
+            raise UsageError(f"{', '.join(map(str, run_paths))}: no scenario is finished in every run compared; "
+                             "continue the interrupted ones with 'safeqp run --resume'")
+        for name in COMPARE_OUTPUTS:
+            _check_output(out_dir / name, overwrite, "comparison")
+        if any(len(r[2]) > len(common) for r in rows):
+            console.print(f"[yellow]note:[/] comparing the {len(common)} scenarios finished in every run", soft_wrap=True)
+        labels, differing = row_labels([r[3] for r in rows], [r[1] for r in rows], [r[0] for r in rows])
+        inputs = [(label, [r[2][i] for i in common], r[3]) for label, r in zip(labels, rows)]
+        comparison = build_comparison(inputs, seed=seed, resamples=resamples, scenario_ids=common)
+        for row, r in zip(comparison["rows"], rows):
+            row.update(file=str(Path(r[0]).resolve()), arm=r[1])
+        comparison["source"] = {
+            "scenarios_sha256": runs[0].scenarios_sha256, "differing_keys": differing,
+            "runs": [{"run_file": str(p), "run_complete": r.complete, "run": r.provenance} for p, r in zip(resolved, runs)],
+            "analysis": provenance(),
+        }  # fmt: skip
+        (out_dir / "compare.json").write_text(json.dumps(comparison, indent=2, allow_nan=False) + "\n")
+        (out_dir / "compare.md").write_text(comparison_markdown(comparison))
+        comparison_figure(inputs, out_dir / "compare.png")
+    title = f"Comparison over {len(common)} scenarios [95 % bootstrap interval]"
+    _print_wide_table(title, *comparison_cells(comparison), label_header="run")
+    out.print(f"comparison: {', '.join(str(out_dir / name) for name in COMPARE_OUTPUTS)}")
 
 
 @app.command("bench")

@@ -99,6 +99,7 @@ EXPECTED_DEFAULTS = {
     "find-scenarios": ["[default: results/scenarios.h5]"],
     "run": ["[default: results/scenarios.h5]", "[default: results/run.h5]"],
     "analyze": ["[default: results/analysis]"],
+    "compare": ["[default: results/compare]", "[default: with]", "[default: 1000]"],
 }
 
 
@@ -503,6 +504,105 @@ def test_analyze_not_a_run_file(tmp_path, study):
     text.write_text("hello\n")
     assert_usage_error(invoke("analyze", text, "-o", tmp_path / "a"), str(text), "not a readable HDF5 file")
     assert not (tmp_path / "a" / "tables.json").exists()
+
+
+# ----------------------------------------------------------------------------- compare
+
+COMPARE_OUTPUTS = ["compare.json", "compare.md", "compare.png"]
+
+
+@pytest.fixture(scope="module")
+def soft_run(study, write_config):
+    """The study's scenarios rerun with constraints under F_safe = 120 N (the study's config otherwise)."""
+    folder = study["folder"]
+    config = write_config(folder / "soft.yaml", explicit=study["explicit"], seed=STUDY_SEED,
+                          sections={"limits": {"force_safe": 120.0}})
+    out = folder / "soft.h5"
+    result = invoke("run", "-s", study["scenarios"], "-c", config, "-o", out, "--with-constraints", "-j", "1")
+    assert result.exit_code == 0, result.text
+    return out
+
+
+def test_compare_writes_one_row_per_run_labelled_by_the_differing_key(tmp_path, study, soft_run):
+    out = tmp_path / "cmp"
+    result = invoke("compare", study["run"], soft_run, "--out", out, "--resamples", "200")
+    assert result.exit_code == 0, result.text
+    assert sorted(p.name for p in out.iterdir()) == COMPARE_OUTPUTS
+    assert (out / "compare.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    comparison = json.loads((out / "compare.json").read_text())
+    assert set(comparison) == {"scenarios", "scenario_indices", "excluded_degenerate", "bootstrap", "rows", "source"}
+    assert comparison["scenarios"] == 3 and comparison["bootstrap"]["resamples"] == 200
+    rows = comparison["rows"]
+    assert [r["label"] for r in rows] == ["limits.force_safe=150.0", "limits.force_safe=120.0"]
+    assert [(r["file"], r["arm"]) for r in rows] == [(str(Path(p).resolve()), "with") for p in (study["run"], soft_run)]
+    assert set(rows[0]) == {"label", "scenarios", "energy", "force", "goal", "qp", "file", "arm"}
+    assert comparison["source"]["differing_keys"] == ["limits.force_safe"]
+    assert comparison["scenario_indices"] == [0, 1, 2]
+    # The study's row holds the numbers of its analysis (the same sample sets).
+    tables = json.loads((study["analysis"] / "tables.json").read_text())
+    for part, table in (("energy", "table1"), ("force", "table2")):
+        for key, value in tables[table]["with"].items():
+            assert rows[0][part][key] == value, (part, key)
+    assert rows[0]["qp"]["fallback_samples"] == tables["qp"]["with"]["fallback_samples"]
+    assert rows[0]["qp"]["slack_samples"] is None and rows[0]["qp"]["step_cost_us"] is None  # not recorded
+    md = (out / "compare.md").read_text()
+    assert "| limits.force_safe=120.0 |" in md and "200 resamples, seed 0" in md
+    assert "Comparison over 3 scenarios" in result.text and "limits.force_safe=120.0" in result.text
+
+
+def test_compare_refuses_existing_outputs_without_overwrite(tmp_path, study):
+    out = tmp_path / "cmp"
+    assert invoke("compare", study["run"], "--arm", "both", "-o", out, "--resamples", "50").exit_code == 0
+    before = {name: _bytes(out / name) for name in COMPARE_OUTPUTS}
+    assert_usage_error(invoke("compare", study["run"], "-o", out), str(out / "compare.md"), "--overwrite")
+    assert {name: _bytes(out / name) for name in COMPARE_OUTPUTS} == before
+    (out / "compare.md").unlink()  # any one output left is refused
+    assert_usage_error(invoke("compare", study["run"], "-o", out), str(out / "compare.json"), "--overwrite")
+    result = invoke("compare", study["run"], "-o", out, "--overwrite", "--seed", "3", "--resamples", "50")
+    assert result.exit_code == 0, result.text
+    comparison = json.loads((out / "compare.json").read_text())
+    assert comparison["bootstrap"]["seed"] == 3 and [r["label"] for r in comparison["rows"]] == [str(study["run"])]
+
+
+def test_compare_arm_both_gives_a_row_per_arm(tmp_path, study):
+    result = invoke("compare", study["run"], "--arm", "both", "-o", tmp_path / "cmp", "--resamples", "50")
+    assert result.exit_code == 0, result.text
+    rows = json.loads((tmp_path / "cmp" / "compare.json").read_text())["rows"]
+    assert [(r["label"], r["arm"]) for r in rows] == [("arm=without", "without"), ("arm=with", "with")]
+
+
+def test_compare_of_an_interrupted_run_uses_the_scenarios_finished_in_every_run(tmp_path, study):
+    (run,) = _copy(study, tmp_path, "run")
+    with h5py.File(run, "r+") as f:
+        del f["with/s001"]
+        f.attrs["complete"] = False
+    result = invoke("compare", study["run"], run, "-o", tmp_path / "cmp", "--resamples", "50")
+    assert result.exit_code == 0, result.text
+    assert "comparing the 2 scenarios finished in every run" in result.text
+    comparison = json.loads((tmp_path / "cmp" / "compare.json").read_text())
+    assert comparison["scenarios"] == 2 and comparison["scenario_indices"] == [0, 2]
+    assert [r["run_complete"] for r in comparison["source"]["runs"]] == [True, False]
+    assert [r["label"] for r in comparison["rows"]] == [str(study["run"]), str(run)]
+    assert comparison["rows"][0]["energy"] == comparison["rows"][1]["energy"]  # the same traces
+
+
+def test_compare_refuses_runs_of_other_scenarios(tmp_path, study):
+    (run,) = _copy(study, tmp_path, "run")
+    with h5py.File(run, "r+") as f:
+        f.attrs["scenarios_sha256"] = "0" * 64
+    result = invoke("compare", study["run"], run, "-o", tmp_path / "cmp")
+    assert_usage_error(result, "different scenario sets", str(study["run"]), str(run))
+    assert not (tmp_path / "cmp").exists()
+
+
+def test_compare_refuses_a_missing_arm_and_bad_options(tmp_path, study, soft_run):
+    assert_usage_error(invoke("compare", study["run"], soft_run, "--arm", "without", "-o", tmp_path / "c"),
+                       str(soft_run), "has no arm 'without'", "it holds: with")
+    assert_usage_error(invoke("compare", study["run"], "--arm", "neither", "-o", tmp_path / "c"), "--arm", "'neither'")
+    assert_usage_error(invoke("compare", study["run"], study["run"], "-o", tmp_path / "c"), "given twice")
+    missing = tmp_path / "none.h5"
+    assert_usage_error(invoke("compare", study["run"], missing, "-o", tmp_path / "c"), str(missing), "file not found")
+    assert not (tmp_path / "c").exists()
 
 
 def test_run_refuses_leftover_checkpoints_without_resume_or_overwrite(tmp_path, study, monkeypatch, h5_dump,

@@ -7,9 +7,11 @@
     make_figures({"without": traces_off, "with": traces_on}, config, "results/analysis")
 
 Nothing is re-simulated; ``arms`` maps "without" and/or "with" to the traces of the same
-scenarios in the same order.
+scenarios in the same order. ``build_comparison`` puts several runs of the same scenarios
+side by side, with bootstrap intervals over scenarios (``safeqp compare``).
 """
 
+from .compare import build_comparison, comparison_figure, comparison_markdown
 from .figures import FIGURE_NAMES, make_figures
 from .samples import Samples, contact_samples, impact_samples
 from .tables import (
@@ -29,7 +31,10 @@ __all__ = [
     "FIGURE_NAMES",
     "Samples",
     "arms_present",
+    "build_comparison",
     "build_tables",
+    "comparison_figure",
+    "comparison_markdown",
     "contact_samples",
     "contact_table",
     "degenerate_report",

@@ -1,0 +1,340 @@
+"""Several runs of the same scenarios side by side, with bootstrap intervals over scenarios.
+
+Pure numpy. ``runs`` is a list of (label, traces, config): the traces of each run are the
+same scenarios in the same order (one run file's arm, say), the config the one it ran with.
+The sample sets are those of the analysis: energy over Table I's samples (every
+(sample, obstacle) with an approaching point and a finite E_imp), force over Table II's
+per-link contact samples; scenarios with a degenerate contact Jacobian in any run are left
+out of the force and contact columns of every run, so the rows stay on the same scenarios.
+
+Intervals: a percentile bootstrap over scenarios. Each resample draws N scenario indices
+with replacement (``numpy.random.default_rng(seed)``); every row uses the same draws, so
+the rows are paired. A share or mean is a ratio of per-scenario sums (e.g. samples over
+the limit / samples), recomputed for each resample from the scenarios' sums; resamples in
+which it is undefined (no sample) are left out. Undefined values are None, as in tables.py.
+"""
+
+from __future__ import annotations
+
+import json
+from collections import Counter
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+from ..config import Config
+from ..trace import Trace
+from .samples import Samples, contact_samples, recorded
+from .tables import _number, contact_table, degenerate_scenarios, format_value, markdown_table, positive_error_stats
+from .tables import qp_report, table1_samples
+
+Run = tuple[str, Sequence[Trace], Config]
+LEVEL = 0.95  # of the bootstrap intervals
+RATIO_FLOOR = 1e-3  # left end of the figure's value / limit axes: samples far below the limit are not of interest
+_CURVE_POINTS = 2000  # at most, per curve of the figure
+_ABSENT = "(absent)"
+_PLAIN = FuncFormatter(lambda value, _: f"{value:g}")
+
+
+def flatten(value: object, prefix: str = "") -> dict[str, object]:
+    """Nested dicts and lists as {dotted key: leaf}; list items by index (``constraints.list.0.per_link``)."""
+    if isinstance(value, dict):
+        items = value.items()
+    elif isinstance(value, (list, tuple)):
+        items = enumerate(value)
+    else:
+        return {prefix: value}
+    out: dict[str, object] = {}
+    for key, item in items:
+        out.update(flatten(item, f"{prefix}.{key}" if prefix else str(key)))
+    return out
+
+
+def _text(flat: dict[str, object], key: str) -> str:
+    if key not in flat:
+        return _ABSENT
+    value = flat[key]
+    return value if isinstance(value, str) else json.dumps(value)
+
+
+def row_labels(configs: Sequence[Config], arms: Sequence[str], names: Sequence[str]) -> tuple[list[str], list[str]]:
+    """(labels, differing keys) of rows made of a config, an arm and a file name.
+
+    A label lists ``key=value`` for the dotted config keys (and ``arm``) whose values differ
+    between the rows; rows alike in all of them are told apart by their file name.
+    """
+    flat = [{**flatten(c.model_dump(mode="json")), "arm": arm} for c, arm in zip(configs, arms)]
+    keys = list(dict.fromkeys(k for f in flat for k in f))
+    differing = [k for k in keys if len({_text(f, k) for f in flat}) > 1]
+    labels = [", ".join(f"{k}={_text(f, k)}" for k in differing) for f in flat]
+    counts = Counter(labels)
+    labels = [name if not label else f"{name}, {label}" if counts[label] > 1 else label
+              for name, label in zip(names, labels)]
+    return labels, differing
+
+
+def goal_time(trace: Trace, tolerance: float, velocity: float) -> float | None:
+    """Time [s] of the first sample from which the success test (``trace.reached_goal``'s per-sample
+    condition: goal_error <= tolerance and goal_velocity <= velocity) holds at every later sample;
+    None if it fails at the last sample."""
+    a = trace.arrays
+    ok = (a["goal_error"] <= tolerance) & (a["goal_velocity"] <= velocity)
+    holds = np.logical_and.accumulate(ok[::-1])[::-1]
+    return float(a["t"][np.argmax(holds)]) if holds.any() else None
+
+
+def slack_samples(traces: Sequence[Trace]) -> int | None:
+    """Simulated samples with ``qp_slack`` > 0 (a softened safety row used its slack); None without the field."""
+    if not traces or any("qp_slack" not in t.arrays for t in traces):
+        return None
+    return int(sum(np.sum((t.arrays["qp_slack"] > 0) & recorded(t)) for t in traces))
+
+
+def step_cost_us(traces: Sequence[Trace]) -> float | None:
+    """Mean wall-clock time per simulated step [us] from ``Trace.extra["step_seconds"]`` (seconds per step,
+    a scalar or one value per sample), weighted by simulated samples; None unless every trace has it."""
+    if not traces or any("step_seconds" not in t.extra for t in traces):
+        return None
+    total = steps = 0.0
+    for t in traces:
+        values = np.asarray(t.extra["step_seconds"], dtype=float).ravel()
+        n = float(recorded(t).sum()) if values.size == 1 else float(np.isfinite(values).sum())
+        total += float(np.nanmean(values)) * n if n else 0.0
+        steps += n
+    return _number(1e6 * total / steps) if steps else None
+
+
+def resample_weights(scenarios: int, resamples: int, seed: int) -> np.ndarray:
+    """(resamples, scenarios): how often each scenario is drawn in each bootstrap resample."""
+    draws = np.random.default_rng(seed).integers(0, scenarios, size=(resamples, scenarios))
+    flat = (np.arange(resamples)[:, None] * scenarios + draws).ravel()
+    return np.bincount(flat, minlength=resamples * scenarios).reshape(resamples, scenarios).astype(float)
+
+
+def ratio_intervals(num: np.ndarray, den: np.ndarray, weights: np.ndarray, scale: float = 1.0) -> list:
+    """Per row, the percentile interval [lo, hi] (or None) of scale * sum(num) / sum(den) over resamples.
+
+    ``num``, ``den``: per-scenario sums, (rows, scenarios); ``weights`` from ``resample_weights``.
+    """
+    tail = 50.0 * (1.0 - LEVEL)
+    out = []
+    for n, d in zip(np.asarray(num, float), np.asarray(den, float)):  # row by row: alike alone or with others
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ratios = scale * (weights @ n) / (weights @ d)
+        ratios = ratios[np.isfinite(ratios)]
+        out.append([_number(v) for v in np.percentile(ratios, [tail, 100.0 - tail])] if ratios.size else None)
+    return out
+
+
+def _records(traces: Sequence[Trace], config: Config, excluded: Sequence[int]) -> tuple[Samples, Samples]:
+    return table1_samples(traces), contact_samples(traces, config.limits.force_safe, excluded)
+
+
+def _excluded(runs: Sequence[Run]) -> list[int]:
+    return degenerate_scenarios({str(i): traces for i, (_, traces, _) in enumerate(runs)})
+
+
+def _limit_block(records: Samples, limit: np.ndarray, sums: dict, n: int) -> dict:
+    """Stats of ``records.excess`` against ``limit`` (per record); adds the per-scenario sums to ``sums``."""
+    excess, scenario = records.excess, records.scenario.astype(int)
+    over = excess > 0
+    sums.update(samples=np.bincount(scenario, minlength=n), over=np.bincount(scenario, over.astype(float), n),
+                positive=np.bincount(scenario, np.where(over, excess, 0.0), n))
+    stats = positive_error_stats(excess)
+    w = int(np.argmax(excess)) if excess.size else None
+    return {
+        "samples": stats["samples"],
+        "positive_error_pct": stats["positive_error_pct"], "positive_error_pct_ci": None,
+        "mean_positive_error": stats["mean_positive_error"], "mean_positive_error_ci": None,
+        "std_positive_error": stats["std_positive_error"],
+        "worst_excess": None if w is None else _number(excess[w]),
+        "worst_excess_pct": None if w is None else _number(100.0 * excess[w] / limit[w]),
+        "worst_scenario": None if w is None else int(records.scenario[w]),
+        "worst_sample": None if w is None else int(records.sample[w]),
+    }  # fmt: skip
+
+
+def _row(label: str, traces: Sequence[Trace], config: Config, excluded: Sequence[int]) -> tuple[dict, dict]:
+    """A run's row and its per-scenario sums {block: {name: (N,)}} for the bootstrap."""
+    n = len(traces)
+    energy, force = _records(traces, config, excluded)
+    sc = config.scenarios
+    times = [goal_time(t, sc.success_tolerance, sc.success_velocity) if t.goal_reached else None for t in traces]
+    sums = {"energy": {}, "force": {}, "goal": {"timed": np.array([x is not None for x in times], dtype=float),
+                                               "time": np.array([x or 0.0 for x in times])}}
+    contact = contact_table(traces, config, excluded)
+    row = {
+        "label": label,
+        "scenarios": n,
+        "energy": _limit_block(energy, energy.limit, sums["energy"], n),
+        "force": {"scenarios_with_contact": contact["scenarios_with_contact"],
+                  "contact_seconds": contact["contact_seconds"],
+                  **_limit_block(force, np.full(force.count, config.limits.force_safe), sums["force"], n)},
+        "goal": {"reached": sum(bool(t.goal_reached) for t in traces),
+                 "mean_time": _number(sums["goal"]["time"].sum() / sums["goal"]["timed"].sum())
+                 if sums["goal"]["timed"].any() else None, "mean_time_ci": None},
+        "qp": {"fallback_samples": qp_report(traces)["fallback_samples"], "slack_samples": slack_samples(traces),
+               "step_cost_us": step_cost_us(traces)},
+    }  # fmt: skip
+    return row, sums
+
+
+#: The statistics with an interval: (block, key, numerator sum, denominator sum, scale).
+_INTERVALS = (
+    *((block, "positive_error_pct", "over", "samples", 100.0) for block in ("energy", "force")),
+    *((block, "mean_positive_error", "positive", "over", 1.0) for block in ("energy", "force")),
+    ("goal", "mean_time", "time", "timed", 1.0),
+)
+
+
+def build_comparison(runs: Sequence[Run], seed: int = 0, resamples: int = 1000,
+                     scenario_ids: Sequence[int] | None = None) -> dict:
+    """Every number of the comparison, JSON-ready: one entry of ``rows`` per run, in order.
+
+    ``scenario_ids`` name the scenarios in the output (``scenario_indices``, ``excluded_degenerate``,
+    ``worst_scenario``); by default their positions 0 .. N-1 in the trace lists.
+    """
+    if not runs:
+        raise ValueError("nothing to compare")
+    n = len(runs[0][1])
+    if n == 0 or any(len(traces) != n for _, traces, _ in runs):
+        raise ValueError(f"runs must hold the same, non-zero number of scenarios: {[len(r[1]) for r in runs]}")
+    ids = [int(i) for i in (range(n) if scenario_ids is None else scenario_ids)]
+    if len(ids) != n:
+        raise ValueError(f"{len(ids)} scenario ids for {n} scenarios")
+    excluded = _excluded(runs)
+    rows, sums = zip(*(_row(*run, excluded) for run in runs))
+    weights = resample_weights(n, resamples, seed)
+    for block, key, num, den, scale in _INTERVALS:
+        stacked = [np.array([s[block][name] for s in sums]) for name in (num, den)]
+        for row, ci in zip(rows, ratio_intervals(*stacked, weights, scale)):
+            row[block][f"{key}_ci"] = ci if row[block][key] is not None else None
+    for row in rows:
+        for block in ("energy", "force"):
+            if row[block]["worst_scenario"] is not None:
+                row[block]["worst_scenario"] = ids[row[block]["worst_scenario"]]
+    return {
+        "scenarios": n,
+        "scenario_indices": ids,
+        "excluded_degenerate": [ids[i] for i in excluded],
+        "bootstrap": {"seed": seed, "resamples": resamples, "level": LEVEL, "unit": "scenario",
+                      "interval": "percentile; the same resampled scenario indices for every row"},
+        "rows": list(rows),
+    }
+
+
+def _with_ci(value: float | None, ci: list | None, pct: bool = False) -> str:
+    text = format_value(value, pct)
+    if ci is None or None in ci:
+        return text
+    lo, hi = (f"{v:.2f}" if pct else format_value(v) for v in ci)
+    return f"{text} [{lo}, {hi}]"
+
+
+def _worst(b: dict) -> str:
+    pct = format_value(b["worst_excess_pct"], True)
+    return "n/a" if b["worst_excess"] is None else f"{format_value(b['worst_excess'])} ({pct})"
+
+
+HEADERS = (
+    "run", "E > E_lim [%]", "worst E excess [J] (% E_lim)", "mean E excess [J]", "std E excess [J]",
+    "F > F_safe [%]", "worst F excess [N] (% F_safe)", "mean F excess [N]", "std F excess [N]",
+    "scenarios with contact", "contact [s]", "goals reached", "mean time to goal [s]",
+    "QP fallbacks", "slack samples", "step cost [us]",
+)  # fmt: skip
+
+
+def comparison_cells(comparison: dict) -> tuple[list[str], list[list[str]]]:
+    """Column headers and one formatted row per run (values with their [95 % interval])."""
+    rows = []
+    for r in comparison["rows"]:
+        e, f, g, qp = r["energy"], r["force"], r["goal"], r["qp"]
+        rows.append([
+            r["label"], _with_ci(e["positive_error_pct"], e["positive_error_pct_ci"], True), _worst(e),
+            _with_ci(e["mean_positive_error"], e["mean_positive_error_ci"]), format_value(e["std_positive_error"]),
+            _with_ci(f["positive_error_pct"], f["positive_error_pct_ci"], True), _worst(f),
+            _with_ci(f["mean_positive_error"], f["mean_positive_error_ci"]), format_value(f["std_positive_error"]),
+            format_value(f["scenarios_with_contact"]), format_value(f["contact_seconds"]),
+            f"{g['reached']}/{r['scenarios']}", _with_ci(g["mean_time"], g["mean_time_ci"]),
+            format_value(qp["fallback_samples"]), format_value(qp["slack_samples"]), format_value(qp["step_cost_us"]),
+        ])  # fmt: skip
+    return list(HEADERS), rows
+
+
+def comparison_markdown(comparison: dict) -> str:
+    """The comparison as a Markdown table with a note on the intervals and the sample sets."""
+    b = comparison["bootstrap"]
+    headers, rows = comparison_cells(comparison)
+    excluded = comparison["excluded_degenerate"]
+    out = ["## Comparison of runs", ""]
+    out += markdown_table(headers, [[cell.replace("|", "\\|") for cell in row] for row in rows])
+    out += ["", f"{comparison['scenarios']} scenarios. Brackets: {100 * b['level']:g} % percentile interval of a "
+            f"bootstrap over scenarios ({b['resamples']} resamples, seed {b['seed']}, the same draws for every row). "
+            "Energy over Table I's samples, force over Table II's per-link contact samples; excess = value - limit "
+            "where positive, worst = largest value - limit. Mean time to goal over the scenarios that reach it. "
+            "n/a: undefined or not recorded.",
+            "", "Left out of the force and contact columns (degenerate contact Jacobian): "
+            + (", ".join(f"scenario {i}" for i in excluded) if excluded else "none.")]  # fmt: skip
+    return "\n".join(out) + "\n"
+
+
+def _ccdf(ax, ratio: np.ndarray, label: str, color: str) -> list[float]:
+    """Share of samples with ratio >= x on log-log axes; samples <= 0 count but are not drawn.
+
+    Returns the smallest and largest ratio drawn (none drawn: [])."""
+    r = np.sort(ratio[np.isfinite(ratio)])
+    if not r.size:
+        return []
+    share = 100.0 * (r.size - np.arange(r.size)) / r.size
+    # Points evenly spaced in log(share), as the axis draws them: every point of the tail, few of the bulk.
+    keep = np.unique(r.size - np.unique(np.geomspace(1, r.size, _CURVE_POINTS).astype(int)))
+    keep = keep[r[keep] > 0]
+    if not keep.size:
+        return []
+    ax.step(r[keep], share[keep], where="post", color=color, lw=1.4, label=f"{label} (n = {r.size})")
+    return [r[keep][0], r[-1]]
+
+
+def comparison_figure(runs: Sequence[Run], path: str | Path) -> Path:
+    """compare.png: the distributions of E_imp/E_lim and F/F_safe per run, as complementary ECDFs.
+
+    Each curve is the share of its samples with value / limit >= x on log-log axes (its height at
+    x = 1 is the row's share over the limit); x starts at RATIO_FLOOR.
+    """
+    fig = Figure(figsize=(11.0, 5.0), dpi=100, layout="constrained")
+    FigureCanvasAgg(fig)  # a bare Figure on its own Agg canvas, as figures.py (no pyplot)
+    axes = fig.subplots(1, 2)
+    excluded = _excluded(runs)
+    drawn: list[list[float]] = [[], []]
+    for i, (label, traces, config) in enumerate(runs):
+        energy, force = _records(traces, config, excluded)
+        for p, ratio in enumerate((energy.energy / energy.limit, force.force / config.limits.force_safe)):
+            drawn[p] += _ccdf(axes[p], ratio, label, f"C{i % 10}")
+    names = (r"$E_\mathrm{imp} / E_\mathrm{lim}$ (Table I samples)", r"$F / F_\mathrm{safe}$ (Table II samples)")
+    for ax, name, has in zip(axes, names, drawn):
+        ax.set_xlabel(name)
+        ax.set_ylabel("samples with ratio >= x [%]")
+        if not has:
+            ax.text(0.5, 0.5, "no samples", transform=ax.transAxes, ha="center", va="center", color="0.4")
+            continue
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlim(max(min(has) / 1.2, RATIO_FLOOR), max(max(has) * 1.2, 1.1))
+        for axis, (low, high) in ((ax.xaxis, ax.get_xlim()), (ax.yaxis, ax.get_ylim())):
+            axis.set_major_formatter(_PLAIN)
+            if np.floor(np.log10(high)) - np.ceil(np.log10(low)) < 1:  # under two powers of ten: label 2x, 5x too
+                axis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))
+                axis.set_minor_formatter(_PLAIN)
+            else:
+                axis.set_minor_formatter(NullFormatter())
+        ax.axvline(1.0, color="black", lw=1.0, label="limit")
+        ax.axvline(1.01, color="black", lw=1.0, ls=":", label="1 % over the limit")
+        ax.grid(True, which="major", alpha=0.3)
+        ax.legend(fontsize=7, loc="lower left")
+    fig.suptitle("Distribution of value / limit per run", fontsize=11)
+    fig.savefig(path, dpi=100)
+    return Path(path)

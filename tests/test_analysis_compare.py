@@ -1,0 +1,247 @@
+"""The comparison of runs (safeqp_cli.analysis.compare) on hand-built traces.
+
+Expected values are computed by hand from the numbers written into the traces (the helpers
+of test_analysis_tables); nothing is simulated.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from safeqp_cli import Config
+from safeqp_cli.analysis.compare import (
+    build_comparison,
+    comparison_cells,
+    comparison_figure,
+    comparison_markdown,
+    flatten,
+    goal_time,
+    ratio_intervals,
+    resample_weights,
+    row_labels,
+)
+from safeqp_cli.analysis.tables import contact_table, impact_table
+from safeqp_cli.config import with_overrides
+
+from test_analysis_tables import CONFIG, DT, F_SAFE, NAN, REL_TOL, make_trace, set_contact, set_energy
+
+E_LIM = 3.0  # [J], the limit set_energy writes
+
+
+def known_runs():
+    """Two scenarios with hand-placed energies, forces, QP failures and a goal."""
+    a = make_trace()  # energy excess 2, -2, 7, 1.5; contact forces 100, 160 (excess -50, 10) on link 1
+    set_energy(a, 0, [NAN, 5.0, 1.0, 10.0, NAN, 4.5])
+    set_contact(a, 0, {2: 100.0, 3: 160.0})
+    a.arrays["qp_status"][[1, 4]] = 2  # infeasible twice: fallback torque
+    b = make_trace()  # energy excess -1, -1.5; forces 150 (excess 0, not over), 200 (excess 50) on links 0 and 1
+    set_energy(b, 0, [1.5, 2.0, NAN, NAN, NAN, NAN])
+    set_contact(b, 0, {5: 150.0})
+    set_contact(b, 1, {5: 200.0})
+    b.arrays["goal_error"][:] = [0.5, 0.005, 0.2, 0.008, 0.001, 0.0]  # within 0.01 from sample 3 on
+    b.arrays["goal_velocity"][:] = 0.0
+    b.goal_reached = True
+    return [a, b]
+
+
+def test_shares_worst_excess_and_counts_on_hand_made_traces():
+    traces = known_runs()
+    row = build_comparison([("known", traces, CONFIG)], resamples=50)["rows"][0]
+    e, f = row["energy"], row["force"]
+    assert e["samples"] == 6 and e["positive_error_pct"] == pytest.approx(100 * 3 / 6, rel=REL_TOL)
+    assert e["mean_positive_error"] == pytest.approx(10.5 / 3, rel=REL_TOL)
+    assert (e["worst_excess"], e["worst_scenario"], e["worst_sample"]) == (7.0, 0, 3)
+    assert e["worst_excess_pct"] == pytest.approx(100 * 7.0 / E_LIM, rel=REL_TOL)
+    assert f["samples"] == 4 and f["positive_error_pct"] == pytest.approx(100 * 2 / 4, rel=REL_TOL)
+    assert f["mean_positive_error"] == pytest.approx(30.0, rel=REL_TOL)
+    assert (f["worst_excess"], f["worst_scenario"], f["worst_sample"]) == (50.0, 1, 5)
+    assert f["worst_excess_pct"] == pytest.approx(100 * 50.0 / F_SAFE, rel=REL_TOL)
+    # The same sample sets as Tables I and II.
+    assert {k: e[k] for k in ("samples", "positive_error_pct", "std_positive_error")} == {
+        k: impact_table(traces, CONFIG)[k] for k in ("samples", "positive_error_pct", "std_positive_error")}
+    table2 = contact_table(traces, CONFIG)
+    assert f["scenarios_with_contact"] == 2 == table2["scenarios_with_contact"]
+    assert f["contact_seconds"] == pytest.approx(3 * DT, rel=REL_TOL) and f["contact_seconds"] == table2["contact_seconds"]
+    assert row["goal"]["reached"] == 1 and row["goal"]["mean_time"] == pytest.approx(3 * DT, rel=REL_TOL)
+    assert row["qp"] == {"fallback_samples": 2, "slack_samples": None, "step_cost_us": None}
+
+
+def test_time_to_goal_is_the_start_of_the_last_stretch_that_passes_the_test():
+    trace = make_trace()
+    trace.arrays["goal_error"][:] = [0.001, 0.001, 0.5, 0.001, 0.001, 0.001]
+    trace.arrays["goal_velocity"][:] = [0.0, 0.0, 0.0, 0.02, 0.0, 0.0]  # too fast toward the goal at sample 3
+    assert goal_time(trace, 0.01, 0.01) == pytest.approx(4 * DT, rel=REL_TOL)
+    trace.arrays["goal_error"][-1] = 0.02
+    assert goal_time(trace, 0.01, 0.01) is None
+    # Scenarios that do not reach the goal have no time: the mean is undefined without any.
+    row = build_comparison([("none", [make_trace()], CONFIG)], resamples=10)["rows"][0]
+    assert row["goal"] == {"reached": 0, "mean_time": None, "mean_time_ci": None}
+
+
+def test_slack_and_step_cost_only_when_recorded():
+    traces = known_runs()
+    for trace, slack in zip(traces, ([0.0, 0.1, 0.0, 0.0, 2.0, 0.0], [0.0] * 5 + [1e-9])):
+        trace.arrays["qp_slack"] = np.array(slack)
+        trace.extra["step_seconds"] = 50e-6
+    traces[1].extra["step_seconds"] = np.array([10e-6] * 6)
+    qp = build_comparison([("x", traces, CONFIG)], resamples=10)["rows"][0]["qp"]
+    assert qp["slack_samples"] == 3
+    assert qp["step_cost_us"] == pytest.approx(30.0, rel=REL_TOL)  # 6 steps at 50 us, 6 at 10 us
+    del traces[0].extra["step_seconds"]  # not recorded for every scenario: not invented
+    assert build_comparison([("x", traces, CONFIG)], resamples=10)["rows"][0]["qp"]["step_cost_us"] is None
+
+
+# ---------------------------------------------------------------- bootstrap
+
+
+def random_traces(rng, count: int = 30, scale: float = 1.0, offset: float = 0.0):
+    """``count`` scenarios with random energies E (limit 3 J); excess = scale * (E - 3) + offset."""
+    traces = []
+    for _ in range(count):
+        trace = make_trace(samples=20)
+        energy = rng.uniform(0.0, 4.5, 20)
+        energy[rng.random(20) < 0.3] = NAN
+        set_energy(trace, 0, list(E_LIM + scale * (energy - E_LIM) + offset))
+        set_contact(trace, 0, {k: float(rng.uniform(50, 200)) for k in range(int(rng.integers(0, 4)))})
+        traces.append(trace)
+    return traces
+
+
+def test_resample_weights_draw_every_scenario_count_with_replacement():
+    weights = resample_weights(7, 500, seed=3)
+    assert weights.shape == (500, 7) and np.all(weights.sum(axis=1) == 7)
+    assert np.array_equal(weights, resample_weights(7, 500, seed=3))
+    draws = np.random.default_rng(3).integers(0, 7, size=(500, 7))
+    assert np.array_equal(weights[11], np.bincount(draws[11], minlength=7))
+
+
+def test_ratio_intervals_are_the_percentiles_of_the_resampled_ratio():
+    num, den = np.array([[1.0, 0.0, 3.0]]), np.array([[2.0, 2.0, 4.0]])
+    weights = resample_weights(3, 2000, seed=0)
+    ratios = (weights @ num[0]) / (weights @ den[0])
+    ((lo, hi),) = ratio_intervals(num, den, weights)
+    assert (lo, hi) == tuple(np.percentile(ratios, [2.5, 97.5]))
+    assert ratio_intervals(np.zeros((1, 3)), np.zeros((1, 3)), weights) == [None]  # never defined
+
+
+def test_intervals_contain_the_estimate_and_are_deterministic_for_the_seed(rng):
+    runs = [("r", random_traces(rng), CONFIG)]
+    first = build_comparison(runs, seed=1, resamples=1000)
+    again = build_comparison(runs, seed=1, resamples=1000)
+    other = build_comparison(runs, seed=2, resamples=1000)
+    assert json.dumps(first, allow_nan=False) == json.dumps(again, allow_nan=False)
+    e, f = first["rows"][0]["energy"], first["rows"][0]["force"]
+    for block in (e, f):
+        for key in ("positive_error_pct", "mean_positive_error"):
+            lo, hi = block[f"{key}_ci"]
+            assert lo <= block[key] <= hi and lo < hi, key
+    assert other["rows"][0]["energy"]["positive_error_pct_ci"] != e["positive_error_pct_ci"]
+    assert first["bootstrap"] == {"seed": 1, "resamples": 1000, "level": 0.95, "unit": "scenario",
+                                  "interval": "percentile; the same resampled scenario indices for every row"}
+
+
+def test_rows_are_paired_over_the_same_resampled_scenarios(rng):
+    base = random_traces(np.random.default_rng(5))
+    doubled = random_traces(np.random.default_rng(5), scale=2.0)  # every excess twice the base's
+    unrelated = random_traces(rng)
+    both = build_comparison([("base", base, CONFIG), ("doubled", doubled, CONFIG)], seed=4, resamples=300)["rows"]
+    alone = build_comparison([("base", base, CONFIG)], seed=4, resamples=300)["rows"][0]
+    three = build_comparison([("u", unrelated, CONFIG), ("base", base, CONFIG)], seed=4, resamples=300)["rows"][1]
+    # Each resample takes the same scenarios in both rows: the same shares, twice the mean excess, in every resample.
+    assert both[1]["energy"]["positive_error_pct_ci"] == both[0]["energy"]["positive_error_pct_ci"]
+    np.testing.assert_allclose(both[1]["energy"]["mean_positive_error_ci"],
+                               2 * np.array(both[0]["energy"]["mean_positive_error_ci"]), rtol=1e-12)
+    # A row's intervals do not depend on the other rows.
+    assert alone["energy"] == both[0]["energy"] == three["energy"]
+
+
+def test_runs_of_different_sizes_are_refused():
+    with pytest.raises(ValueError, match="same, non-zero number of scenarios"):
+        build_comparison([("a", [make_trace()], CONFIG), ("b", [make_trace(), make_trace()], CONFIG)])
+    with pytest.raises(ValueError, match="nothing to compare"):
+        build_comparison([])
+
+
+def test_a_degenerate_scenario_in_any_run_leaves_the_force_columns_of_every_run():
+    a, b = known_runs(), known_runs()
+    set_contact(b[1], 0, {5: 150.0}, degenerate=True)
+    result = build_comparison([("a", a, CONFIG), ("b", b, CONFIG)], resamples=10)
+    assert result["excluded_degenerate"] == [1]
+    for row in result["rows"]:
+        assert row["force"]["samples"] == 2 and row["force"]["scenarios_with_contact"] == 1
+        assert row["energy"]["samples"] == 6  # energy keeps every scenario, as Table I
+
+
+def test_scenario_ids_name_the_scenarios_of_the_output():
+    a, b = known_runs(), known_runs()
+    set_contact(b[1], 0, {5: 150.0}, degenerate=True)
+    result = build_comparison([("a", a, CONFIG), ("b", b, CONFIG)], resamples=10, scenario_ids=[4, 9])
+    assert result["scenario_indices"] == [4, 9] and result["excluded_degenerate"] == [9]
+    assert result["rows"][0]["energy"]["worst_scenario"] == 4
+    with pytest.raises(ValueError, match="1 scenario ids for 2 scenarios"):
+        build_comparison([("a", a, CONFIG)], scenario_ids=[0])
+
+
+# ---------------------------------------------------------------- labels
+
+
+def test_flatten_names_nested_keys_and_list_items_by_index():
+    assert flatten({"a": {"b": 1, "c": [{"d": 2}, {"d": 3}]}, "e": []}) == {"a.b": 1, "a.c.0.d": 2, "a.c.1.d": 3}
+    flat = flatten(CONFIG.model_dump(mode="json"))
+    assert flat["limits.force_safe"] == 150.0 and flat["robot.friction.viscous.0"] == CONFIG.robot.friction.viscous[0]
+
+
+def test_labels_name_only_the_config_keys_that_differ():
+    soft = with_overrides(CONFIG, "limits", force_safe=120.0)
+    accel = with_overrides(soft, "constraints", formulation="acceleration")
+    labels, differing = row_labels([CONFIG, soft, accel], ["with"] * 3, ["a.h5", "b.h5", "c.h5"])
+    assert differing == ["limits.force_safe", "constraints.formulation"]
+    assert labels == ["limits.force_safe=150.0, constraints.formulation=torque",
+                      "limits.force_safe=120.0, constraints.formulation=torque",
+                      "limits.force_safe=120.0, constraints.formulation=acceleration"]
+
+
+def test_labels_of_alike_rows_are_file_names_and_arms():
+    assert row_labels([CONFIG, CONFIG], ["with", "with"], ["a.h5", "b.h5"]) == (["a.h5", "b.h5"], [])
+    labels, differing = row_labels([CONFIG] * 4, ["without", "with"] * 2, ["a.h5", "a.h5", "b.h5", "b.h5"])
+    assert differing == ["arm"]
+    assert labels == ["a.h5, arm=without", "a.h5, arm=with", "b.h5, arm=without", "b.h5, arm=with"]
+    soft = with_overrides(CONFIG, "limits", force_safe=120.0)
+    assert row_labels([CONFIG, CONFIG, soft], ["without", "with", "with"], ["a", "a", "b"])[0] == [
+        "limits.force_safe=150.0, arm=without", "limits.force_safe=150.0, arm=with", "limits.force_safe=120.0, arm=with"]
+
+
+def test_labels_of_lists_of_other_lengths_mark_the_missing_items():
+    two = Config.model_validate({"scenarios": {"explicit": [{"q0": [0.0] * 6, "goal": [1.0, 0.0, 0.5]}] * 2}})
+    one = Config.model_validate({"scenarios": {"explicit": [{"q0": [0.0] * 6, "goal": [1.0, 0.0, 0.5]}]}})
+    labels, differing = row_labels([two, one], ["with", "with"], ["a", "b"])
+    assert differing == [f"scenarios.explicit.1.{k}" for k in ("q0.0", "q0.1", "q0.2", "q0.3", "q0.4", "q0.5",
+                                                              "goal.0", "goal.1", "goal.2")]
+    assert labels[1].startswith("scenarios.explicit.1.q0.0=(absent)")
+
+
+# ---------------------------------------------------------------- outputs
+
+
+def test_markdown_and_cells_show_intervals_and_na():
+    result = build_comparison([("known", known_runs(), CONFIG), ("empty", [make_trace(), make_trace()], CONFIG)],
+                              resamples=100)
+    headers, rows = comparison_cells(result)
+    assert len(headers) == len(rows[0]) == 16 and rows[0][0] == "known" and rows[1][0] == "empty"
+    assert rows[0][headers.index("E > E_lim [%]")].startswith("50.00 % [")
+    assert rows[0][headers.index("worst E excess [J] (% E_lim)")] == "7 (233.33 %)"
+    assert rows[0][headers.index("goals reached")] == "1/2"
+    assert rows[1][headers.index("F > F_safe [%]")] == "n/a" and rows[1][headers.index("slack samples")] == "n/a"
+    md = comparison_markdown(result)
+    assert md.startswith("## Comparison of runs") and "| known |" in md and "100 resamples, seed 0" in md
+    json.dumps(result, allow_nan=False)
+
+
+def test_figure_is_a_png_also_without_samples(tmp_path):
+    runs = [("known", known_runs(), CONFIG), ("empty", [make_trace(), make_trace()], CONFIG)]
+    for name, chosen in (("both.png", runs), ("empty.png", runs[1:])):
+        path = comparison_figure(chosen, tmp_path / name)
+        assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
