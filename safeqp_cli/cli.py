@@ -432,7 +432,7 @@ def _compare_rows(run_paths: list[Path], runs: list, arm: str) -> list[tuple[str
 
 @app.command("compare")
 def compare_cmd(
-    run_paths: Annotated[list[Path], typer.Argument(metavar="RUN.h5...", help="run files of the same scenarios")],
+    run_paths: Annotated[list[Path], typer.Argument(metavar="RUN.h5", help="run files of the same scenarios")],
     out_dir: Annotated[Path, typer.Option("--out", "-o", help="folder for the comparison")] = Path("results/compare"),
     arm: Annotated[str, typer.Option("--arm", help="arm of each file: 'with', 'without' or 'both' (every arm it holds)")]
     = "with",
