@@ -19,7 +19,9 @@ from .config import SolverConfig
 from .safety.rows import ConstraintRows
 from .trace import QPStatus
 
-__all__ = ["QPSolver", "QPStatus", "QuadraticProgram", "acceleration_qp", "solve", "torque_qp"]
+__all__ = [
+    "QPSolver", "QPStatus", "QuadraticProgram", "acceleration_qp", "safety_inequalities", "softened", "solve", "torque_qp",
+]
 
 
 @dataclass(frozen=True)
@@ -57,6 +59,22 @@ def acceleration_qp(
     scale = 1.0 + regularization
     hessian = 2.0 * scale * mass_matrix @ mass_matrix
     return QuadraticProgram(0.5 * (hessian + hessian.T), 2.0 * mass_matrix @ (scale * torque_offset - tau_star), rows)
+
+
+def safety_inequalities(constraints, context, formulation: str) -> tuple[ConstraintRows, ConstraintRows, dict[str, object]]:
+    """Every constraint's rows at ``context`` stacked in order, in the QP's variable and on the torque.
+
+    ``constraints`` are ``safety.SafetyConstraint`` objects, ``context`` their ``safety.SafetyContext``.
+    Returns (rows in ``formulation``'s variable, the same rows on the torque, the constraints'
+    diagnostics by field name).
+    """
+    rows = ConstraintRows.empty(len(context.state.dq), "torque")
+    diagnostics: dict[str, object] = {}
+    for constraint in constraints:
+        found, values = constraint.compute(context)
+        rows = rows.stack(found)
+        diagnostics.update(values)
+    return context.in_formulation(rows, formulation), rows, diagnostics
 
 
 def _normalized(rows: ConstraintRows) -> tuple[np.ndarray, np.ndarray, bool]:

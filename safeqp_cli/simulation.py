@@ -18,6 +18,7 @@ until it first touches the obstacle: the scenario search places obstacles on fre
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from functools import partial
 from typing import Callable
@@ -26,9 +27,7 @@ import numpy as np
 
 from .config import Config
 from .controller import ImpedanceTask, fallback_torque, impedance_torque, matrix_times
-from .geometry import wire_nearest
-from .human import any_contact, contacts_from_nearest, human_reaction
-from .qp import QPSolver, acceleration_qp, torque_qp
+from .qp import QPSolver, acceleration_qp, safety_inequalities, torque_qp
 from .robot import (
     RobotModel,
     RobotState,
@@ -39,9 +38,8 @@ from .robot import (
     load_robot,
 )
 from .safety import ConstraintRows, ContactDiagnostics, ImpactDiagnostics
-from .safety.contact import measure_contacts
 from .safety.context import PredictedPose, SafetyContext, predict_pose
-from .safety.impact import measure_approach
+from .safety.measure import measure_step
 from .safety.registry import SafetyConstraint, build_constraints, constraint_fields
 from .scenario import Scenario
 from .trace import QPStatus, Trace, allocate_traces, reached_goal
@@ -80,31 +78,10 @@ def safety_step(
     so that every run records the same quantities. ``predictor(context)`` gives the pose at
     the end of the step to the constraints that ask for it.
     """
-    cons = config.constraints
-    nv, radius = len(state.dq), config.human.radius
-    # Contacts and approaching points share the per-link nearest points.
-    nearest = wire_nearest(state.points, state.point_velocities, obstacles)
-    in_contact = any_contact(nearest.links, radius)
-    contacts = None
-    if in_contact:
-        contacts = contacts_from_nearest(state, nearest.links, radius)
-        tau_e, _ = human_reaction(state, contacts, config.human)
-        fdiag = measure_contacts(contacts, nv, cons.degenerate_jacobian_norm)
-    else:
-        # Most steps: no torque and NaN diagnostics, without building empty Contacts.
-        tau_e = np.zeros(nv)
-        fdiag = ContactDiagnostics.none((len(nearest.links), len(state.points) - 1), nv)
-    idiag = measure_approach(state, nearest.approaches, config.limits)
-    context = SafetyContext(state, obstacles, nearest, contacts, tau_e, config.simulation.dt, idiag, fdiag)
-    if predictor is not None:
-        context.predict = lambda: predictor(context)
-    rows = ConstraintRows.empty(nv, "torque")
-    diagnostics: dict[str, object] = {}
-    for constraint in constraints:
-        found, values = constraint.compute(context)
-        rows = rows.stack(found)
-        diagnostics.update(values)
-    return SafetyStep(tau_e, context.in_formulation(rows, cons.formulation), rows, idiag, fdiag, in_contact, diagnostics)
+    context = measure_step(state, obstacles, config, predictor)
+    rows, torque_rows, diagnostics = safety_inequalities(constraints, context, config.constraints.formulation)
+    return SafetyStep(context.tau_external, rows, torque_rows, context.impact, context.contact,
+                      context.contacts is not None, diagnostics)
 
 
 def _check_scenario(robot: RobotModel, scenario: Scenario) -> None:
@@ -203,6 +180,7 @@ def simulate_many(
     ee_jacobian_rec = np.full((samples, count, 3, nv), np.nan)
     simulated = np.full(count, samples)
     run = _Running.start(robot, data, scenarios)
+    started = time.perf_counter()
 
     for k in range(samples):
         t = k * dt
@@ -262,9 +240,12 @@ def simulate_many(
         run.q = run.q + dt * run.dq + (0.5 * dt * dt) * run.ddq
         run.dq = dq_next
 
+    # Wall time per scenario-step of the batch: what a step costs as the study runs it.
+    step_seconds = (time.perf_counter() - started) / int(simulated.sum())
     _record_goal(recorded, ee_jacobian_rec, np.array([s.goal for s in scenarios]).reshape(-1, 3))
     sc = config.scenarios
     for trace, steps in zip(traces, simulated):
+        trace.extra["step_seconds"] = step_seconds
         arr = trace.arrays
         arr["t"][:steps] = np.arange(steps) * dt
         trace.goal_reached = trace.status == "completed" and reached_goal(

@@ -167,3 +167,24 @@ def assert_same_datasets():
                 assert type(x) is type(y) and x == y, name
 
     return check
+
+
+@pytest.fixture
+def safety_context(robot, data):
+    """Builder of ``safety.SafetyContext`` objects of the paper robot, with a predictor.
+
+    ``safety_context(state, obstacles, config=Config(), tau_ref=None)`` measures ``state`` against
+    ``obstacles`` (K, 3) [m]; the pose at the end of the step is predicted under the torque ``tau_ref``
+    [N m] (gravity compensation g(q) by default).
+    """
+    from functools import partial
+
+    from safeqp_cli.safety import measure_step, predict_pose
+
+    def build(state, obstacles, config=None, tau_ref=None):
+        config = config or Config()
+        tau = state.gravity if tau_ref is None else np.asarray(tau_ref, dtype=float)
+        return measure_step(state, np.asarray(obstacles, dtype=float).reshape(-1, 3), config,
+                            partial(predict_pose, robot, data, tau=tau))
+
+    return build

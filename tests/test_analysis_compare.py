@@ -66,7 +66,7 @@ def test_shares_worst_excess_and_counts_on_hand_made_traces():
     assert f["scenarios_with_contact"] == 2 == table2["scenarios_with_contact"]
     assert f["contact_seconds"] == pytest.approx(3 * DT, rel=REL_TOL) and f["contact_seconds"] == table2["contact_seconds"]
     assert row["goal"]["reached"] == 1 and row["goal"]["mean_time"] == pytest.approx(3 * DT, rel=REL_TOL)
-    assert row["qp"] == {"fallback_samples": 2, "slack_samples": None, "step_cost_us": None}
+    assert row["qp"] == {"fallback_samples": 2, "slack_samples": 0, "step_cost_us": None}
 
 
 def test_time_to_goal_is_the_start_of_the_last_stretch_that_passes_the_test():
@@ -81,7 +81,7 @@ def test_time_to_goal_is_the_start_of_the_last_stretch_that_passes_the_test():
     assert row["goal"] == {"reached": 0, "mean_time": None, "mean_time_ci": None}
 
 
-def test_slack_and_step_cost_only_when_recorded():
+def test_slack_samples_and_step_cost_when_recorded():
     traces = known_runs()
     for trace, slack in zip(traces, ([0.0, 0.1, 0.0, 0.0, 2.0, 0.0], [0.0] * 5 + [1e-9])):
         trace.arrays["qp_slack"] = np.array(slack)
@@ -234,7 +234,7 @@ def test_markdown_and_cells_show_intervals_and_na():
     assert rows[0][headers.index("E > E_lim [%]")].startswith("50.00 % [")
     assert rows[0][headers.index("worst E excess [J] (% E_lim)")] == "7 (233.33 %)"
     assert rows[0][headers.index("goals reached")] == "1/2"
-    assert rows[1][headers.index("F > F_safe [%]")] == "n/a" and rows[1][headers.index("slack samples")] == "n/a"
+    assert rows[1][headers.index("F > F_safe [%]")] == "n/a" and rows[1][headers.index("slack samples")] == "0"
     md = comparison_markdown(result)
     assert md.startswith("## Comparison of runs") and "| known |" in md and "100 resamples, seed 0" in md
     json.dumps(result, allow_nan=False)

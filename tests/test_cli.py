@@ -544,7 +544,10 @@ def test_compare_writes_one_row_per_run_labelled_by_the_differing_key(tmp_path, 
         for key, value in tables[table]["with"].items():
             assert rows[0][part][key] == value, (part, key)
     assert rows[0]["qp"]["fallback_samples"] == tables["qp"]["with"]["fallback_samples"]
-    assert rows[0]["qp"]["slack_samples"] is None and rows[0]["qp"]["step_cost_us"] is None  # not recorded
+    run = read_run(study["run"])
+    assert rows[0]["qp"]["slack_samples"] == sum(int((t.qp_slack > 0).sum()) for t in run.arms["with"])
+    # Each scenario records the wall time per step of its lockstep batch.
+    assert rows[0]["qp"]["step_cost_us"] > 0
     md = (out / "compare.md").read_text()
     assert "| limits.force_safe=120.0 |" in md and "200 resamples, seed 0" in md
     assert "Comparison over 3 scenarios" in result.text and "limits.force_safe=120.0" in result.text

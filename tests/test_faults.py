@@ -38,6 +38,7 @@ from cli_helpers import assert_usage_error, interrupt_search_at, invoke
 from safeqp_cli.config import DEFAULT_URDF, config_from_text, load_config
 from safeqp_cli.controller import fallback_torque
 from safeqp_cli.qp import QPStatus
+from safeqp_cli.store.runs import TIMING_ATTRS
 from safeqp_cli.robot import compute_state, end_effector_position
 from safeqp_cli.store import read_run, read_scenarios
 
@@ -766,7 +767,8 @@ def test_one_and_two_workers_give_identical_run_files(tmp_path, study, h5_dump, 
         if name != "/":
             assert one[1][name].keys() == two[1][name].keys(), name
             for key, value in one[1][name].items():
-                assert np.array_equal(value, two[1][name][key]), (name, key)
+                if key not in TIMING_ATTRS:  # the wall time of a step differs from run to run
+                    assert np.array_equal(value, two[1][name][key]), (name, key)
 
 
 def _git(*args) -> str:

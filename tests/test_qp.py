@@ -292,3 +292,52 @@ def test_polish_rejects_an_inactive_candidate_row(solver):
     x, status = solve(problem, SolverConfig(name=solver))
     assert status is QPStatus.SOLVED
     np.testing.assert_allclose(x, optimum, rtol=0, atol=POLISH_OPTIMUM_TOL)
+
+
+# ----------------------------------------------------------------------------- torque limits inside the QP, slack
+
+#: Slack that counts as zero [N m]: interior-point solutions meet rows to the solver tolerance.
+SLACK_ZERO = 1e-6
+
+
+def _box(limit: float = 320.0) -> ConstraintRows:
+    return ConstraintRows(np.vstack([np.eye(6), -np.eye(6)]), np.full(12, limit), "torque")
+
+
+@pytest.mark.parametrize("name", ["clarabel", "daqp"])
+def test_slack_is_zero_whenever_the_rows_can_hold(rng, name):
+    """Rows that hold together with the torque limits: solve_within returns the hard QP's minimiser,
+    inside the limits, with every row met (no slack)."""
+    solver = QPSolver(SolverConfig(name=name))
+    for _ in range(20):
+        rows = ConstraintRows(rng.normal(size=(3, 6)), rng.uniform(1.0, 50.0, 3), "torque")  # tau = 0 is inside
+        tau_star = rng.uniform(-320.0, 320.0, 6) * 3
+        x, status = solver.solve_within(torque_qp(tau_star, EPS, rows), _box(), 1e5)
+        hard, _ = QPSolver(SolverConfig(name=name)).solve(torque_qp(tau_star, EPS, rows.stack(_box())))
+        assert status.usable
+        assert rows.largest_violation(x) <= SLACK_ZERO and np.abs(x).max() <= 320.0 + SLACK_ZERO
+        np.testing.assert_allclose(x, hard, rtol=0, atol=SOLUTION_TOL[name])
+
+
+@pytest.mark.parametrize("name", ["clarabel", "daqp"])
+def test_rows_that_cannot_hold_are_softened_to_the_least_violation(name):
+    """tau_1 >= 400 N m cannot hold under |tau| <= 320 N m: the softened QP keeps the limit and violates
+    the row by the least possible, 80 N m, instead of failing."""
+    solver = QPSolver(SolverConfig(name=name))
+    rows = ConstraintRows(-np.eye(6)[:1], np.array([-400.0]), "torque")
+    x, status = solver.solve_within(torque_qp(np.zeros(6), EPS, rows), _box(), 1e5)
+    assert status.usable
+    assert x[0] == pytest.approx(320.0, abs=1e-4) and np.abs(x[1:]).max() <= 1e-4
+    assert rows.largest_violation(x) == pytest.approx(80.0, abs=1e-4)
+    _, hard = solver.solve(torque_qp(np.zeros(6), EPS, rows.stack(_box())))
+    assert hard is QPStatus.INFEASIBLE
+
+
+def test_largest_violation_is_in_torque_units():
+    """(A tau - b) / |A|: a row scaled by any positive factor gives the same violation."""
+    row = ConstraintRows(np.array([[3.0, 4.0, 0, 0, 0, 0]]), np.array([5.0]), "torque")
+    tau = np.array([3.0, 4.0, 0, 0, 0, 0])  # A tau = 25, 20 over b, |A| = 5
+    assert row.largest_violation(tau) == pytest.approx(4.0)
+    scaled = ConstraintRows(1e-3 * row.A, 1e-3 * row.b, "torque")
+    assert scaled.largest_violation(tau) == pytest.approx(4.0)
+    assert row.largest_violation(np.zeros(6)) == 0.0

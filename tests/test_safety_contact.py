@@ -7,14 +7,16 @@ import dataclasses
 import numpy as np
 import pytest
 
+from safeqp_cli.config import ContactForceConfig
 from safeqp_cli.geometry import points_at
 from safeqp_cli.human import find_contacts
 from safeqp_cli.robot import compute_state
 from safeqp_cli.safety import contact_force_rows
-from safeqp_cli.safety.contact import ContactDiagnostics
+from safeqp_cli.safety.contact import ContactDiagnostics, ContactForce
 
 F_SAFE = 150.0  # [N]
 R_PHI = 0.01  # [m]
+DT = 0.002  # the paper's time step [s]
 DEGENERATE_NORM = 1e-3  # the config default [m/rad]
 FORCE_TOL = 1e-9  # pinv(J^T) J^T is a projector up to rounding x condition number (~1e2 here); forces ~1e2 N
 HAND_TOL = 1e-10  # hand case: forces of 100 N through a well-conditioned 3x6 pinv
@@ -163,3 +165,63 @@ def test_no_contact_diagnostics_are_one_immutable_instance(robot, data):
             values.resize(0)
         with pytest.raises(ValueError):
             values.flags.writeable = True
+
+
+# ----------------------------------------------------------------------------- the variants (ContactForce options)
+
+
+def test_activation_rows_are_present_before_contact(robot, data, rng, safety_context):
+    """activation_distance a: a link at r_phi < d < r_phi + a already has its force row, at its nearest
+    point (the contact point it will have), while the paper's rows start only at d < r_phi; beyond
+    r_phi + a there is no row. Inside r_phi both give the paper's row."""
+    act = 0.004
+    early = ContactForce(ContactForceConfig(activation_distance=act), F_SAFE, R_PHI)
+    paper = ContactForce(ContactForceConfig(), F_SAFE, R_PHI)
+    for offset, expected in ((R_PHI + 0.5 * act, 1), (R_PHI + 2.0 * act, 0), (0.5 * R_PHI, 1)):
+        state, obstacle = _contact_case(robot, data, rng, np.zeros(6), 3, 0.5, 0.0)
+        base = points_at(state.points[3:5], np.array([0.5]))[0]
+        side = np.cross(state.points[4] - state.points[3], [1.0, 0.0, 0.0])
+        obstacle = base + offset * side / np.linalg.norm(side)
+        context = safety_context(state, obstacle)
+        rows, values = early.compute(context)
+        assert rows.count == values["force_rows"] == expected
+        paper_rows, _ = paper.compute(context)
+        assert paper_rows.count == (1 if offset < R_PHI else 0)
+        if expected:
+            # The row at the nearest point: u^T pinv(J^T) with u toward the obstacle, as a contact would have.
+            contacts = find_contacts(state, obstacle[None], R_PHI + act)
+            reference, _ = contact_force_rows(state, contacts, np.zeros(6), F_SAFE)
+            np.testing.assert_allclose(rows.A, reference.A, rtol=1e-12, atol=1e-12)
+            np.testing.assert_array_equal(rows.b, [F_SAFE])
+        if paper_rows.count:
+            np.testing.assert_allclose(rows.A, paper_rows.A, rtol=1e-12, atol=1e-12)
+
+
+def test_predicted_rows_are_the_papers_at_the_predicted_pose(robot, data, rng, safety_context):
+    """pose: predicted gives the paper's rows built at the state one explicit step ahead under the
+    predictor's torque (the force checked at k+1 uses that pose); both stacks current then predicted."""
+    checked = 0
+    for _ in range(20):
+        link = int(rng.integers(1, robot.n_links))
+        state, obstacle = _contact_case(robot, data, rng, rng.uniform(-np.pi, np.pi, 6), link, 0.5, 0.004)
+        tau_ref = rng.normal(0.0, 50.0, 6)
+        context = safety_context(state, obstacle, tau_ref=tau_ref)
+        ddq = state.mass_matrix_inv @ (tau_ref + context.tau_external - state.gamma)
+        then = compute_state(robot, data, state.q + DT * state.dq + 0.5 * DT * DT * ddq, state.dq + DT * ddq)
+        reference, _ = contact_force_rows(then, find_contacts(then, obstacle, R_PHI), np.zeros(6), F_SAFE)
+        rows, values = ContactForce(ContactForceConfig(pose="predicted"), F_SAFE, R_PHI).compute(context)
+        assert rows.count == values["force_rows"] == reference.count
+        checked += reference.count > 0
+        if reference.count:
+            np.testing.assert_allclose(rows.A, reference.A, rtol=1e-9, atol=1e-9)
+        both, _ = ContactForce(ContactForceConfig(pose="both"), F_SAFE, R_PHI).compute(context)
+        current, _ = ContactForce(ContactForceConfig(), F_SAFE, R_PHI).compute(context)
+        np.testing.assert_array_equal(both.A, current.stack(rows).A)
+    assert checked >= 10
+
+
+def test_margin_lowers_the_force_limit(robot, data, rng, safety_context):
+    """margin m: the rows hold F <= (1 - m) F_safe."""
+    state, obstacle = _contact_case(robot, data, rng, np.zeros(6), 3, 0.5, 0.004)
+    rows, _ = ContactForce(ContactForceConfig(margin=0.1), F_SAFE, R_PHI).compute(safety_context(state, obstacle))
+    np.testing.assert_allclose(rows.b, [0.9 * F_SAFE], rtol=1e-15)

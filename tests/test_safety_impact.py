@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from safeqp_cli.config import LimitsConfig, SolverConfig
-from safeqp_cli.geometry import approaching_point, points_at
+from safeqp_cli.config import ImpactEnergyConfig, LimitsConfig, SolverConfig
+from safeqp_cli.geometry import approach_candidates, approaching_point, closest_points, point_jacobian, points_at
 from safeqp_cli.qp import QPStatus, acceleration_qp, solve, torque_qp
 from safeqp_cli.robot import compute_state
 from safeqp_cli.safety import energy_limit, impact_energy_rows
-from safeqp_cli.safety.impact import impact_rows_at, measure_approach
+from safeqp_cli.safety.impact import GUARD_RANK_TOL, ImpactEnergy, LinkPoint, guard_rows, impact_rows_at, measure_approach
 
 DT = 0.002  # the paper's time step [s]
 EPS = 0.01  # the paper's QP regularization
@@ -237,3 +237,124 @@ def test_measurement_is_the_rows_diagnostics(hand_case):
         assert rows.count == 1 and rows.variable == formulation
         for name in ("energy", "limit", "distance", "velocity", "mass", "jacobian_norm", "link", "s", "row_jacobian"):
             assert getattr(same, name).tobytes() == getattr(diag, name).tobytes(), name
+
+
+# ----------------------------------------------------------------------------- the variants (ImpactEnergy options)
+
+#: Row values rebuilt independently from Pinocchio at the predicted state agree to rounding of the
+#: few products involved (speeds ~1 m/s, limits ~1-3 m/s).
+REBUILT_TOL = 1e-9
+
+
+def _per_link_cases(robot, data, rng, count):
+    """Frozen states whose obstacle has approaching parts on at least two links, moving fast."""
+    cases = []
+    while len(cases) < count:
+        state, obstacle, tau_e, _, _ = _frozen_cases(robot, data, rng, 1)[0]
+        state = compute_state(robot, data, state.q, 3.0 * state.dq)
+        if len(approach_candidates(state.points, state.point_velocities, obstacle)) >= 2:
+            cases.append((state, obstacle, tau_e))
+    return cases
+
+
+def test_per_link_rows_bind_every_approaching_link(robot, data, rng, safety_context):
+    """per_link: one row per link with an approaching part, at that link's approaching point; the paper's
+    single row is the nearest one's. A QP pushing every point toward the obstacle then keeps each
+    link's J dq_k+1 within its own sqrt(2 E_lim / m), which the paper's row alone does not always do."""
+    per_link = ImpactEnergy(ImpactEnergyConfig(per_link=True), LIMITS)
+    paper = ImpactEnergy(ImpactEnergyConfig(), LIMITS)
+    paper_misses = 0
+    for state, obstacle, tau_e in _per_link_cases(robot, data, rng, 10):
+        context = safety_context(state, obstacle)
+        context.tau_external = tau_e
+        candidates = approach_candidates(state.points, state.point_velocities, obstacle)
+        rows, values = per_link.compute(context)
+        single, _ = paper.compute(context)
+        assert rows.count == len(candidates) == values["impact_rows"] and values["impact_guarded"] == 0
+        nearest = min(range(len(candidates)), key=lambda i: candidates[i].distance)
+        np.testing.assert_allclose(rows.A[nearest], single.A[0], rtol=1e-12, atol=1e-18)
+        np.testing.assert_allclose(rows.b[nearest], single.b[0], rtol=1e-12, atol=1e-12)
+        # Every point pushed toward the obstacle: tau* = huge torque along each row's normal.
+        tau_star = 1e4 * rows.A.sum(axis=0) / np.linalg.norm(rows.A.sum(axis=0))
+        for check, expect_held in ((rows, True), (single, False)):
+            tau, status = solve(torque_qp(tau_star, EPS, check), SolverConfig(name="daqp"))
+            assert status.usable
+            dq_next = state.dq + DT * state.mass_matrix_inv @ (tau + tau_e - state.gamma)
+            held = []
+            for cand in candidates:
+                j = cand.direction @ point_jacobian(state.point_jacobians, cand.link, cand.s)
+                bound = np.sqrt(2.0 * energy_limit(cand.distance, LIMITS) * (j @ state.mass_matrix_inv @ j))
+                held.append(j @ dq_next <= bound + VEL_TOL)
+            if expect_held:
+                assert all(held)
+            else:
+                paper_misses += not all(held)
+    assert paper_misses > 0, "the cases must include one where a farther link's row matters"
+
+
+def test_predicted_rows_are_the_limit_at_the_predicted_pose(robot, data, rng, safety_context):
+    """predict (with per_link): row i evaluated at the predictor's torque is J' dq' - sqrt(2 E_lim(d') / m')
+    of link i's nearest point at the state (q', dq') one explicit step ahead, rebuilt here from Pinocchio;
+    so a torque meeting the rows gives E_imp <= E_lim at every link's nearest point of q_k+1."""
+    predicted = ImpactEnergy(ImpactEnergyConfig(per_link=True, predict=True, margin=0.1), LIMITS)
+    for state, obstacle, tau_e, _, _ in _frozen_cases(robot, data, rng, 8):
+        tau_ref = rng.normal(0.0, 50.0, 6)
+        context = safety_context(state, obstacle, tau_ref=tau_ref)
+        context.tau_external = tau_e
+        rows, values = predicted.compute(context)
+        ddq = state.mass_matrix_inv @ (tau_ref + tau_e - state.gamma)
+        then = compute_state(robot, data, state.q + DT * state.dq + 0.5 * DT * DT * ddq, state.dq + DT * ddq)
+        expected = []
+        for link in range(robot.n_links):
+            s, d = closest_points(then.points, obstacle)
+            u = (obstacle - points_at(then.points, s)[link]) / d[link]
+            j = u @ point_jacobian(then.point_jacobians, link, s[link])
+            limit = np.sqrt(2.0 * 0.9 * energy_limit(d[link], LIMITS) * (j @ then.mass_matrix_inv @ j))
+            expected.append(j @ then.dq - limit)
+        assert rows.count == robot.n_links == values["impact_rows"]
+        np.testing.assert_allclose(rows.A @ tau_ref - rows.b, expected, rtol=0, atol=REBUILT_TOL)
+
+
+def test_margin_scales_the_speed_limit(robot, data, rng, safety_context):
+    """margin m: the paper's row with E_lim (1 - m), i.e. the speed bound times sqrt(1 - m)."""
+    for state, obstacle, tau_e, rows, diag in _frozen_cases(robot, data, rng, 5):
+        context = safety_context(state, obstacle)
+        context.tau_external = tau_e
+        margined, _ = ImpactEnergy(ImpactEnergyConfig(margin=0.19), LIMITS).compute(context)
+        np.testing.assert_array_equal(margined.A, rows.A)
+        np.testing.assert_allclose(rows.b - margined.b, (1.0 - np.sqrt(0.81)) * diag.speed_limit, rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_guard_bounds_the_whole_kinetic_energy_of_the_point(robot, data, rng, safety_context, solver):
+    """Below min_jacobian_norm (here every point) a row is replaced by six rows that bound the point's
+    kinetic energy 1/2 v^T Lambda v, Lambda = (J M^-1 J^T)^-1, by E_lim: so E_imp in any direction, the
+    obstacle's included, stays within E_lim, without using m_ap = 1 / (J_ap M^-1 J_ap^T)."""
+    guard = ImpactEnergy(ImpactEnergyConfig(min_jacobian_norm=1e3), LIMITS)
+    for state, obstacle, tau_e, _, diag in _frozen_cases(robot, data, rng, 8, near_bound=3.0):
+        context = safety_context(state, obstacle)
+        context.tau_external = tau_e
+        rows, values = guard.compute(context)
+        assert rows.count in (2, 4, 6) and values["impact_guarded"] == 1 and np.all(np.isfinite(rows.A))
+        tau_star = rng.normal(0.0, 300.0, 6)
+        tau, status = solve(torque_qp(tau_star, EPS, rows), SolverConfig(name=solver))
+        assert status.usable
+        dq_next = state.dq + DT * state.mass_matrix_inv @ (tau + tau_e - state.gamma)
+        link, s = int(diag.link[0]) - 1, diag.s[0]
+        jacobian = point_jacobian(state.point_jacobians, link, s)
+        v = jacobian @ dq_next
+        # The axes the guard keeps (GUARD_RANK_TOL): pinv with the same relative cut-off.
+        point_energy = 0.5 * v @ np.linalg.pinv(jacobian @ state.mass_matrix_inv @ jacobian.T, rcond=GUARD_RANK_TOL) @ v
+        assert point_energy <= diag.limit[0] * (1 + 1e-6) + 1e-9
+        j_ap = diag.row_jacobian[0]
+        assert 0.5 * (j_ap @ dq_next) ** 2 / (j_ap @ state.mass_matrix_inv @ j_ap) <= point_energy * (1 + 1e-9) + 1e-12
+
+
+def test_guard_at_a_zero_jacobian_is_finite(robot, data, safety_context):
+    """A point whose Jacobian vanishes (p2 at q = 0: on the axes of joints 1 and 2) has infinite m_ap;
+    the guard's rows stay finite and every torque meets them (the point cannot move)."""
+    state = compute_state(robot, data, np.zeros(6), np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0]))
+    point = LinkPoint(0, 1, 0.0, 0.3, np.array([0.0, -1.0, 0.0]))
+    context = safety_context(state, np.array([[0.0, -0.3, state.points[1][2]]]))
+    a, b = guard_rows(state, point, 3.0, context)
+    assert a.shape == (0, 6) and b.shape == (0,)  # no axis along which the point can move

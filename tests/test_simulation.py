@@ -12,7 +12,14 @@ import pytest
 from safeqp_cli import TRACE_FIELDS, Config, Scenario, simulate
 from safeqp_cli.simulation import simulate_many
 from safeqp_cli import load_robot
-from safeqp_cli.config import ConstraintsConfig, ContactForceConfig, RobotConfig, SimulationConfig, with_overrides
+from safeqp_cli.config import (
+    ConstraintsConfig,
+    ContactForceConfig,
+    ImpactEnergyConfig,
+    RobotConfig,
+    SimulationConfig,
+    with_overrides,
+)
 from safeqp_cli.controller import ImpedanceTask, impedance_torque
 from safeqp_cli.human import find_contacts, human_reaction
 from safeqp_cli.qp import QPStatus
@@ -233,6 +240,58 @@ def test_torque_limit_clips_the_qp_solution(obstacle):
     assert np.any(np.abs(trace.tau_qp) > limit)
     np.testing.assert_array_equal(trace.tau, np.clip(trace.tau_qp, -limit, limit))
     assert np.all(np.abs(trace.tau_des) <= limit)
+
+
+def test_qp_slack_is_what_the_clipping_undid(obstacle):
+    """torque_limit: clip (the paper): qp_slack is the largest violation of the safety rows by the applied
+    (clipped) torque, rebuilt here from the recorded state; it is > 0 at samples where the QP solution was
+    clipped against a binding row and 0 at every sample whose torque the limit left alone."""
+    limit = 100.0
+    cfg = Config(robot=RobotConfig(torque_limit=limit), simulation=SimulationConfig(duration=2.0))
+    robot = load_robot(cfg.robot)
+    trace = simulate(cfg, Scenario(Q0, GOAL, obstacle[None]), with_constraints=True, robot=robot)
+    clipped = np.any(trace.tau != trace.tau_qp, axis=1)
+    assert np.all(trace.qp_slack[~clipped] == 0) and np.any(trace.qp_slack[clipped] > 0)
+    data = robot.create_data()
+    from safeqp_cli.safety import build_constraints
+    from safeqp_cli.simulation import safety_step
+
+    for k in np.flatnonzero(trace.qp_slack > 0)[:20]:
+        state = compute_state(robot, data, trace.q[k], trace.dq[k])
+        rows = safety_step(state, obstacle[None], cfg, build_constraints(cfg)).torque_rows
+        assert trace.qp_slack[k] == pytest.approx(rows.largest_violation(trace.tau[k]), rel=1e-9)
+
+
+def test_torque_limit_inside_the_qp(obstacle):
+    """torque_limit: qp: the QP's torque is within +-tau_max, so the limit never changes it (tau = tau_qp),
+    and where the safety rows could hold with it they do (qp_slack 0); the paper's clip arm, on the same
+    scenario, has samples whose rows the clipping undid."""
+    limit = 100.0
+    base = Config(robot=RobotConfig(torque_limit=limit), simulation=SimulationConfig(duration=2.0))
+    robot = load_robot(base.robot)
+    boxed = with_overrides(base, "constraints", torque_limit="qp")
+    trace = simulate(boxed, Scenario(Q0, GOAL, obstacle[None]), with_constraints=True, robot=robot)
+    assert np.all(np.abs(trace.tau_qp) <= limit + 1e-6)
+    np.testing.assert_allclose(trace.tau, trace.tau_qp, rtol=0, atol=1e-6)
+    assert np.all(trace.qp_status == QPStatus.SOLVED)
+    clipped = simulate(base, Scenario(Q0, GOAL, obstacle[None]), with_constraints=True, robot=robot)
+    assert (clipped.qp_slack > 0).sum() > (trace.qp_slack > 0).sum()
+
+
+def test_declared_fields_are_recorded(robot_model, obstacle):
+    """A constraint's declared fields are in both arms' traces with their shapes; the arm with constraints
+    records them at every sample with an obstacle (impact_rows + force_rows = qp_rows), the other leaves
+    them at their blank value."""
+    cfg = with_overrides(Config(simulation=SimulationConfig(duration=2.2)), "constraints", safety=(
+        ImpactEnergyConfig(per_link=True), ContactForceConfig(activation_distance=0.05)))
+    on = simulate(cfg, Scenario(Q0, GOAL, obstacle[None]), with_constraints=True, robot=robot_model)
+    off = simulate(cfg, Scenario(Q0, GOAL, obstacle[None]), with_constraints=False, robot=robot_model)
+    for trace in (on, off):
+        assert {"impact_rows", "impact_guarded", "force_rows"} <= set(trace.arrays)
+        assert trace["impact_rows"].shape == (on.samples,)
+    np.testing.assert_array_equal(on["impact_rows"] + on["force_rows"], on.qp_rows)
+    assert on["force_rows"].max() >= 1 and on["impact_rows"].max() >= 2
+    assert not off["impact_rows"].any() and not off["force_rows"].any()
 
 
 def test_nan_conventions(constrained_run, unconstrained_run):

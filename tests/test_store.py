@@ -26,7 +26,8 @@ from safeqp_cli.store import (
     run_arms,
     write_scenarios,
 )
-from safeqp_cli.trace import FIELD_NAMES, FIELD_UNITS, Trace
+from safeqp_cli.store.runs import _read_trace, _write_trace
+from safeqp_cli.trace import FIELD_NAMES, FIELD_UNITS, FieldSpec, Trace
 
 N_LINKS = 6
 
@@ -42,9 +43,14 @@ def _scenario_set(rng, obstacle_counts=(1, 3, 0), searched=True) -> ScenarioSet:
                        contact_link=rng.integers(2, 7, n).astype(float), contact_s=rng.random(n))
 
 
-def _trace(rng, samples: int = 9, n_obstacles: int = 2, status: str = "completed") -> Trace:
+#: Fields a constraint may declare (safety.registry): stored and read back like the core fields.
+DECLARED = (FieldSpec("impact_rows", "1", "(S,)", "impact rows", "int16"),
+            FieldSpec("barrier_margin", "m/s", "(S, K)", "smallest margin"))
+
+
+def _trace(rng, samples: int = 9, n_obstacles: int = 2, status: str = "completed", extra=()) -> Trace:
     """A trace of the right shapes and dtypes filled with random values, NaN scattered in the floats."""
-    trace = Trace.allocate(samples, 6, n_obstacles, N_LINKS)
+    trace = Trace.allocate(samples, 6, n_obstacles, N_LINKS, extra)
     for name, values in trace.arrays.items():
         if values.dtype.kind == "f":
             values[...] = rng.normal(size=values.shape)
@@ -60,8 +66,9 @@ def _trace(rng, samples: int = 9, n_obstacles: int = 2, status: str = "completed
 
 
 def _assert_same_trace(read: Trace, written: Trace) -> None:
-    assert sorted(read.arrays) == sorted(FIELD_NAMES)
-    for name in FIELD_NAMES:
+    names = [f.name for f in written.fields]
+    assert sorted(read.arrays) == sorted(names)
+    for name in names:
         a, b = read.arrays[name], written.arrays[name]
         assert (a.dtype, a.shape) == (b.dtype, b.shape), name
         assert a.tobytes() == b.tobytes(), name
@@ -569,3 +576,18 @@ def test_atomic_writer_keeps_the_old_file_when_the_body_raises(tmp_path):
     with h5py.File(target) as f:
         np.testing.assert_array_equal(f["x"][()], np.arange(5))
     assert [p.name for p in tmp_path.iterdir()] == ["out.h5"]
+
+
+def test_declared_fields_round_trip(rng, tmp_path):
+    """Fields declared by constraints are stored with their unit, shape and description and read back
+    as they were, specs included."""
+    trace = _trace(rng, extra=DECLARED)
+    io_file = tmp_path / "t.h5"
+    with h5py.File(io_file, "w") as f:
+        _write_trace(f.create_group("trace"), trace)
+    with h5py.File(io_file, "r") as f:
+        read = _read_trace(f["trace"])
+        assert f["trace/barrier_margin"].attrs["unit"] == "m/s" and f["trace/barrier_margin"].attrs["shape"] == "(S, K)"
+    _assert_same_trace(read, trace)
+    assert {f.name: (f.unit, f.shape, f.dtype) for f in read.fields[-2:]} == {
+        "barrier_margin": ("m/s", "(S, K)", "float64"), "impact_rows": ("1", "(S,)", "int16")}

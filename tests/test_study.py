@@ -11,11 +11,13 @@ from safeqp_cli.config import load_config
 from safeqp_cli.scenarios import explicit_scenarios
 from safeqp_cli.store import RunWriter, StoreError, read_run, write_scenarios
 from safeqp_cli.study import run_arms
+from safeqp_cli.store.runs import TIMING_ATTRS
 from safeqp_cli.trace import FIELD_NAMES
 
 ARMS = ("without", "with")
 #: Provenance attributes, which differ between two writes of the same run.
-PROVENANCE = {"created", "git_commit", "git_dirty"}
+#: Attributes that differ between two runs of the same inputs: when and from which tree, and wall times.
+PROVENANCE = {"created", "git_commit", "git_dirty", *TIMING_ATTRS}
 
 
 class Interrupt(Exception):

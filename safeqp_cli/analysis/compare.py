@@ -87,10 +87,8 @@ def goal_time(trace: Trace, tolerance: float, velocity: float) -> float | None:
     return float(a["t"][np.argmax(holds)]) if holds.any() else None
 
 
-def slack_samples(traces: Sequence[Trace]) -> int | None:
-    """Simulated samples with ``qp_slack`` > 0 (a softened safety row used its slack); None without the field."""
-    if not traces or any("qp_slack" not in t.arrays for t in traces):
-        return None
+def slack_samples(traces: Sequence[Trace]) -> int:
+    """Simulated samples with ``qp_slack`` > 0: a safety row did not hold (softened, or undone by the clipping)."""
     return int(sum(np.sum((t.arrays["qp_slack"] > 0) & recorded(t)) for t in traces))
 
 

@@ -7,6 +7,7 @@ only the QP builder maps them to its decision variable and stacks them.
 
 from .barrier import SpeedBarrier
 from .contact import ContactDiagnostics, ContactForce, contact_force_rows, measure_contacts
+from .measure import measure_step
 from .context import PredictedPose, SafetyContext, predict_pose
 from .impact import ImpactDiagnostics, ImpactEnergy, energy_limit, impact_energy_rows, measure_approach
 from .registry import CONSTRAINT_TYPES, SafetyConstraint, build_constraints, constraint_fields
@@ -30,5 +31,6 @@ __all__ = [
     "impact_energy_rows",
     "measure_approach",
     "measure_contacts",
+    "measure_step",
     "predict_pose",
 ]

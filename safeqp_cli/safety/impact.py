@@ -174,6 +174,10 @@ def point_terms(state: RobotState, point: LinkPoint, limits: LimitsConfig, margi
     return j, inv_mass, float(energy_limit(point.distance, limits)) * (1.0 - margin)
 
 
+#: Relative eigenvalue of J M^-1 J^T below which the guard leaves an axis out [-].
+GUARD_RANK_TOL = 1e-8
+
+
 def guard_rows(state: RobotState, point: LinkPoint, energy: float, context: SafetyContext) -> tuple[np.ndarray, np.ndarray]:
     """Rows bounding the point's whole kinetic energy 1/2 v^T Lambda v <= ``energy`` [J] at step k+1.
 
@@ -181,12 +185,16 @@ def guard_rows(state: RobotState, point: LinkPoint, energy: float, context: Safe
     ``state``; E_imp in any direction u is at most 1/2 v^T Lambda v (Rayleigh quotient), so the bound
     protects whatever the direction, without the effective mass along u that is singular at small
     |J_ap|. The ellipsoid is replaced by its inscribed box in Lambda's principal axes (w_i, lambda_i
-    the eigenpairs of J M^-1 J^T): |w_i^T J dq_k+1| <= sqrt(2 energy lambda_i / 3), six rows.
+    the eigenpairs of J M^-1 J^T): |w_i^T J dq_k+1| <= sqrt(2 energy lambda_i / 3), two rows per axis.
+    Axes with lambda_i below GUARD_RANK_TOL lambda_max are left out: the point cannot move along them
+    (a rank-deficient J near a joint axis), and a slab of zero width would leave the QP no interior.
     """
     jacobian = point_jacobian(state.point_jacobians, point.link, point.s)
     eigenvalues, axes = np.linalg.eigh(jacobian @ state.mass_matrix_inv @ jacobian.T)
     rows_a, rows_b = [], []
     for lam, w in zip(eigenvalues, axes.T):
+        if not lam > GUARD_RANK_TOL * eigenvalues[-1]:
+            continue
         bound = math.sqrt(2.0 * energy * max(float(lam), 0.0) / 3.0)
         j = w @ jacobian
         minv_jt = context.state.mass_matrix_inv @ j
@@ -194,7 +202,8 @@ def guard_rows(state: RobotState, point: LinkPoint, energy: float, context: Safe
             a, b = speed_row(sign * minv_jt, sign * j, bound, context)
             rows_a.append(a)
             rows_b.append(b)
-    return np.array(rows_a), np.array(rows_b)
+    nv = len(state.dq)
+    return np.array(rows_a).reshape(-1, nv), np.array(rows_b)
 
 
 class ImpactEnergy:

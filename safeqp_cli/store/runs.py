@@ -21,6 +21,9 @@ from .scenario_files import _scenarios_from_group, _write_scenarios_group
 #: The study's arms: without and with the safety constraints.
 ARMS = ("without", "with")
 
+#: Attributes of a scenario's trace that time the machine, not the result: they differ from run to run.
+TIMING_ATTRS = ("step_seconds",)
+
 
 def _write_trace(g: h5py.Group, trace: Trace) -> None:
     for spec in trace.fields:
@@ -30,6 +33,9 @@ def _write_trace(g: h5py.Group, trace: Trace) -> None:
         ds = g.create_dataset(spec.name, data=values, chunks=chunks, **opts)
         ds.attrs.update(unit=spec.unit, shape=spec.shape, description=spec.description)
     g.attrs.update(goal_reached=bool(trace.goal_reached), status=trace.status, message=trace.message)
+    for key in TIMING_ATTRS:  # wall time, not part of the result: an attribute, never a dataset
+        if key in trace.extra:
+            g.attrs[key] = float(trace.extra[key])
 
 
 def encode_trace(trace: Trace) -> bytes:
@@ -57,7 +63,8 @@ def _read_trace(g: h5py.Group) -> Trace:
     fields = TRACE_FIELDS + tuple(declared)
     return Trace({spec.name: g[spec.name][()] for spec in fields}, status=str(g.attrs.get("status", "unknown")),
                  message=str(g.attrs.get("message", "")), goal_reached=bool(g.attrs.get("goal_reached", False)),
-                 fields=fields)
+                 fields=fields,
+                 extra={key: float(g.attrs[key]) for key in TIMING_ATTRS if key in g.attrs})
 
 
 def scenario_name(index: int) -> str:
