@@ -438,11 +438,15 @@ def compare_cmd(
     = "with",
     seed: Annotated[int, typer.Option(min=0, help="seed of the bootstrap over scenarios")] = 0,
     resamples: Annotated[int, typer.Option(min=1, help="bootstrap resamples")] = 1000,
+    label: Annotated[
+        Optional[list[str]],
+        typer.Option("--label", help="name of a row, once per row in order [default: the config keys that differ]"),
+    ] = None,
     overwrite: OverwriteOpt = False,
 ) -> None:
     """Compare runs of the same scenarios: one row per (run file, arm), with 95 % bootstrap intervals.
 
-    Each row is labelled by the config keys whose values differ between the rows. Columns: shares of samples
+    Each row is labelled by the config keys whose values differ between the rows, or by --label. Columns: shares of samples
     over the energy and force limits, worst and mean excesses, contact, goals reached and time to the goal,
     QP fallbacks, slack use and step cost (docs/api.md, "Comparing runs"). Writes compare.md, compare.json
     and compare.png to the output folder and prints the table.
@@ -468,6 +472,10 @@ def compare_cmd(
         if any(len(r[2]) > len(common) for r in rows):
             console.print(f"[yellow]note:[/] comparing the {len(common)} scenarios finished in every run", soft_wrap=True)
         labels, differing = row_labels([r[3] for r in rows], [r[1] for r in rows], [r[0] for r in rows])
+        if label:
+            if len(label) != len(rows):
+                raise UsageError(f"--label given {len(label)} times for {len(rows)} rows (one per run file and arm)")
+            labels = list(label)
         inputs = [(label, [r[2][i] for i in common], r[3]) for label, r in zip(labels, rows)]
         comparison = build_comparison(inputs, seed=seed, resamples=resamples, scenario_ids=common)
         for row, r in zip(comparison["rows"], rows):

@@ -180,11 +180,12 @@ class WireNearest(NamedTuple):
     candidates: list[list[tuple[int, float, float, tuple[float, float, float]]]]
 
 
-def wire_nearest(points: np.ndarray, velocities: np.ndarray, obstacles: np.ndarray) -> WireNearest:
+def wire_nearest(points: np.ndarray, velocities: np.ndarray, obstacles: np.ndarray, approach: bool = True) -> WireNearest:
     """Nearest points of every link to each obstacle (K, 3) [m] and its approaching point.
 
     Contacts and the approaching point need the same per-link nearest points; this
-    computes them once for both.
+    computes them once for both. ``approach=False`` leaves the approaching points out
+    (None, no candidates): ``velocities`` is then not read.
     """
     pts, vels = points.tolist(), velocities.tolist()
     edges = _edges(pts)
@@ -194,7 +195,7 @@ def wire_nearest(points: np.ndarray, velocities: np.ndarray, obstacles: np.ndarr
         whole = _nearest_on_links(edges, offsets)
         links.append(whole)
         candidates.append([])
-        approaches.append(_approach(edges, offsets, vels, whole, candidates[-1]))
+        approaches.append(_approach(edges, offsets, vels, whole, candidates[-1]) if approach else None)
     return WireNearest(links, approaches, candidates)
 
 

@@ -572,6 +572,13 @@ def test_compare_arm_both_gives_a_row_per_arm(tmp_path, study):
     assert result.exit_code == 0, result.text
     rows = json.loads((tmp_path / "cmp" / "compare.json").read_text())["rows"]
     assert [(r["label"], r["arm"]) for r in rows] == [("arm=without", "without"), ("arm=with", "with")]
+    result = invoke("compare", study["run"], "--arm", "both", "-o", tmp_path / "named", "--resamples", "50",
+                    "--label", "free", "--label", "paper")
+    assert result.exit_code == 0, result.text
+    rows = json.loads((tmp_path / "named" / "compare.json").read_text())["rows"]
+    assert [r["label"] for r in rows] == ["free", "paper"]
+    result = invoke("compare", study["run"], "--arm", "both", "-o", tmp_path / "bad", "--label", "one")
+    assert_usage_error(result, "--label given 1 times for 2 rows")
 
 
 def test_compare_of_an_interrupted_run_uses_the_scenarios_finished_in_every_run(tmp_path, study):

@@ -10,7 +10,7 @@ from safeqp_cli.geometry import approach_candidates, approaching_point, closest_
 from safeqp_cli.qp import QPStatus, acceleration_qp, solve, torque_qp
 from safeqp_cli.robot import compute_state
 from safeqp_cli.safety import energy_limit, impact_energy_rows
-from safeqp_cli.safety.impact import GUARD_RANK_TOL, ImpactEnergy, LinkPoint, guard_rows, impact_rows_at, measure_approach
+from safeqp_cli.safety.impact import GUARD_RANK_TOL, ImpactEnergy, guard_rows, impact_rows_at, measure_approach
 
 DT = 0.002  # the paper's time step [s]
 EPS = 0.01  # the paper's QP regularization
@@ -354,7 +354,8 @@ def test_guard_at_a_zero_jacobian_is_finite(robot, data, safety_context):
     """A point whose Jacobian vanishes (p2 at q = 0: on the axes of joints 1 and 2) has infinite m_ap;
     the guard's rows stay finite and every torque meets them (the point cannot move)."""
     state = compute_state(robot, data, np.zeros(6), np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0]))
-    point = LinkPoint(0, 1, 0.0, 0.3, np.array([0.0, -1.0, 0.0]))
+    jacobian = point_jacobian(state.point_jacobians, 1, 0.0)
+    assert np.all(jacobian == 0)
     context = safety_context(state, np.array([[0.0, -0.3, state.points[1][2]]]))
-    a, b = guard_rows(state, point, 3.0, context)
+    a, b = guard_rows(state, jacobian, 3.0, context)
     assert a.shape == (0, 6) and b.shape == (0,)  # no axis along which the point can move

@@ -26,16 +26,12 @@ limit by the time it reaches d_safe.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from ..config import LimitsConfig, SpeedBarrierConfig
-from ..geometry import ZERO_DISTANCE, point_jacobian
-from ..robot import RobotState
 from ..trace import FieldSpec
 from .context import SafetyContext
-from .impact import energy_limit, speed_row
+from .impact import LinkPoints, energy_limit, nearest_points, speed_rows
 from .rows import ConstraintRows
 
 
@@ -50,37 +46,37 @@ class SpeedBarrier:
     def __init__(self, options: SpeedBarrierConfig, limits: LimitsConfig):
         self.options, self.limits = options, limits
 
-    def speed_limit(self, distance: float, inv_mass: float) -> float:
-        """v_lim(d) [m/s] for a point with inverse effective mass ``inv_mass`` [1/kg]."""
-        opt, scale = self.options, 2.0 * (1.0 - self.options.margin) * max(inv_mass, 0.0)
-        limit = math.sqrt(scale * float(energy_limit(distance, self.limits)))
+    def speed_limit(self, distance, inv_mass):
+        """v_lim(d) [m/s] for points with inverse effective mass ``inv_mass`` [1/kg] (floats or arrays)."""
+        opt, scale = self.options, 2.0 * (1.0 - self.options.margin) * np.maximum(inv_mass, 0.0)
+        limit = np.sqrt(scale * energy_limit(distance, self.limits))
         if opt.braking_deceleration > 0:
             floor = self.limits.distance_safe
-            reserve = scale * self.limits.energy_safe + 2.0 * opt.braking_deceleration * max(distance - floor, 0.0)
-            limit = min(limit, math.sqrt(reserve))
+            reserve = scale * self.limits.energy_safe + 2.0 * opt.braking_deceleration * np.maximum(distance - floor, 0.0)
+            limit = np.minimum(limit, np.sqrt(reserve))
         return limit
-
-    def _terms(self, state: RobotState, link: int, s: float, distance: float, offset) -> tuple[np.ndarray, float]:
-        j = (np.array(offset) / distance) @ point_jacobian(state.point_jacobians, link, s)
-        return j, self.speed_limit(distance, float(j @ state.mass_matrix_inv @ j))
 
     def compute(self, context: SafetyContext) -> tuple[ConstraintRows, dict[str, object]]:
         """Rows A tau <= b on the torque, and the smallest margin per obstacle."""
         state, keep = context.state, 1.0 - self.options.decay
         predicted = context.predicted()
-        rows_a, rows_b = [], []
+        now, then = nearest_points(context.nearest.links), nearest_points(predicted.nearest.links)
+        # The rows pair each link's nearest point now with its nearest point at the end of the step.
+        pairs = sorted(set(zip(now.obstacle.tolist(), now.link.tolist())) & set(zip(then.obstacle.tolist(),
+                                                                                   then.link.tolist())))
         margins = np.full(len(context.obstacles), np.nan)
-        for k, (now, then) in enumerate(zip(context.nearest.links, predicted.nearest.links)):
-            for link, ((s, d, offset), (s1, d1, offset1)) in enumerate(zip(now, then)):
-                if d <= ZERO_DISTANCE or d1 <= ZERO_DISTANCE:
-                    continue
-                j, limit = self._terms(state, link, s, d, offset)
-                margin = limit - max(float(j @ state.dq), 0.0)
-                margins[k] = margin if np.isnan(margins[k]) else min(margins[k], margin)
-                j1, limit1 = self._terms(predicted.state, link, s1, d1, offset1)
-                a, b = speed_row(state.mass_matrix_inv @ j1, j1, limit1, context, keep * max(margin, 0.0))
-                rows_a.append(a)
-                rows_b.append(b)
-        rows = ConstraintRows(np.array(rows_a), np.array(rows_b), "torque") if rows_a else \
-            ConstraintRows.empty(len(state.dq), "torque")
-        return rows, {"barrier_margin": margins, "barrier_rows": rows.count}
+        if not pairs:
+            return ConstraintRows.empty(len(state.dq), "torque"), {"barrier_margin": margins, "barrier_rows": 0}
+        now, then = (p.take(np.array([index[pair] for pair in pairs]))
+                     for p, index in ((now, _index(now)), (then, _index(then))))
+        j, inv_mass = now.speed_terms(state)
+        margin = self.speed_limit(now.distance, inv_mass) - np.maximum(j @ state.dq, 0.0)
+        np.fmin.at(margins, now.obstacle, margin)
+        j1, inv_mass1 = then.speed_terms(predicted.state)
+        a, b = speed_rows(j1 @ state.mass_matrix_inv, j1, self.speed_limit(then.distance, inv_mass1), context,
+                          keep * np.maximum(margin, 0.0))
+        return ConstraintRows(a, b, "torque"), {"barrier_margin": margins, "barrier_rows": len(b)}
+
+
+def _index(points: LinkPoints) -> dict[tuple[int, int], int]:
+    return {(k, link): i for i, (k, link) in enumerate(zip(points.obstacle.tolist(), points.link.tolist()))}

@@ -26,7 +26,8 @@ if TYPE_CHECKING:
 
 @dataclass(frozen=True)
 class PredictedPose:
-    """The state predicted for the end of the step and its nearest points to the obstacles."""
+    """The state predicted for the end of the step and its nearest points to the obstacles
+    (``nearest.links``; no approaching points)."""
 
     state: RobotState
     nearest: WireNearest
@@ -93,4 +94,6 @@ def predict_pose(robot: RobotModel, data, context: SafetyContext, tau: np.ndarra
     ddq = state.mass_matrix_inv @ tau + context.free_acceleration
     q_next = state.q + dt * state.dq + (0.5 * dt * dt) * ddq
     predicted = compute_state(robot, data, q_next, state.dq + dt * ddq)
-    return PredictedPose(predicted, wire_nearest(predicted.points, predicted.point_velocities, context.obstacles))
+    # The rows at that pose need its nearest points only: which parts approach depends on the torque.
+    return PredictedPose(predicted, wire_nearest(predicted.points, predicted.point_velocities, context.obstacles,
+                                                 approach=False))

@@ -114,12 +114,13 @@ def measure_approach(state: RobotState, approaches: list[Approach | None], limit
                              speed_limit=np.array([v[8] for v in values], dtype=float))
 
 
-def speed_row(minv_jacobian: np.ndarray, row_jacobian: np.ndarray, speed_limit: float, context: SafetyContext,
-              offset: float = 0.0) -> tuple[np.ndarray, float]:
-    """Torque row of J dq_k+1 <= speed_limit - offset, dq_k+1 = dq + dt M^-1 (tau + tau_e - gamma).
+def speed_rows(minv_jacobian: np.ndarray, row_jacobian: np.ndarray, speed_limit, context: SafetyContext,
+               offset=0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Torque rows of J dq_k+1 <= speed_limit - offset, dq_k+1 = dq + dt M^-1 (tau + tau_e - gamma).
 
-    ``minv_jacobian`` is M_k^-1 J^T (M of this step, which moves the state); ``row_jacobian`` J
-    may belong to another pose (the predicted one). M^-1 is symmetric: J M^-1 = (M^-1 J^T)^T.
+    One row (J (nv,), scalars) or several (J (n, nv), (n,) or scalars). ``minv_jacobian`` is
+    M_k^-1 J^T (M of this step, which moves the state); ``row_jacobian`` J may belong to another
+    pose (the predicted one). M^-1 is symmetric: J M^-1 = (M^-1 J^T)^T.
     """
     dt, state = context.dt, context.state
     return dt * minv_jacobian, speed_limit - offset - row_jacobian @ (state.dq + dt * context.free_acceleration)
@@ -130,25 +131,59 @@ def _paper_rows(context: SafetyContext, margin: float) -> tuple[list, list]:
     rows_a, rows_b = [], []
     for k in np.flatnonzero(~np.isnan(diag.energy)):
         limit = diag.speed_limit[k] if margin == 0.0 else diag.speed_limit[k] * math.sqrt(1.0 - margin)
-        a, b = speed_row(diag.minv_jacobian[k], diag.row_jacobian[k], limit, context)
+        a, b = speed_rows(diag.minv_jacobian[k], diag.row_jacobian[k], limit, context)
         rows_a.append(a)
         rows_b.append(b)
     return rows_a, rows_b
 
 
 @dataclass(frozen=True)
-class LinkPoint:
-    """A point on a link where a row is built: ``link`` (0-based), ``s``, ``distance`` [m] to the
-    obstacle, unit ``direction`` toward it (world), at the pose of ``state``."""
+class LinkPoints:
+    """Points on links where rows are built, one entry each: the ``obstacle`` index, ``link``
+    (0-based), ``s``, ``distance`` [m] to the obstacle and unit ``direction`` toward it (world, (n, 3))."""
 
-    obstacle: int
-    link: int
-    s: float
-    distance: float
+    obstacle: np.ndarray
+    link: np.ndarray
+    s: np.ndarray
+    distance: np.ndarray
     direction: np.ndarray
 
+    @staticmethod
+    def of(found: list) -> LinkPoints:
+        """From (obstacle, link, s, distance, o - p) tuples, distances > 0."""
+        if not found:
+            return LinkPoints(*(np.zeros(0, dtype=int),) * 2, *(np.zeros(0),) * 2, np.zeros((0, 3)))
+        k, link, s, d, offset = zip(*found)
+        d = np.array(d)
+        return LinkPoints(np.array(k), np.array(link), np.array(s), d, np.array(offset) / d[:, None])
 
-def link_points(context: SafetyContext, predict: bool) -> tuple[RobotState, list[LinkPoint]]:
+    @property
+    def count(self) -> int:
+        return len(self.link)
+
+    def take(self, index) -> LinkPoints:
+        """The points at ``index`` (an index array or a mask)."""
+        return LinkPoints(self.obstacle[index], self.link[index], self.s[index], self.distance[index],
+                          self.direction[index])
+
+    def jacobians(self, state: RobotState) -> np.ndarray:
+        """Point Jacobians J_i + s (J_i+1 - J_i) at ``state``, (n, 3, nv) [m/rad]."""
+        jac = state.point_jacobians
+        return jac[self.link] + self.s[:, None, None] * (jac[self.link + 1] - jac[self.link])
+
+    def speed_terms(self, state: RobotState) -> tuple[np.ndarray, np.ndarray]:
+        """(J_p = u^T J (n, nv) [m/rad], J_p M^-1 J_p^T (n,) [1/kg]) at ``state``."""
+        j = np.einsum("ni,nij->nj", self.direction, self.jacobians(state))
+        return j, np.einsum("ni,ni->n", j @ state.mass_matrix_inv, j)
+
+
+def nearest_points(nearest_links: list) -> LinkPoints:
+    """Every link's nearest point to each obstacle (``geometry.WireNearest.links``), distance > 0."""
+    return LinkPoints.of([(k, link, s, d, offset) for k, row in enumerate(nearest_links)
+                          for link, (s, d, offset) in enumerate(row) if d > ZERO_DISTANCE])
+
+
+def link_points(context: SafetyContext, predict: bool) -> tuple[RobotState, LinkPoints]:
     """The points of the per-link rows and the state they are taken at.
 
     At the current pose: each link's approaching point (the nearest point of its approaching part,
@@ -158,52 +193,33 @@ def link_points(context: SafetyContext, predict: bool) -> tuple[RobotState, list
     cut of its approaching part, where E_imp = 0), so the nearest points cover every E_imp at k+1.
     """
     if not predict:
-        found = [(k, *c) for k, cands in enumerate(context.nearest.candidates) for c in cands]
-        state = context.state
-    else:
-        state = context.predicted().state
-        found = [(k, link, s, d, offset) for k, row in enumerate(context.predicted().nearest.links)
-                 for link, (s, d, offset) in enumerate(row) if d > ZERO_DISTANCE]
-    return state, [LinkPoint(k, link, s, d, np.array(offset) / d) for k, link, s, d, offset in found]
-
-
-def point_terms(state: RobotState, point: LinkPoint, limits: LimitsConfig, margin: float) -> tuple[np.ndarray, float, float]:
-    """(J_ap (nv,), J_ap M^-1 J_ap^T, E_lim (1 - margin)) of ``point`` at ``state``'s pose."""
-    j = point.direction @ point_jacobian(state.point_jacobians, point.link, point.s)
-    inv_mass = float(j @ state.mass_matrix_inv @ j)
-    return j, inv_mass, float(energy_limit(point.distance, limits)) * (1.0 - margin)
+        return context.state, LinkPoints.of([(k, *c) for k, cands in enumerate(context.nearest.candidates) for c in cands])
+    predicted = context.predicted()
+    return predicted.state, nearest_points(predicted.nearest.links)
 
 
 #: Relative eigenvalue of J M^-1 J^T below which the guard leaves an axis out [-].
 GUARD_RANK_TOL = 1e-8
 
 
-def guard_rows(state: RobotState, point: LinkPoint, energy: float, context: SafetyContext) -> tuple[np.ndarray, np.ndarray]:
-    """Rows bounding the point's whole kinetic energy 1/2 v^T Lambda v <= ``energy`` [J] at step k+1.
+def guard_rows(state: RobotState, jacobian: np.ndarray, energy: float, context: SafetyContext) -> tuple[np.ndarray, np.ndarray]:
+    """Rows bounding a point's whole kinetic energy 1/2 v^T Lambda v <= ``energy`` [J] at step k+1.
 
-    Lambda = (J M^-1 J^T)^-1 is the point's operational-space inertia, J its (3, nv) Jacobian at
-    ``state``; E_imp in any direction u is at most 1/2 v^T Lambda v (Rayleigh quotient), so the bound
-    protects whatever the direction, without the effective mass along u that is singular at small
-    |J_ap|. The ellipsoid is replaced by its inscribed box in Lambda's principal axes (w_i, lambda_i
-    the eigenpairs of J M^-1 J^T): |w_i^T J dq_k+1| <= sqrt(2 energy lambda_i / 3), two rows per axis.
-    Axes with lambda_i below GUARD_RANK_TOL lambda_max are left out: the point cannot move along them
-    (a rank-deficient J near a joint axis), and a slab of zero width would leave the QP no interior.
+    Lambda = (J M^-1 J^T)^-1 is the point's operational-space inertia, ``jacobian`` J its (3, nv)
+    point Jacobian at ``state``; E_imp in any direction u is at most 1/2 v^T Lambda v (Rayleigh
+    quotient), so the bound protects whatever the direction, without the effective mass along u that
+    is singular at small |J_ap|. The ellipsoid is replaced by its inscribed box in Lambda's principal
+    axes (w_i, lambda_i the eigenpairs of J M^-1 J^T): |w_i^T J dq_k+1| <= sqrt(2 energy lambda_i / 3),
+    two rows per axis. Axes with lambda_i below GUARD_RANK_TOL lambda_max are left out: the point cannot
+    move along them (a rank-deficient J near a joint axis), and a slab of zero width would leave the QP
+    no interior.
     """
-    jacobian = point_jacobian(state.point_jacobians, point.link, point.s)
     eigenvalues, axes = np.linalg.eigh(jacobian @ state.mass_matrix_inv @ jacobian.T)
-    rows_a, rows_b = [], []
-    for lam, w in zip(eigenvalues, axes.T):
-        if not lam > GUARD_RANK_TOL * eigenvalues[-1]:
-            continue
-        bound = math.sqrt(2.0 * energy * max(float(lam), 0.0) / 3.0)
-        j = w @ jacobian
-        minv_jt = context.state.mass_matrix_inv @ j
-        for sign in (1.0, -1.0):
-            a, b = speed_row(sign * minv_jt, sign * j, bound, context)
-            rows_a.append(a)
-            rows_b.append(b)
-    nv = len(state.dq)
-    return np.array(rows_a).reshape(-1, nv), np.array(rows_b)
+    keep = eigenvalues > GUARD_RANK_TOL * eigenvalues[-1]
+    j = axes.T[keep] @ jacobian
+    j = np.concatenate([j, -j])
+    bound = np.tile(np.sqrt(2.0 * energy * eigenvalues[keep] / 3.0), 2)
+    return speed_rows(j @ context.state.mass_matrix_inv, j, bound, context)
 
 
 class ImpactEnergy:
@@ -226,6 +242,19 @@ class ImpactEnergy:
                           "(kinetic-energy guard rows instead)", "int16"),
             )
 
+    def points(self, context: SafetyContext) -> tuple[RobotState, LinkPoints]:
+        """Where the rows are built, and the state of that pose."""
+        opt = self.options
+        if not (opt.per_link or opt.predict):
+            return context.state, LinkPoints.of([(k, a.link, a.s, a.distance, a.direction * a.distance)
+                                                 for k, a in enumerate(context.nearest.approaches) if a is not None])
+        state, points = link_points(context, opt.predict)
+        if not opt.per_link and points.count:  # predicted, one row per obstacle: its nearest predicted point
+            order = np.lexsort((points.distance, points.obstacle))
+            first = np.concatenate([[True], np.diff(points.obstacle[order]) != 0])
+            points = points.take(order[first])
+        return state, points
+
     def compute(self, context: SafetyContext) -> tuple[ConstraintRows, dict[str, object]]:
         """Rows A tau <= b on the torque, and the declared diagnostics."""
         nv = len(context.state.dq)
@@ -234,31 +263,21 @@ class ImpactEnergy:
             rows_a, rows_b = _paper_rows(context, opt.margin)
             rows = ConstraintRows(np.array(rows_a), np.array(rows_b), "torque") if rows_a else ConstraintRows.empty(nv, "torque")
             return rows, {}
-        if not (opt.per_link or opt.predict):
-            points = [LinkPoint(k, *found) for k, found in enumerate(context.nearest.approaches) if found is not None]
-            state = context.state
-        else:
-            state, points = link_points(context, opt.predict)
-            if not opt.per_link:  # predicted, one row per obstacle: the nearest predicted point
-                nearest: dict[int, LinkPoint] = {}
-                for p in points:
-                    if p.obstacle not in nearest or p.distance < nearest[p.obstacle].distance:
-                        nearest[p.obstacle] = p
-                points = list(nearest.values())
-        blocks_a, blocks_b, guarded = [], [], 0
-        for point in points:
-            j, inv_mass, e_lim = point_terms(state, point, self.limits, opt.margin)
-            if math.sqrt(j @ j) < opt.min_jacobian_norm:
-                a, b = guard_rows(state, point, e_lim, context)
-                guarded += 1
-            else:
-                a, b = speed_row(context.state.mass_matrix_inv @ j, j, math.sqrt(2.0 * e_lim * max(inv_mass, 0.0)), context)
-                a, b = a[None], np.array([b])
-            blocks_a.append(a)
-            blocks_b.append(b)
-        rows = ConstraintRows(np.vstack(blocks_a), np.concatenate(blocks_b), "torque") if blocks_a else \
-            ConstraintRows.empty(nv, "torque")
-        return rows, {"impact_rows": rows.count, "impact_guarded": guarded}
+        state, points = self.points(context)
+        if not points.count:
+            return ConstraintRows.empty(nv, "torque"), {"impact_rows": 0, "impact_guarded": 0}
+        j, inv_mass = points.speed_terms(state)
+        energy = energy_limit(points.distance, self.limits) * (1.0 - opt.margin)
+        guarded = np.sqrt(np.einsum("ni,ni->n", j, j)) < opt.min_jacobian_norm
+        plain = ~guarded
+        a, b = speed_rows(j[plain] @ context.state.mass_matrix_inv, j[plain],
+                          np.sqrt(2.0 * energy[plain] * np.maximum(inv_mass[plain], 0.0)), context)
+        blocks = [(a, b)]
+        if guarded.any():
+            jacobians = points.take(guarded).jacobians(state)
+            blocks += [guard_rows(state, jac, e, context) for jac, e in zip(jacobians, energy[guarded])]
+        rows = ConstraintRows(np.vstack([a for a, _ in blocks]), np.concatenate([b for _, b in blocks]), "torque")
+        return rows, {"impact_rows": rows.count, "impact_guarded": int(guarded.sum())}
 
 
 def impact_energy_rows(
