@@ -71,3 +71,4 @@ scenarios:
   success_velocity: 0.01            # final velocity toward the goal at most [m/s]
   success_samples: 10               # the success test holds at the last 10 samples
   obstacle_links: [2, 6]            # obstacle on a link drawn from 2..6 (link 1 only spins)
+  obstacles: 1                      # obstacles per scenario [-]: each at a sample of its own, on a link not yet used while any is left

@@ -182,12 +182,13 @@ def find_scenarios_cmd(
     resume: Annotated[bool, typer.Option("--resume", help="continue an interrupted search in --out")] = False,
     overwrite: OverwriteOpt = False,
 ) -> None:
-    """Find randomized scenarios whose free motion reaches its goal, and place an obstacle on each path.
+    """Find randomized scenarios whose free motion reaches its goal, and place obstacles on each path.
 
     Goals and starts are drawn at random; each try is simulated for the configured duration without
-    obstacles and kept if the end-effector settles on the goal (SPEC section 7). The obstacle is then put on
-    the robot's wire at a random sample, link and position. Scenarios listed under scenarios.explicit are
-    stored as given instead. The same seed and config give the same scenarios, with any --workers.
+    obstacles and kept if the end-effector settles on the goal (SPEC section 7). Its scenarios.obstacles
+    obstacles (default 1) are then put on the robot's wire at random samples, links and positions, each
+    at a sample of its own and on a link of its own while obstacle_links has one left. Scenarios listed
+    under scenarios.explicit are stored as given instead. The same seed and config give the same scenarios, with any --workers.
     """
     from .scenarios import check_scenarios, explicit_scenarios, search_scenarios
     from .store import read_scenarios, write_scenarios

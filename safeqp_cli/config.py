@@ -257,6 +257,15 @@ class ScenariosConfig(_Section):
     success_velocity: float = Field(0.01, description="final velocity toward goal at most [m/s]")
     success_samples: int = Field(10, ge=1, description="the success test holds at this many last samples")
     obstacle_links: tuple[int, int] = Field((2, 6), description="obstacle link drawn uniformly in [lo, hi] (1-based)")
+    obstacles: int = Field(
+        1,
+        ge=1,
+        description="obstacles K per generated scenario, each a point of the free motion's wire, drawn in turn from "
+        "the try's stream: the first at a sample uniform among the simulated ones, a link uniform in obstacle_links "
+        "and s uniform in [0, 1); each further one at a sample uniform among those not used by the earlier ones, a "
+        "link uniform among the links of obstacle_links not used by them (any of the range once all are used) and s "
+        "uniform in [0, 1); at most the samples of a try, simulation.duration / dt + 1",
+    )
     explicit: tuple[ExplicitScenario, ...] = Field((), description="scenarios given by hand; replaces the search")
 
     @field_validator("goal_radius")
@@ -286,9 +295,36 @@ class Config(_Section):
     solver: SolverConfig = SolverConfig()
     scenarios: ScenariosConfig = ScenariosConfig()
 
+    @field_validator("scenarios")
+    @classmethod
+    def _an_obstacle_per_sample(cls, scenarios: ScenariosConfig, info: ValidationInfo) -> ScenariosConfig:
+        # Here, not in ScenariosConfig, which cannot see the simulation section (declared before this
+        # one, so in info.data when valid); the message names the key.
+        simulation = info.data.get("simulation")
+        if simulation is not None and scenarios.obstacles > simulation.samples:
+            raise ValueError(
+                f"scenarios.obstacles = {scenarios.obstacles} exceeds the {simulation.samples} samples of a try "
+                "(simulation.duration / dt + 1): each obstacle of a scenario is placed at a sample of its own"
+            )
+        return scenarios
+
     def to_yaml(self) -> str:
-        """The resolved configuration as YAML text (stored in every result file)."""
-        return yaml.safe_dump(self.model_dump(mode="json"), sort_keys=False)
+        """The resolved configuration as YAML text (stored in every result file).
+
+        Every key, but those of ``OMITTED_AT_DEFAULT`` while they hold their default.
+        """
+        raw = self.model_dump(mode="json")
+        for section, key in OMITTED_AT_DEFAULT:
+            part = getattr(self, section)
+            if getattr(part, key) == type(part).model_fields[key].default:
+                del raw[section][key]
+        return yaml.safe_dump(raw, sort_keys=False)
+
+
+#: (section, key) of the keys added after result files were first written whose default does what
+#: the files made before them did: left out of ``Config.to_yaml`` while at that default, so that a study
+#: that does not use the key writes the same config text, and so the same content hashes, as before it.
+OMITTED_AT_DEFAULT = (("scenarios", "obstacles"),)
 
 
 class ConfigError(ValueError):

@@ -17,7 +17,9 @@ class ScenarioSet:
     """Scenarios and how they were found.
 
     ``contact_time`` [s], ``contact_link`` (1-based) and ``contact_s`` describe where the
-    obstacle was placed on the free-motion trajectory (empty for explicit scenarios).
+    obstacles were placed on the free-motion trajectory: (N,) when the search places one
+    obstacle per scenario (``scenarios.obstacles`` = 1, the layout of the files made before
+    it could be more), (N, K) for K > 1, column j for obstacle j; empty for explicit scenarios.
     ``tries`` counts the tries evaluated, all of 0 .. tries-1; ``complete`` is False
     for the checkpoint of a search still under way or interrupted.
     """
@@ -63,17 +65,21 @@ class ScenarioSet:
 
 @dataclass(frozen=True)
 class TryResult:
-    """Outcome of one try of the scenario search."""
+    """Outcome of one try of the scenario search.
+
+    ``contact_time`` [s], ``contact_link`` (1-based) and ``contact_s`` hold one entry per
+    obstacle of the scenario, in the order drawn (``draw_placements``); empty when rejected.
+    """
 
     index: int
     scenario: Scenario | None
-    contact_time: float = float("nan")
-    contact_link: int = 0
-    contact_s: float = float("nan")
+    contact_time: tuple[float, ...] = ()
+    contact_link: tuple[int, ...] = ()
+    contact_s: tuple[float, ...] = ()
 
     @property
     def accepted(self) -> bool:
-        """Whether the free motion reached its goal and an obstacle was placed."""
+        """Whether the free motion reached its goal and its obstacles were placed."""
         return self.scenario is not None
 
 
@@ -132,8 +138,31 @@ def draw_try(config, robot, data, index: int) -> tuple[np.random.Generator, Scen
     return rng, Scenario(draw_start(rng, config.scenarios, robot, data, goal), goal)
 
 
+def draw_placements(rng: np.random.Generator, sc, samples: int) -> list[tuple[int, int, float]]:
+    """(sample, link, s) of each of the ``sc.obstacles`` obstacles of a scenario, drawn in turn from ``rng``.
+
+    Obstacle 0: its sample uniform in 0 .. ``samples`` - 1, its link uniform in ``sc.obstacle_links``
+    (1-based), s uniform in [0, 1). Obstacle j >= 1, drawn after obstacle j - 1: its sample uniform among
+    the samples not used by obstacles 0 .. j-1 (the i-th of them in increasing order, i uniform in
+    0 .. ``samples`` - j - 1), its link uniform among the links of ``sc.obstacle_links`` not used by them
+    (among all of the range once every link is used), s uniform in [0, 1). Obstacle 0 takes the draws
+    of the one-obstacle search: ``rng.integers(0, n)`` is ``rng.integers(lo, lo + n) - lo``, draw for draw.
+    Needs ``sc.obstacles`` <= ``samples`` (the config's validator ensures it for every try).
+    """
+    lo, hi = sc.obstacle_links
+    every_link = list(range(lo, hi + 1))
+    placements: list[tuple[int, int, float]] = []
+    for _ in range(sc.obstacles):
+        free_samples = np.setdiff1d(np.arange(samples), [p[0] for p in placements])
+        sample = int(free_samples[rng.integers(0, len(free_samples))])
+        links = [link for link in every_link if link not in {p[1] for p in placements}] or every_link
+        link = links[int(rng.integers(0, len(links)))]
+        placements.append((sample, link, float(rng.random())))
+    return placements
+
+
 def evaluate_try(config, robot, context, index: int) -> TryResult:
-    """One try: draw goal and start, simulate free motion, test success, place the obstacle.
+    """One try: draw goal and start, simulate free motion, test success, place the obstacles.
 
     ``context`` is unused (the signature of ``parallel.map_tasks`` tasks).
     """
@@ -159,15 +188,46 @@ def evaluate_tries(config, robot, context, indices: range) -> list[TryResult]:
         if not free.goal_reached:
             results.append(TryResult(index, None))
             continue
-        sample = int(rng.integers(0, free.samples))
-        link = int(rng.integers(sc.obstacle_links[0], sc.obstacle_links[1] + 1))
-        s = float(rng.random())
-        points = wire_points(robot, data, free.q[sample])
-        # A point of the wire is at distance 0 < r_phi, so the free motion touches it at `sample`.
-        obstacle = points[link - 1] + s * (points[link] - points[link - 1])
-        scenario = Scenario(free_scenario.q0, free_scenario.goal, obstacle[None, :])
-        results.append(TryResult(index, scenario, sample * config.simulation.dt, link, s))
+        placements = draw_placements(rng, sc, free.samples)
+        obstacles = []
+        for sample, link, s in placements:
+            points = wire_points(robot, data, free.q[sample])
+            # A point of the wire is at distance 0 < r_phi, so the free motion touches it at `sample`.
+            obstacles.append(points[link - 1] + s * (points[link] - points[link - 1]))
+        scenario = Scenario(free_scenario.q0, free_scenario.goal, np.array(obstacles))
+        samples, links, positions = zip(*placements)
+        times = tuple(sample * config.simulation.dt for sample in samples)
+        results.append(TryResult(index, scenario, times, links, positions))
     return results
+
+
+def placement_arrays(accepted: list[TryResult], obstacles: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``ScenarioSet``'s contact_time [s], contact_link and contact_s of ``accepted`` tries of
+    ``obstacles`` obstacles each: (N,) for one obstacle, (N, K) for K > 1."""
+    shape = (len(accepted),) if obstacles == 1 else (len(accepted), obstacles)
+    return tuple(
+        np.array([getattr(r, name) for r in accepted], dtype=float).reshape(shape)
+        for name in ("contact_time", "contact_link", "contact_s")
+    )
+
+
+def accepted_tries(sset: ScenarioSet) -> list[TryResult]:
+    """The accepted tries of a search checkpoint, in order (their indices are not stored: -1).
+
+    Raises:
+        ValueError: the contact arrays do not hold one row per scenario.
+    """
+    n, arrays = len(sset.scenarios), (sset.contact_time, sset.contact_link, sset.contact_s)
+    if any(len(a) != n for a in arrays):
+        raise ValueError(f"a search checkpoint of {n} scenarios needs a contact_time, contact_link and "
+                         "contact_s row per scenario")
+    if n == 0:
+        return []
+    rows = [np.asarray(a, dtype=float).reshape(n, -1) for a in arrays]
+    return [
+        TryResult(-1, scenario, tuple(map(float, t)), tuple(map(int, link)), tuple(map(float, s)))
+        for scenario, t, link, s in zip(sset.scenarios, *rows)
+    ]
 
 
 def explicit_scenarios(config) -> ScenarioSet:
@@ -212,7 +272,8 @@ def search_scenarios(
     same set as an uninterrupted search.
 
     Raises:
-        ConfigError: the success test needs more samples than a try simulates.
+        ConfigError: the success test needs more samples than a try simulates, or
+            ``resume_from`` has another number of obstacles per scenario than ``scenarios.obstacles``.
         RuntimeError: ``scenarios.max_tries`` tries did not yield ``count`` scenarios.
     """
     from .config import ConfigError
@@ -229,23 +290,15 @@ def search_scenarios(
     tries = 0
     if resume_from is not None:
         tries = resume_from.tries
-        accepted = [
-            TryResult(-1, scen, float(t), int(link), float(s))
-            for scen, t, link, s in zip(
-                resume_from.scenarios, resume_from.contact_time, resume_from.contact_link, resume_from.contact_s
-            )
-        ]
+        accepted = accepted_tries(resume_from)
+        held = {len(r.contact_time) for r in accepted}
+        if held - {sc.obstacles}:
+            raise ConfigError(f"the search to resume places {', '.join(map(str, sorted(held)))} obstacles per "
+                              f"scenario, scenarios.obstacles = {sc.obstacles}")
 
     def snapshot(complete: bool) -> ScenarioSet:
-        return ScenarioSet(
-            [r.scenario for r in accepted],
-            sc.seed,
-            tries,
-            np.array([r.contact_time for r in accepted]),
-            np.array([r.contact_link for r in accepted], dtype=float),
-            np.array([r.contact_s for r in accepted]),
-            complete,
-        )
+        return ScenarioSet([r.scenario for r in accepted], sc.seed, tries,
+                           *placement_arrays(accepted, sc.obstacles), complete)
 
     if len(accepted) >= sc.count:
         return snapshot(True)

@@ -137,6 +137,8 @@ BAD_CONFIGS = [
     ("max-velocity-zero", "simulation: {max_joint_velocity: 0}\n", ["simulation.max_joint_velocity"]),
     ("count-zero", "scenarios: {count: 0}\n", ["scenarios.count", "greater than or equal to 1"]),
     ("count-true", "scenarios: {count: true}\n", ["scenarios.count", "true/false"]),
+    ("obstacles-zero", "scenarios: {obstacles: 0}\n", ["scenarios.obstacles", "greater than or equal to 1"]),
+    ("obstacles-past-samples", "scenarios: {obstacles: 2502}\n", ["scenarios.obstacles = 2502", "2501 samples"]),
     ("gravity-of-2", "robot: {gravity: [0, -9.81]}\n", ["robot.gravity"]),
     ("gravity-bool", "robot: {gravity: [0, 0, true]}\n", ["robot.gravity", "true/false"]),
     ("goal-box-z-of-3", "scenarios: {goal_box_z: [0, 1, 2]}\n", ["scenarios.goal_box_z", "at most 2 items"]),

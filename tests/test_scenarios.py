@@ -1,4 +1,5 @@
-"""The randomized scenario search (SPEC section 7): per-try streams, draws, obstacle placement, order.
+"""The randomized scenario search (SPEC section 7): per-try streams, draws, obstacle placement, order,
+and scenarios of several obstacles (scenarios.obstacles).
 
 The search logic is tested with a relaxed success test on 0.2 s simulations so that a try costs
 about 10 ms; one real search (the paper's 5 s success test) runs once for the module.
@@ -9,23 +10,35 @@ from __future__ import annotations
 import h5py
 import numpy as np
 import pytest
+import yaml
 from typer.testing import CliRunner
 
 from safeqp_cli import Config, Scenario, simulate
 from safeqp_cli.cli import app
-from safeqp_cli.config import load_config, with_overrides
+from safeqp_cli.config import (
+    ConfigError,
+    ContactForceConfig,
+    ImpactEnergyConfig,
+    ScenariosConfig,
+    SpeedBarrierConfig,
+    load_config,
+    with_overrides,
+)
 from safeqp_cli.robot import end_effector_position, wire_points
 from safeqp_cli.scenarios import (
     ScenarioSet,
     TryResult,
     draw_goal,
+    draw_placements,
     draw_start,
+    draw_try,
     evaluate_tries,
     evaluate_try,
     search_scenarios,
     try_generator,
 )
-from safeqp_cli.store import read_scenarios
+from safeqp_cli.store import read_scenarios, write_scenarios
+from safeqp_cli.store.scenario_files import content_hash
 
 SEED = 20240611
 #: A seed whose first tries under the paper's success test are rejected and try 6 is accepted (found
@@ -51,23 +64,36 @@ def _distance_to_segment(point, a, b) -> float:
     return float(np.linalg.norm(point - (a + s * ab)))
 
 
-def _assert_placed_on_wire(robot, config, result):
-    """The obstacle of an accepted try is the point at (contact_time, link, s) of its free motion's wire."""
+def _assert_placed_on_wire(robot, config, scenario, times, links, positions):
+    """Obstacle j of a generated scenario is the point at (times[j], links[j], positions[j]) of its free
+    motion's wire, and the obstacles of a scenario have samples, and links while the range lasts, of their own."""
     dt = config.simulation.dt
-    sample = int(round(result.contact_time / dt))
-    assert result.contact_time == sample * dt
-    assert 0 <= sample < config.simulation.samples
+    samples = [int(round(t / dt)) for t in times]
+    assert len(scenario.obstacles) == len(times) == len(links) == len(positions) == config.scenarios.obstacles
     lo, hi = config.scenarios.obstacle_links
-    assert lo <= result.contact_link <= hi
-    assert 0.0 <= result.contact_s <= 1.0
-    scenario = result.scenario
+    assert len(set(samples)) == len(samples)
+    assert len(set(links)) == min(len(links), hi - lo + 1)
     free = simulate(config, Scenario(scenario.q0, scenario.goal), with_constraints=False, robot=robot)
-    p = wire_points(robot, robot.create_data(), free.q[sample])
-    a, b = p[result.contact_link - 1], p[result.contact_link]
-    (obstacle,) = scenario.obstacles
-    np.testing.assert_allclose(obstacle, a + result.contact_s * (b - a), rtol=0, atol=ON_WIRE_TOL)
-    assert _distance_to_segment(obstacle, a, b) <= ON_WIRE_TOL
+    data = robot.create_data()
+    for obstacle, t, sample, link, s in zip(scenario.obstacles, times, samples, links, positions):
+        assert t == sample * dt
+        assert 0 <= sample < config.simulation.samples
+        assert lo <= link <= hi and link == int(link)
+        assert 0.0 <= s <= 1.0
+        p = wire_points(robot, data, free.q[sample])
+        a, b = p[int(link) - 1], p[int(link)]
+        np.testing.assert_allclose(obstacle, a + s * (b - a), rtol=0, atol=ON_WIRE_TOL)
+        assert _distance_to_segment(obstacle, a, b) <= ON_WIRE_TOL
     return free
+
+
+def _assert_same_arrays(a: ScenarioSet, b: ScenarioSet) -> None:
+    """The datasets of two scenario sets: the same names, shapes, dtypes and bytes."""
+    x, y = a.arrays(), b.arrays()
+    assert sorted(x) == sorted(y)
+    for name in x:
+        assert (x[name].dtype, x[name].shape) == (y[name].dtype, y[name].shape), name
+        assert x[name].tobytes() == y[name].tobytes(), name
 
 
 # ----------------------------------------------------------------------------- random streams
@@ -123,7 +149,8 @@ def test_evaluate_try_places_the_obstacle_on_the_free_wire(robot):
     for index in range(4):
         result = evaluate_try(config, robot, None, index)
         assert result.index == index and result.accepted
-        _assert_placed_on_wire(robot, config, result)
+        _assert_placed_on_wire(robot, config, result.scenario, result.contact_time, result.contact_link,
+                               result.contact_s)
         # Goal and start are the try's own stream's first draws.
         rng = try_generator(SEED, index)
         goal = draw_goal(rng, config.scenarios)
@@ -137,7 +164,7 @@ def test_evaluate_try_places_the_obstacle_on_the_free_wire(robot):
 def test_evaluate_try_rejects_a_free_motion_that_misses_the_goal(robot):
     result = evaluate_try(_relaxed(tolerance=1e-6), robot, None, 0)
     assert not result.accepted and result.scenario is None
-    assert result.contact_link == 0 and np.isnan(result.contact_time)
+    assert result.contact_time == result.contact_link == result.contact_s == ()
 
 
 # ----------------------------------------------------------------------------- the search
@@ -162,9 +189,9 @@ def test_search_returns_the_first_accepted_tries_in_order(mixed_search):
     for got, want in zip(sset.scenarios, accepted):
         for name in ("q0", "goal", "obstacles"):
             assert getattr(got, name).tobytes() == getattr(want.scenario, name).tobytes()
-    np.testing.assert_array_equal(sset.contact_time, [r.contact_time for r in accepted])
-    np.testing.assert_array_equal(sset.contact_link, [r.contact_link for r in accepted])
-    np.testing.assert_array_equal(sset.contact_s, [r.contact_s for r in accepted])
+    for name in ("contact_time", "contact_link", "contact_s"):  # one obstacle per scenario: (N,)
+        assert getattr(sset, name).shape == (3,)
+        np.testing.assert_array_equal(getattr(sset, name), [getattr(r, name)[0] for r in accepted])
     # on_try sees every try once, in order, with the running count of acceptances.
     running = np.cumsum([r.accepted for r in singles]).tolist()
     assert calls == [(i, r.accepted, n) for i, (r, n) in enumerate(zip(singles, running))]
@@ -175,10 +202,7 @@ def test_search_with_two_workers_is_identical(mixed_search):
     calls2 = []
     sset2 = search_scenarios(config, workers=2, on_try=lambda r, n: calls2.append((r.index, r.accepted, n)))
     assert sset2.tries == sset.tries and calls2 == calls
-    a1, a2 = sset.arrays(), sset2.arrays()
-    assert sorted(a1) == sorted(a2)
-    for name in a1:
-        assert a1[name].tobytes() == a2[name].tobytes(), name
+    _assert_same_arrays(sset, sset2)
 
 
 @pytest.mark.parametrize("per_task", [1, 7])
@@ -192,8 +216,7 @@ def test_search_does_not_depend_on_the_tries_per_task(mixed_search, monkeypatch,
     again = []
     other = search_scenarios(config, workers=1, on_try=lambda r, n: again.append((r.index, r.accepted, n)))
     assert other.tries == sset.tries and again == calls
-    for name, values in sset.arrays().items():
-        assert other.arrays()[name].tobytes() == values.tobytes(), name
+    _assert_same_arrays(other, sset)
 
 
 def test_evaluate_tries_of_no_try(robot):
@@ -214,10 +237,7 @@ def test_search_checkpoints_and_resumes_to_the_same_set(mixed_search):
         resumed = search_scenarios(config, workers=1, resume_from=snap, on_try=lambda r, n: seen.append(r.index))
         assert seen == list(range(snap.tries, sset.tries))  # only the tries not yet evaluated
         assert (resumed.tries, resumed.accepted, resumed.complete) == (sset.tries, sset.accepted, True)
-        a, b = resumed.arrays(), sset.arrays()
-        assert sorted(a) == sorted(b)
-        for name in a:
-            assert a[name].tobytes() == b[name].tobytes(), name
+        _assert_same_arrays(resumed, sset)
 
 
 def test_search_checkpoints_every_64_tries_without_acceptance(monkeypatch):
@@ -269,6 +289,25 @@ def test_same_seed_same_scenarios_other_seed_other_ones(tmp_path, write_config, 
     assert ac["/"]["seed"] == SEED + 1
 
 
+def test_two_obstacle_search_runs_and_is_analysed(tmp_path, write_config):
+    """find-scenarios with scenarios.obstacles = 2 -> run -> analyze: the (N, 2) placements travel into the run file."""
+    cfg = write_config(tmp_path / "pairs.yaml", duration=SHORT, count=2, seed=SEED, obstacles=2,
+                       success_tolerance=MIXED_TOLERANCE, success_velocity=1e3)
+    scenarios = _find(tmp_path, cfg, "s.h5", "-j", "1")
+    run, runner = tmp_path / "run.h5", CliRunner()
+    result = runner.invoke(app, ["run", "-s", str(scenarios), "-o", str(run), "-j", "1"])
+    assert result.exit_code == 0, result.output
+    result = runner.invoke(app, ["analyze", str(run), "-o", str(tmp_path / "analysis")])
+    assert result.exit_code == 0, result.output
+    with h5py.File(scenarios) as s, h5py.File(run) as r:
+        assert s["scenarios/contact_link"].shape == (2, 2) and s["scenarios/obstacles"].shape == (2, 2, 3)
+        assert r["scenarios/contact_time"][()].tobytes() == s["scenarios/contact_time"][()].tobytes()
+        samples = r["with/s001/t"].shape[0]
+        assert samples == with_overrides(Config(), "simulation", duration=SHORT).simulation.samples
+        assert r["with/s001/approach_energy"].shape == (samples, 2)
+    assert (tmp_path / "analysis" / "tables.json").is_file()
+
+
 # ----------------------------------------------------------------------------- one real search
 
 
@@ -305,9 +344,172 @@ def test_real_search_scenario_reaches_its_goal_and_meets_its_obstacle(real_searc
     for name in ("q0", "goal", "obstacles"):
         assert getattr(result.scenario, name).tobytes() == getattr(scenario, name).tobytes()
     assert (result.contact_time, result.contact_link, result.contact_s) == (
-        sset.contact_time[0], sset.contact_link[0], sset.contact_s[0])
-    free = _assert_placed_on_wire(robot, stored, result)
+        (sset.contact_time[0],), (sset.contact_link[0],), (sset.contact_s[0],))
+    free = _assert_placed_on_wire(robot, stored, scenario, result.contact_time, result.contact_link, result.contact_s)
     # SPEC section 7 step 3, checked on the trace itself.
     assert np.all(free.goal_error[-10:] <= 0.01) and np.all(free.goal_velocity[-10:] <= 0.01)
     ee0 = end_effector_position(robot, robot.create_data(), scenario.q0)
     assert np.linalg.norm(ee0[:2]) > 1.0 and np.linalg.norm(ee0 - scenario.goal) >= 2.0
+
+
+# ----------------------------------------------------------------------------- one obstacle: as before the option
+
+#: (sample, link, s) of tries 0-3 of ``_relaxed(tolerance=100.0)`` (every try accepted), printed by the search
+#: of main at commit 47adfd1, before scenarios.obstacles existed (evaluate_try(config, robot, None, i) for
+#: i in 0..3, contact_time / dt, contact_link, repr(contact_s)).
+MAIN_PLACEMENTS = ((41, 5, 0.1792898863003317), (98, 2, 0.5290139684941971),
+                   (76, 4, 0.7600821591848865), (91, 3, 0.38573762017834623))
+
+
+def _main_placement(config, robot, index: int) -> tuple[np.ndarray, float, int, float]:
+    """Obstacle (1, 3) [m], contact time [s], link and s of accepted try ``index`` as main (47adfd1) placed it:
+    its ``evaluate_tries`` placement code, verbatim, after the try's goal and start draws."""
+    sc, data = config.scenarios, robot.create_data()
+    rng, free_scenario = draw_try(config, robot, data, index)
+    free = simulate(config, free_scenario, with_constraints=False, robot=robot)
+    sample = int(rng.integers(0, free.samples))
+    link = int(rng.integers(sc.obstacle_links[0], sc.obstacle_links[1] + 1))
+    s = float(rng.random())
+    points = wire_points(robot, data, free.q[sample])
+    obstacle = points[link - 1] + s * (points[link] - points[link - 1])
+    return obstacle[None, :], sample * config.simulation.dt, link, s
+
+
+def test_one_obstacle_is_placed_as_before_the_option(robot):
+    config = _relaxed(tolerance=100.0)
+    assert config.scenarios.obstacles == 1  # the default
+    for index, (sample, link, s) in enumerate(MAIN_PLACEMENTS):
+        result = evaluate_try(config, robot, None, index)
+        assert (result.contact_time, result.contact_link, result.contact_s) == (
+            (sample * config.simulation.dt,), (link,), (s,))
+
+
+def test_one_obstacle_search_and_file_are_as_before_the_option(mixed_search, robot, tmp_path):
+    """K = 1: main's placement of every accepted try, main's ScenarioSet arrays ((N,) contact arrays, as
+    main built them), and main's config text, hence main's content hash."""
+    config, sset, _, singles = mixed_search
+    placed = [_main_placement(config, robot, r.index) for r in singles if r.accepted]
+    for scenario, (obstacle, *_) in zip(sset.scenarios, placed, strict=True):
+        assert scenario.obstacles.tobytes() == obstacle.tobytes()
+    times, links, positions = zip(*(p[1:] for p in placed))
+    main_arrays = {**{name: sset.arrays()[name] for name in ("q0", "goal")},
+                   "obstacles": np.array([p[0] for p in placed]), "contact_time": np.array(times),
+                   "contact_link": np.array(links, dtype=float), "contact_s": np.array(positions)}
+    got = sset.arrays()
+    assert sorted(got) == sorted(main_arrays)
+    for name, want in main_arrays.items():
+        assert (got[name].dtype, got[name].shape) == (want.dtype, want.shape), name
+        assert got[name].tobytes() == want.tobytes(), name
+    # main's Config.to_yaml: the dump of every key, which had no scenarios.obstacles.
+    dump = config.model_dump(mode="json")
+    dump["scenarios"].pop("obstacles")
+    main_text = yaml.safe_dump(dump, sort_keys=False)
+    assert config.to_yaml() == main_text
+    digest = write_scenarios(tmp_path / "s.h5", sset, config)
+    assert digest == content_hash(main_arrays, main_text)
+    back, _, read_digest = read_scenarios(tmp_path / "s.h5")
+    assert read_digest == digest and back.contact_link.shape == (3,)
+
+
+# ----------------------------------------------------------------------------- several obstacles
+
+
+@pytest.fixture(scope="module")
+def pair_search(mixed_search):
+    """The mixed search with two obstacles per scenario, and its checkpoints."""
+    config = with_overrides(mixed_search[0], "scenarios", obstacles=2)
+    snapshots = []
+    return config, search_scenarios(config, workers=1, on_checkpoint=snapshots.append), snapshots
+
+
+def test_draw_placements_follows_the_rule():
+    """Samples of their own; links of their own until the range is used up, then any of it; obstacle 0 as K = 1."""
+    sc = ScenariosConfig(obstacle_links=(2, 3), obstacles=4)
+    orders = set()
+    for seed in range(300):
+        placements = draw_placements(np.random.default_rng(seed), sc, samples=4)
+        samples, links, positions = zip(*placements)
+        assert sorted(samples) == [0, 1, 2, 3]  # K = samples: every sample once
+        assert sorted(links[:2]) == [2, 3] and set(links[2:]) <= {2, 3}
+        assert all(0.0 <= s < 1.0 for s in positions)
+        orders.add(samples)
+        one = draw_placements(np.random.default_rng(seed), ScenariosConfig(obstacle_links=(2, 3)), samples=4)
+        assert one == placements[:1]  # obstacle 0 takes the draws of a one-obstacle search
+    assert len(orders) == 24  # every order of the 4 samples is drawn: uniform among the unused ones
+
+
+def test_two_obstacles_lie_on_the_free_wire_at_their_samples(pair_search, mixed_search, robot):
+    config, sset, _ = pair_search
+    _, single, _, _ = mixed_search
+    # The placement draws come after the success test: the same tries are accepted, and obstacle 0 is K = 1's.
+    assert (sset.tries, sset.accepted) == (single.tries, 3)
+    arrays = sset.arrays()
+    assert arrays["obstacles"].shape == (3, 2, 3)
+    for name in ("contact_time", "contact_link", "contact_s"):
+        assert arrays[name].shape == (3, 2), name
+        assert arrays[name][:, 0].tobytes() == single.arrays()[name].tobytes(), name
+    for i, scenario in enumerate(sset.scenarios):
+        assert scenario.obstacles[0].tobytes() == single.scenarios[i].obstacles[0].tobytes()
+        assert scenario.obstacles.shape == (2, 3)
+        _assert_placed_on_wire(robot, config, scenario, sset.contact_time[i], sset.contact_link[i], sset.contact_s[i])
+
+
+def test_two_obstacle_search_resumes_to_the_same_set(pair_search, tmp_path):
+    """From every checkpoint, as handed over and as written to and read from a scenarios file."""
+    config, sset, snapshots = pair_search
+    assert [snap.accepted for snap in snapshots] == [1, 2]
+    for snap in snapshots + [ScenarioSet([], SEED, 0, complete=False)]:
+        write_scenarios(tmp_path / "checkpoint.h5", snap, config)
+        stored, _, _ = read_scenarios(tmp_path / "checkpoint.h5")
+        if snap.accepted:
+            assert stored.contact_link.shape == (snap.accepted, 2)
+        for start in (snap, stored):
+            resumed = search_scenarios(config, workers=1, resume_from=start)
+            assert (resumed.tries, resumed.complete) == (sset.tries, True)
+            _assert_same_arrays(resumed, sset)
+
+
+def test_resume_with_another_obstacle_count_is_refused(pair_search, mixed_search):
+    config, _, snapshots = pair_search
+    with pytest.raises(ConfigError, match="places 2 obstacles per scenario, scenarios.obstacles = 1"):
+        search_scenarios(mixed_search[0], resume_from=snapshots[0])
+
+
+def test_obstacles_must_fit_the_samples():
+    """One sample per obstacle: at most duration / dt + 1 obstacles; the error names the key."""
+    short = with_overrides(Config(), "simulation", duration=0.004)  # samples at 0, 2, 4 ms
+    assert with_overrides(short, "scenarios", obstacles=3).scenarios.obstacles == 3
+    with pytest.raises(ConfigError, match=r"scenarios\.obstacles = 4 exceeds the 3 samples of a try"):
+        with_overrides(short, "scenarios", obstacles=4)
+    with pytest.raises(ConfigError, match=r"scenarios\.obstacles: Input should be greater than or equal to 1"):
+        with_overrides(short, "scenarios", obstacles=0)
+    # The option is stored once it is used.
+    assert yaml.safe_load(with_overrides(short, "scenarios", obstacles=2).to_yaml())["scenarios"]["obstacles"] == 2
+
+
+def test_two_obstacle_scenario_under_every_constraint_type(pair_search, robot):
+    """A scenario of the K = 2 search, simulated with the three constraint types, their non-default options
+    and the torque limit in the QP: per-obstacle records of shape (S, 2), and rows for both obstacles."""
+    config, sset, _ = pair_search
+    config = with_overrides(config, "constraints", torque_limit="qp", safety=(
+        ImpactEnergyConfig(per_link=True, predict=True),
+        ContactForceConfig(activation_distance=0.002, pose="both"),
+        SpeedBarrierConfig(),
+    ))
+    trace = simulate(config, sset.scenarios[0], with_constraints=True, robot=robot)
+    assert trace.status == "completed"
+    samples, links = config.simulation.samples, robot.n_links
+    for spec in trace.fields:
+        if spec.shape == "(S, K)":
+            assert trace[spec.name].shape == (samples, 2), spec.name
+    assert trace.contact_force.shape == (samples, 2, links)
+    assert {"approach_energy", "barrier_margin"} <= {f.name for f in trace.fields if f.shape == "(S, K)"}
+    # The predicted per-link impact rows and the barrier rows: at most one per link and obstacle, so
+    # 2 L rows take every link of both obstacles; the barrier measures a margin for both.
+    assert trace.impact_rows.max() == 2 * links and trace.barrier_rows.max() == 2 * links
+    assert np.isfinite(trace.barrier_margin).all(axis=1).any()
+    # Contact-force rows near each obstacle (links within r_phi + activation_distance of it).
+    for k in range(2):
+        near = np.isfinite(trace.contact_distance[:, k]).any(axis=1)
+        assert near.any() and np.all(trace.force_rows[near] > 0), k
+    assert np.array_equal(trace.qp_rows, trace.impact_rows + trace.force_rows + trace.barrier_rows)
