@@ -151,6 +151,10 @@ class ContactForceConfig(_Options):
     pose: Literal["current", "predicted", "both"] = Field(
         "current", description="contact points and Jacobians of the current pose, of the end of the step, or both"
     )
+    normal_guard: float = Field(
+        0.0, ge=0, description="contacts nearer than this to the obstacle's centre bound every component of the "
+        "force, not only the one along their ill-defined normal [m]"
+    )
     margin: float = Field(0.0, ge=0, lt=1, description="relative margin: the rows hold F <= (1 - margin) F_safe [-]")
 
 
@@ -186,6 +190,10 @@ class ConstraintsConfig(_Section):
         "clip",
         description="'clip': the QP solution is clipped to +-tau_max (eq. 53); 'qp': |tau| <= tau_max inside the QP, "
         "the safety rows softened by slack variables when they cannot all hold",
+    )
+    prediction_passes: int = Field(
+        2, ge=1, description="QP solves per step when rows use the predicted pose: each pass after the first "
+        "predicts the end of the step under the torque of the pass before (the first under tau*)"
     )
     slack_penalty: float = Field(
         1e5, gt=0, description="cost per unit of slack of a safety row scaled to unit norm [1/(N m)]"

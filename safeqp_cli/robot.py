@@ -211,6 +211,26 @@ def compute_state(
     )
 
 
+def pose_state(robot: RobotModel, data: pin.Data, q: np.ndarray, dq: np.ndarray) -> RobotState:
+    """The wire points, their Jacobians and velocities and M^-1 at (q, dq): what rows built at a
+    predicted pose read. M, C dq + g, g and friction are NaN (not computed: a third of the cost).
+
+    Jacobians: rows 0..2 of the LOCAL_WORLD_ALIGNED frame Jacobians, as ``compute_state``.
+    """
+    model = robot.model
+    pin.computeJointJacobians(model, data, q)
+    points = np.array([pin.updateFramePlacement(model, data, f).translation for f in robot.point_frames])
+    jac6 = np.array([pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED) for f in robot.point_frames])
+    jacobians = jac6[:, :3]
+    unknown = np.full(model.nv, np.nan)
+    return RobotState(
+        q=q, dq=dq, mass_matrix=np.full((model.nv, model.nv), np.nan),
+        mass_matrix_inv=_symmetric(pin.computeMinverse(model, data, q), robot.lower_triangle),
+        nonlinear=unknown, gravity=unknown, friction=unknown, points=points, point_jacobians=jacobians,
+        point_velocities=jacobians @ dq, ee_angular_jacobian=jac6[-1, 3:],
+    )
+
+
 def end_point_terms(robot: RobotModel, data: pin.Data, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """What the task controller needs at q: the end point, its Jacobian and the gravity torque.
 

@@ -18,6 +18,8 @@ until it first touches the obstacle: the scenario search places obstacles on fre
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import time
 from dataclasses import dataclass
 from functools import partial
@@ -39,10 +41,15 @@ from .robot import (
 )
 from .safety import ConstraintRows, ContactDiagnostics, ImpactDiagnostics
 from .safety.context import PredictedPose, SafetyContext, predict_pose
+from .safety.rows import read_only
 from .safety.measure import measure_step
 from .safety.registry import SafetyConstraint, build_constraints, constraint_fields
 from .scenario import Scenario
 from .trace import QPStatus, Trace, allocate_traces, reached_goal
+
+#: A QP torque this close [N m] to the one the pose was predicted under moves the predicted pose by
+#: dt^2/2 M^-1 x 1e-6, about 1e-10 rad: no new prediction pass.
+PREDICTION_TOL = 1e-6
 
 #: Violations of a safety row [N m] below this are solver round-off and recorded as qp_slack = 0
 #: (an interior-point solution meets its rows to about the solver tolerance, 1e-8 relative).
@@ -53,7 +60,8 @@ SLACK_ROUNDOFF = 1e-6
 class SafetyStep:
     """Contact torque, safety rows and diagnostics of one step with obstacles.
 
-    ``rows`` are in the QP's decision variable, ``torque_rows`` the same rows on the torque.
+    ``rows`` are in the QP's decision variable, ``torque_rows`` the same rows on the torque;
+    ``context`` is what the constraints read.
     """
 
     tau_external: np.ndarray
@@ -63,6 +71,7 @@ class SafetyStep:
     contact: ContactDiagnostics
     in_contact: bool
     diagnostics: dict[str, object]
+    context: SafetyContext
 
 
 def safety_step(
@@ -81,7 +90,16 @@ def safety_step(
     context = measure_step(state, obstacles, config, predictor)
     rows, torque_rows, diagnostics = safety_inequalities(constraints, context, config.constraints.formulation)
     return SafetyStep(context.tau_external, rows, torque_rows, context.impact, context.contact,
-                      context.contacts is not None, diagnostics)
+                      context.contacts is not None, diagnostics, context)
+
+
+def predict_again(step: SafetyStep, constraints: tuple[SafetyConstraint, ...], config: Config,
+                  predictor: Callable[[SafetyContext], PredictedPose]) -> SafetyStep:
+    """``step`` with its rows rebuilt at the pose ``predictor`` gives; its measurements unchanged."""
+    context = step.context
+    context.reset_prediction(lambda: predictor(context))
+    rows, torque_rows, diagnostics = safety_inequalities(constraints, context, config.constraints.formulation)
+    return dataclasses.replace(step, rows=rows, torque_rows=torque_rows, diagnostics=diagnostics)
 
 
 def _check_scenario(robot: RobotModel, scenario: Scenario) -> None:
@@ -191,20 +209,37 @@ def simulate_many(
             # The controller's inputs come from the same calls with or without obstacles.
             run.ee[j], run.ee_jacobian[j], run.gravity[j] = end_point_terms(robot, data, run.q[j])
         tau_star = impedance_torque(run.ee, run.ee_jacobian, run.dq, run.gravity, run.task, t, ctrl, limit)[1]
+        unconstrained = tau_star / (1.0 + eps)
         states: dict[int, tuple[RobotState, ConstraintRows, ConstraintRows]] = {}
+        steps: dict[int, SafetyStep] = {}
         for j, b in enumerate(run.active):
             if needs_state[b]:
                 state = compute_state(robot, data, run.q[j], run.dq[j])
                 rows = no_rows
                 if len(scenarios[b].obstacles):
-                    # The pose at the end of the step is predicted under the controller's torque.
-                    predictor = partial(predict_pose, robot, data, tau=tau_star[j])
-                    step = safety_step(state, scenarios[b].obstacles, config, constraints, predictor)
+                    # The pose at the end of the step is predicted under the QP's torque without rows.
+                    predictor = partial(predict_pose, robot, data, tau=unconstrained[j])
+                    steps[j] = step = safety_step(state, scenarios[b].obstacles, config, constraints, predictor)
                     rows, run.tau_e[j] = (step.rows, step.torque_rows), step.tau_external
-                    _record_diagnostics(traces[b].arrays, k, step, run.tau_prev[j])
                 states[j] = (state, *rows)
 
         tau_qp, qp_status, qp_rows = _solve_qps(config, states, tau_star, run, solvers, limit)
+        reference = unconstrained
+        for _ in range(cons.prediction_passes - 1):
+            # Rows built at a predicted pose: predict again under the torque the QP chose, and solve again.
+            again = [j for j, step in steps.items()
+                     if step.context.prediction_used and np.abs(tau_qp[j] - reference[j]).max() > PREDICTION_TOL]
+            if not again:
+                break
+            reference = tau_qp.copy()
+            for j in again:
+                steps[j] = predict_again(steps[j], constraints, config, partial(predict_pose, robot, data, tau=tau_qp[j]))
+                states[j] = (states[j][0], steps[j].rows, steps[j].torque_rows)
+            solved = _solve_qps(config, {j: states[j] for j in again}, tau_star, run, solvers, limit)
+            for j in again:
+                tau_qp[j], qp_status[j], qp_rows[j] = solved[0][j], solved[1][j], solved[2][j]
+        for j, step in steps.items():
+            _record_diagnostics(traces[run.active[j]].arrays, k, step, run.tau_prev[j])
         tau = np.minimum(np.maximum(tau_qp, -limit), limit)
         slack = np.zeros(n)
         for j, (_, _, torque_rows) in states.items():
@@ -279,7 +314,7 @@ def _solve_qps(
         if torque_form and rows.count == 0:
             continue
         solver = solvers[run.active[j]]
-        offset = state.gamma - run.tau_e[j]
+        offset = None if torque_form else state.gamma - run.tau_e[j]
         if torque_form:
             qp = torque_qp(tau_star[j], eps, rows)
         else:
@@ -297,10 +332,11 @@ def _solve_qps(
     return tau_qp, qp_status, qp_rows
 
 
+@functools.lru_cache(maxsize=None)
 def _torque_box(nv: int, limit: float) -> ConstraintRows:
-    """-tau_max <= tau <= tau_max as torque rows."""
+    """-tau_max <= tau <= tau_max as torque rows: one shared instance per (nv, limit), read-only."""
     eye = np.eye(nv)
-    return ConstraintRows(np.vstack([eye, -eye]), np.full(2 * nv, float(limit)), "torque")
+    return ConstraintRows(read_only(np.vstack([eye, -eye])), read_only(np.full(2 * nv, float(limit))), "torque")
 
 
 def _record_goal(recorded: dict[str, np.ndarray], ee_jacobian: np.ndarray, goal: np.ndarray) -> None:

@@ -14,6 +14,7 @@ from safeqp_cli.robot import (
     end_point_terms,
     forward_dynamics,
     load_robot,
+    pose_state,
     wire_points,
 )
 
@@ -225,3 +226,15 @@ def test_forward_dynamics_and_end_point_terms(robot, data, rng, random_state):
         np.testing.assert_allclose(gravity, state.gravity, rtol=DYN_RTOL, atol=DYN_ATOL)
         ddq = forward_dynamics(robot, data, q, dq, tau)
         np.testing.assert_allclose(state.mass_matrix @ ddq + state.nonlinear, tau, rtol=DYN_RTOL, atol=DYN_ATOL)
+
+
+def test_pose_state_is_compute_states_kinematics(robot, data, random_state):
+    """robot.pose_state (the predicted pose of the safety rows): the wire points, point Jacobians and
+    velocities and M^-1 of compute_state, from cheaper Pinocchio passes; the dynamics terms it skips are NaN."""
+    for _ in range(5):
+        q, dq = random_state(speed=2.0)
+        full, pose = compute_state(robot, data, q, dq), pose_state(robot, data, q, dq)
+        for name in ("points", "point_jacobians", "point_velocities", "mass_matrix_inv", "ee_angular_jacobian"):
+            np.testing.assert_allclose(getattr(pose, name), getattr(full, name), rtol=0, atol=1e-12, err_msg=name)
+        for name in ("mass_matrix", "nonlinear", "gravity", "friction"):
+            assert np.isnan(getattr(pose, name)).all(), name

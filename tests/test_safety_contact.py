@@ -225,3 +225,34 @@ def test_margin_lowers_the_force_limit(robot, data, rng, safety_context):
     state, obstacle = _contact_case(robot, data, rng, np.zeros(6), 3, 0.5, 0.004)
     rows, _ = ContactForce(ContactForceConfig(margin=0.1), F_SAFE, R_PHI).compute(safety_context(state, obstacle))
     np.testing.assert_allclose(rows.b, [0.9 * F_SAFE], rtol=1e-15)
+
+
+@pytest.mark.parametrize("solver", ["clarabel", "daqp"])
+def test_normal_guard_bounds_the_force_in_every_direction(robot, data, rng, safety_context, solver):
+    """normal_guard g: a contact nearer than g to the obstacle's centre gets six rows bounding each world
+    component of pinv(J_c^T) tau by F_lim / sqrt(3), so |F| <= F_lim and the force along any normal
+    (the next sample's included) stays within F_lim; a contact beyond g keeps its single paper row."""
+    from safeqp_cli.config import SolverConfig
+    from safeqp_cli.qp import solve, torque_qp
+
+    guard = ContactForce(ContactForceConfig(normal_guard=0.002), F_SAFE, R_PHI)
+    kinds = set()
+    for offset in (0.001, 0.005):
+        for _ in range(8):
+            link = int(rng.integers(1, robot.n_links))
+            state, obstacle = _contact_case(robot, data, rng, rng.uniform(-np.pi, np.pi, 6), link, 0.5, offset)
+            context = safety_context(state, obstacle)
+            if context.contacts is None or context.contacts.count != 1:
+                continue  # the obstacle touches two links (near a joint): not this test's case
+            rows, values = guard.compute(context)
+            expected = 6 if context.contacts.distance[0] < 0.002 else 1
+            assert rows.count == values["force_rows"] == expected
+            kinds.add(expected)
+            if expected == 1:
+                np.testing.assert_allclose(rows.A, context.contact.force_map[0, [link]], rtol=1e-12, atol=1e-12)
+                continue
+            tau, status = solve(torque_qp(rng.normal(0.0, 300.0, 6), 0.01, rows), SolverConfig(name=solver))
+            assert status.usable
+            force = np.linalg.pinv(context.contacts.jacobian[0].T) @ tau
+            assert np.linalg.norm(force) <= F_SAFE * (1 + 1e-6)
+    assert kinds == {1, 6}

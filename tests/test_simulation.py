@@ -432,3 +432,31 @@ def test_obstacle_run_follows_the_free_motion_until_contact(robot_model, free_ru
     # The contact force acts from the first contact sample on.
     np.testing.assert_array_equal(unconstrained_run.ddq[:first], free_run.ddq[:first])
     assert np.all(unconstrained_run.tau_contact[:first] == 0) and np.any(unconstrained_run.tau_contact[first] != 0)
+
+
+def test_a_second_pass_predicts_under_the_first_pass_torque(robot_model, obstacle, safety_context):
+    """prediction_passes: predict_again rebuilds a step's rows at the pose predicted under another torque,
+    bitwise those of a step predicted under that torque from the start; a run with one pass and one with
+    two are the same until a predicted row first changes the torque, and differ after."""
+    from functools import partial
+
+    from safeqp_cli.safety import build_constraints, predict_pose
+    from safeqp_cli.simulation import predict_again, safety_step
+
+    cfg = with_overrides(Config(simulation=SimulationConfig(duration=2.2)), "constraints", torque_limit="qp",
+                         safety=(ImpactEnergyConfig(per_link=True, predict=True), ContactForceConfig(pose="both")))
+    constraints, data = build_constraints(cfg), robot_model.create_data()
+    one = simulate(with_overrides(cfg, "constraints", prediction_passes=1), Scenario(Q0, GOAL, obstacle[None]),
+                   with_constraints=True, robot=robot_model)
+    two = simulate(cfg, Scenario(Q0, GOAL, obstacle[None]), with_constraints=True, robot=robot_model)
+    changed = np.flatnonzero(np.abs(one.tau_qp - one.tau_des / (1 + EPS)).max(axis=1) > INACTIVE_TOL)
+    assert len(changed) > 0
+    first = changed[0]
+    np.testing.assert_array_equal(one.q[: first + 1], two.q[: first + 1])
+    assert not np.array_equal(one.tau_qp[first], two.tau_qp[first])
+    state = compute_state(robot_model, data, one.q[first], one.dq[first])
+    ref, other = one.tau_des[first] / (1 + EPS), one.tau_qp[first]
+    step = safety_step(state, obstacle[None], cfg, constraints, partial(predict_pose, robot_model, data, tau=ref))
+    again = predict_again(step, constraints, cfg, partial(predict_pose, robot_model, data, tau=other))
+    direct = safety_step(state, obstacle[None], cfg, constraints, partial(predict_pose, robot_model, data, tau=other))
+    assert again.rows.A.tobytes() == direct.rows.A.tobytes() and again.rows.b.tobytes() == direct.rows.b.tobytes()

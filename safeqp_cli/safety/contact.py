@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -82,11 +83,32 @@ def _no_contact(shape: tuple[int, int], nv: int) -> ContactDiagnostics:
     return ContactDiagnostics(*(read_only(getattr(diag, f.name).copy()) for f in dataclasses.fields(diag)))
 
 
+def force_maps(contacts: Contacts) -> np.ndarray:
+    """pinv(J_{c,v}^T) of each contact, (n, 3, nv) [1/m]: the force F [N] in world whose joint torque
+    J_c^T F is nearest to tau is pinv(J_c^T) tau."""
+    # Batched; numpy's cutoff matches MATLAB's.
+    return np.linalg.pinv(np.swapaxes(contacts.jacobian, 1, 2))
+
+
 def force_rows(contacts: Contacts) -> np.ndarray:
     """J_F = u_cphi^T pinv(J_{c,v}^T) of each contact, (n, nv) [1/m]: F_cphi = J_F tau [N]."""
-    # pinv(J^T) of each (nv, 3) transposed Jacobian, batched; numpy's cutoff matches MATLAB's.
-    pinv_jt = np.linalg.pinv(np.swapaxes(contacts.jacobian, 1, 2))
-    return np.einsum("ni,nij->nj", -contacts.normal, pinv_jt)
+    return np.einsum("ni,nij->nj", -contacts.normal, force_maps(contacts))
+
+
+def guarded_force_rows(contacts: Contacts, normal_guard: float) -> np.ndarray:
+    """``force_rows``, except for contacts nearer than ``normal_guard`` [m] to the obstacle's centre.
+
+    There the normal u_cphi is ill-defined (a sideways motion dx turns it by about dx / d), so
+    the force toward the human at the next sample may point elsewhere. Those contacts get rows
+    on every component of the force instead, +-e_i^T pinv(J_c^T) (six rows, world axes): with
+    the bound F_lim / sqrt(3) on each, |F| <= F_lim whatever the normal (see ``ContactForce``).
+    """
+    maps = force_maps(contacts)
+    near = contacts.distance < normal_guard
+    rows = [np.einsum("ni,nij->nj", -contacts.normal[~near], maps[~near])]
+    for m in maps[near]:
+        rows.append(np.concatenate([m, -m]) * math.sqrt(3.0))  # row <= F_lim  <=>  +-F_i <= F_lim / sqrt(3)
+    return np.vstack(rows)
 
 
 def measure_contacts(contacts: Contacts, nv: int, degenerate_norm: float = 1e-3) -> ContactDiagnostics:
@@ -139,13 +161,14 @@ class ContactForce:
     Options (``ContactForceConfig``): ``activation_distance`` (rows for every link within
     r_phi + that distance [m], at its nearest point, so the first contact sample is already
     limited), ``pose`` (rows from the current pose, from the pose predicted for the end of the
-    step, or both) and ``margin`` (F_safe (1 - margin)).
+    step, or both), ``normal_guard`` (contacts nearer than that to the obstacle's centre bound the
+    whole force, ``guarded_force_rows``) and ``margin`` (F_safe (1 - margin)).
     """
 
     def __init__(self, options: ContactForceConfig, force_safe: float, radius: float):
         self.options, self.radius = options, radius
         self.force_limit = float(force_safe) * (1.0 - options.margin)
-        self.paper = options.activation_distance == 0 and options.pose == "current"
+        self.paper = options.activation_distance == 0 and options.pose == "current" and options.normal_guard == 0
         self.fields: tuple[FieldSpec, ...] = () if self.paper else (
             FieldSpec("force_rows", "1", "(S,)", "contact-force rows in the QP (links within r_phi + "
                       "contact_force.activation_distance, at the current and/or predicted pose)", "int16"),
@@ -170,7 +193,7 @@ class ContactForce:
         blocks = []
         for state, links in poses:
             if any(n[1] < reach for row in links for n in row):
-                blocks.append(force_rows(contacts_from_nearest(state, links, reach)))
+                blocks.append(guarded_force_rows(contacts_from_nearest(state, links, reach), self.options.normal_guard))
         if not blocks:
             return ConstraintRows.empty(nv, "torque"), {"force_rows": 0}
         a = np.vstack(blocks)

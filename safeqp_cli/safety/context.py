@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Callable
 import numpy as np
 
 from ..geometry import WireNearest, wire_nearest
-from ..robot import RobotModel, RobotState, compute_state
+from ..robot import RobotModel, RobotState, pose_state
 from .rows import ConstraintRows, Formulation
 
 if TYPE_CHECKING:
@@ -26,8 +26,8 @@ if TYPE_CHECKING:
 
 @dataclass(frozen=True)
 class PredictedPose:
-    """The state predicted for the end of the step and its nearest points to the obstacles
-    (``nearest.links``; no approaching points)."""
+    """The state predicted for the end of the step (``robot.pose_state``: kinematics and M^-1) and its
+    nearest points to the obstacles (``nearest.links``; no approaching points)."""
 
     state: RobotState
     nearest: WireNearest
@@ -76,6 +76,15 @@ class SafetyContext:
             self._predicted = self.predict()
         return self._predicted
 
+    @property
+    def prediction_used(self) -> bool:
+        """Whether a constraint read the predicted pose at this step."""
+        return self._predicted is not None
+
+    def reset_prediction(self, predict: Callable[[], PredictedPose]) -> None:
+        """Predict the end of the step anew with ``predict`` (e.g. under the torque the QP chose)."""
+        self.predict, self._predicted = predict, None
+
     def in_formulation(self, rows: ConstraintRows, formulation: Formulation) -> ConstraintRows:
         """Torque rows expressed in the QP's decision variable."""
         if formulation == "torque":
@@ -93,7 +102,7 @@ def predict_pose(robot: RobotModel, data, context: SafetyContext, tau: np.ndarra
     state, dt = context.state, context.dt
     ddq = state.mass_matrix_inv @ tau + context.free_acceleration
     q_next = state.q + dt * state.dq + (0.5 * dt * dt) * ddq
-    predicted = compute_state(robot, data, q_next, state.dq + dt * ddq)
+    predicted = pose_state(robot, data, q_next, state.dq + dt * ddq)
     # The rows at that pose need its nearest points only: which parts approach depends on the torque.
     return PredictedPose(predicted, wire_nearest(predicted.points, predicted.point_velocities, context.obstacles,
                                                  approach=False))

@@ -109,9 +109,8 @@ def measure_approach(state: RobotState, approaches: list[Approach | None], limit
         values.append((energy, e_lim, distance, velocity, mass, math.sqrt(j_ap @ j_ap), link + 1, s, speed_limit))
         row_jacobian[k] = j_ap
         minv_jacobian[k] = minv_jt
-    return ImpactDiagnostics(*np.array(values, dtype=float).reshape(-1, 9).T[:8], row_jacobian=row_jacobian,
-                             minv_jacobian=minv_jacobian,
-                             speed_limit=np.array([v[8] for v in values], dtype=float))
+    columns = np.array(values, dtype=float).reshape(-1, 9).T
+    return ImpactDiagnostics(*columns[:8], row_jacobian=row_jacobian, minv_jacobian=minv_jacobian, speed_limit=columns[8])
 
 
 def speed_rows(minv_jacobian: np.ndarray, row_jacobian: np.ndarray, speed_limit, context: SafetyContext,
@@ -129,7 +128,9 @@ def speed_rows(minv_jacobian: np.ndarray, row_jacobian: np.ndarray, speed_limit,
 def _paper_rows(context: SafetyContext, margin: float) -> tuple[list, list]:
     diag = context.impact
     rows_a, rows_b = [], []
-    for k in np.flatnonzero(~np.isnan(diag.energy)):
+    for k, energy in enumerate(diag.energy.tolist()):
+        if energy != energy:  # NaN: no approaching point
+            continue
         limit = diag.speed_limit[k] if margin == 0.0 else diag.speed_limit[k] * math.sqrt(1.0 - margin)
         a, b = speed_rows(diag.minv_jacobian[k], diag.row_jacobian[k], limit, context)
         rows_a.append(a)

@@ -46,5 +46,5 @@ def measure_step(
     idiag = measure_approach(state, nearest.approaches, config.limits)
     context = SafetyContext(state, obstacles, nearest, contacts, tau_e, config.simulation.dt, idiag, fdiag)
     if predictor is not None:
-        context.predict = lambda: predictor(context)
+        context.reset_prediction(lambda: predictor(context))
     return context

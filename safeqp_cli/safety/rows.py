@@ -72,11 +72,14 @@ class ConstraintRows:
         outside the rows' half-spaces, each row scaled to unit norm (zero rows ignored)."""
         if self.count == 0:
             return 0.0
+        excess = self.A @ tau - self.b
+        if not excess.max() > 0:  # the usual case, decided without the norms
+            return 0.0
         norms = np.linalg.norm(self.A, axis=1)
         keep = norms > 0
         if not keep.any():
             return 0.0
-        return max(float(np.max((self.A[keep] @ tau - self.b[keep]) / norms[keep])), 0.0)
+        return max(float(np.max(excess[keep] / norms[keep])), 0.0)
 
 
 @functools.lru_cache(maxsize=None)
