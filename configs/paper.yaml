@@ -39,10 +39,13 @@ constraints:
     - type: contact_force           # contact-force row (eq. 25), one per link in contact
       activation_distance: 0.0      # rows for links within r_phi + this distance, before contact [m]
       pose: current                 # current | predicted | both: where contact points and Jacobians are taken
+      normal_guard: 0.0             # contacts this near the obstacle's centre bound the whole force [m]
       margin: 0.0                   # rows hold F <= (1 - margin) F_safe [-]
-  # Also available: {type: speed_barrier, decay: 0.2, margin: 0.0, braking_deceleration: 0.0} (docs/method.md)
+  # Also available: {type: speed_barrier, decay: 0.2, margin: 0.0, braking_deceleration: 0.0 [m/s^2]}
+  # (docs/method.md); configs/safest.yaml is the combination that holds the limits.
   formulation: torque               # torque (eq. 24, 25) | acceleration (eq. 23, 26)
   torque_limit: clip                # clip: QP solution clipped to +-tau_max (eq. 53) | qp: limits inside the QP
+  prediction_passes: 3              # most QP solves per step for rows at the predicted pose [-]
   slack_penalty: 100000.0           # cost per N m of slack of a softened safety row (torque_limit: qp) [1/(N m)]
   degenerate_jacobian_norm: 0.001   # contact Jacobians below this norm are flagged [m/rad]
 

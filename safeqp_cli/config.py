@@ -192,8 +192,9 @@ class ConstraintsConfig(_Section):
         "the safety rows softened by slack variables when they cannot all hold",
     )
     prediction_passes: int = Field(
-        2, ge=1, description="QP solves per step when rows use the predicted pose: each pass after the first "
-        "predicts the end of the step under the torque of the pass before (the first under tau*)"
+        3, ge=1, description="most QP solves per step when rows use the predicted pose: each pass after the first "
+        "predicts the end of the step under the torque of the pass before (the first under tau*/(1 + eps)), until "
+        "the torque no longer changes"
     )
     slack_penalty: float = Field(
         1e5, gt=0, description="cost per unit of slack of a safety row scaled to unit norm [1/(N m)]"

@@ -224,15 +224,16 @@ def simulate_many(
                 states[j] = (state, *rows)
 
         tau_qp, qp_status, qp_rows = _solve_qps(config, states, tau_star, run, solvers, limit)
-        reference = unconstrained
+        reference = unconstrained.copy()
+        again = [j for j, step in steps.items() if step.context.prediction_used]
         for _ in range(cons.prediction_passes - 1):
-            # Rows built at a predicted pose: predict again under the torque the QP chose, and solve again.
-            again = [j for j, step in steps.items()
-                     if step.context.prediction_used and np.abs(tau_qp[j] - reference[j]).max() > PREDICTION_TOL]
+            # Rows built at a predicted pose: predict again under the torque the QP chose and solve again,
+            # until the torque is the one the pose was predicted under (then the pose is q_k+1 itself).
+            again = [j for j in again if np.abs(tau_qp[j] - reference[j]).max() > PREDICTION_TOL]
             if not again:
                 break
-            reference = tau_qp.copy()
             for j in again:
+                reference[j] = tau_qp[j]
                 steps[j] = predict_again(steps[j], constraints, config, partial(predict_pose, robot, data, tau=tau_qp[j]))
                 states[j] = (states[j][0], steps[j].rows, steps[j].torque_rows)
             solved = _solve_qps(config, {j: states[j] for j in again}, tau_star, run, solvers, limit)

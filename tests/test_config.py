@@ -91,3 +91,20 @@ def test_unknown_keys_and_nan_are_rejected(tmp_path, text, key):
     path.write_text(text)
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
         load_config(path)
+
+
+CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
+
+
+def test_shipped_configs_load():
+    """Every shipped config is valid; paper.yaml is Config() written out, and safest.yaml and the
+    ablation's variants change only what their comments say (safest: the constraints alone)."""
+    files = sorted(CONFIG_DIR.glob("*.yaml")) + sorted((CONFIG_DIR / "ablation").glob("*.yaml"))
+    configs = {path.relative_to(CONFIG_DIR).as_posix(): load_config(path) for path in files}
+    assert {"paper.yaml", "quick.yaml", "safest.yaml", "ablation/fresh.yaml", "ablation/two_obstacles.yaml"} <= set(configs)
+    assert configs["paper.yaml"] == Config()
+    safest = configs["safest.yaml"]
+    assert safest.model_dump(exclude={"constraints"}) == Config().model_dump(exclude={"constraints"})
+    assert safest.constraints.torque_limit == "qp" and safest.constraints.safety[0].per_link
+    assert configs["ablation/fresh.yaml"].scenarios.seed != Config().scenarios.seed
+    assert configs["ablation/two_obstacles.yaml"].scenarios.obstacles == 2

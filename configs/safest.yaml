@@ -1,0 +1,16 @@
+# The constraint options that hold the limits (docs/ablation.md): the paper's setup, limits
+# (E_safe, d_safe, kappa_E, F_safe), controller and dt = 2 ms, changing only the constraints.
+# Keys not given here keep the paper's values (configs/paper.yaml).
+constraints:
+  torque_limit: qp                  # |tau| <= tau_max inside the QP; rows softened only if they cannot hold
+  prediction_passes: 3              # rows at the pose the applied torque leads to [-]
+  safety:
+    - type: impact_energy
+      per_link: true                # a row at every link: the approaching point may jump between links
+      predict: true                 # distance, direction, Jacobian and mass of the next sample
+      margin: 0.02                  # E_imp <= 0.98 E_lim [-]
+    - type: contact_force
+      activation_distance: 0.002    # rows 2 mm before contact: the first contact sample is limited [m]
+      pose: both                    # contact points and Jacobians of now and of the next sample
+      margin: 0.02                  # F <= 0.98 F_safe [-]
+      normal_guard: 0.002           # within 2 mm of the obstacle's centre bound the whole force [m]
