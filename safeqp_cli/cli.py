@@ -9,12 +9,11 @@ from __future__ import annotations
 
 import json
 import os
-import signal
 import sys
 import time
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Annotated, Callable, Iterator, Optional
+from typing import Annotated, Iterator, Optional
 
 import typer
 from rich.console import Console
@@ -24,6 +23,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from .config import Config, ConfigError, load_config, with_overrides
+from .interrupts import interruptible
 from .parallel import default_workers
 from .robot import RobotModelError
 
@@ -93,39 +93,6 @@ def _load_robot(config: Config, source: str, stored: bool = False):
             hint = ("; the file was made in another checkout or on another machine: pass --config with the "
                     "study's YAML (its robot.urdf resolves against the YAML's folder)")
         raise RobotModelError(f"{source}: {exc}{hint}") from None
-
-
-@contextmanager
-def _interruptible() -> Iterator[Callable[[], None]]:
-    """Treat SIGTERM like Ctrl-C, so that a terminated command ends as cleanly as an interrupted one.
-
-    Yields a check to call between units of work. Python drops an exception raised while
-    it runs a finalizer or a weakref callback (and prints it as "Exception ignored"), so the
-    handler also records the signal, such a dropped interrupt is not printed, and the check
-    raises KeyboardInterrupt again.
-    """
-    received: list[int] = []
-
-    def raise_interrupt(signum, frame):
-        received.append(signum)
-        raise KeyboardInterrupt
-
-    def check() -> None:
-        if received:
-            raise KeyboardInterrupt
-
-    def unraisable(args) -> None:
-        if not (received and issubclass(args.exc_type, KeyboardInterrupt)):
-            previous_hook(args)
-
-    previous = {sig: signal.signal(sig, raise_interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
-    previous_hook, sys.unraisablehook = sys.unraisablehook, unraisable
-    try:
-        yield check
-    finally:
-        sys.unraisablehook = previous_hook
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
 
 
 def _progress() -> Progress:
@@ -223,7 +190,7 @@ def find_scenarios_cmd(
             console.print(f"{sset.accepted} explicit scenarios from {config_path}")
         else:
             jobs = _executor(executor, workers, scheduler)
-            with _progress() as progress, _interruptible() as check_interrupt:
+            with _progress() as progress, interruptible() as check_interrupt:
                 task = progress.add_task("scenarios", total=sc.count, info="")
 
                 def on_try(result, accepted: int) -> None:
@@ -300,7 +267,7 @@ def run_cmd(
         writer.open(resume=resume, overwrite=overwrite)
         started = time.perf_counter()
         reached = {arm: 0 for arm in arms}
-        with _progress() as progress, _interruptible() as check_interrupt:
+        with _progress() as progress, interruptible() as check_interrupt:
             task = progress.add_task("scenarios", total=sset.accepted * len(arms), info="")
 
             def on_done(arm: str, index: int, outcome) -> None:

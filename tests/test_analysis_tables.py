@@ -258,3 +258,24 @@ def test_one_arm_and_bad_arms():
         build_tables({"both": contact_traces()}, CONFIG)
     with pytest.raises(ValueError):
         build_tables({"with": contact_traces(), "without": contact_traces()[:2]}, CONFIG)
+
+
+def test_fields_declared_by_constraints_are_summarised_and_absent_otherwise():
+    """build_tables picks the constraints' declared fields up from Trace.fields: their unit and the
+    mean and maximum over simulated, finite samples; the paper's run (no declared field) has no such key."""
+    from safeqp_cli.trace import FieldSpec
+
+    assert "constraint_diagnostics" not in build_tables({"with": [make_trace()]}, CONFIG)
+    declared = (FieldSpec("barrier_margin", "m/s", "(S, K)", "smallest margin"),)
+    traces = []
+    for values in ([0.5, 1.5, np.nan, 2.0, 0.0, 1.0], [3.0, 1.0, 1.0, 1.0, 1.0, 1.0]):
+        trace = Trace.allocate(6, 2, 1, 2, declared)
+        for name in ("t", "q", "dq"):
+            trace.arrays[name][...] = 0.0
+        trace.arrays["barrier_margin"][:, 0] = values
+        traces.append(trace)
+    tables = build_tables({"with": traces}, CONFIG)
+    d = tables["constraint_diagnostics"]["with"]["barrier_margin"]
+    assert (d["unit"], d["samples"], d["max"]) == ("m/s", 11, 3.0)
+    assert d["mean"] == pytest.approx(13.0 / 11)
+    assert "`barrier_margin` [m/s] mean 1.182, max 3" in tables_markdown(tables)

@@ -37,6 +37,7 @@ from safeqp_cli.cli import app
 from cli_helpers import assert_usage_error, interrupt_search_at, invoke
 from safeqp_cli.config import DEFAULT_URDF, config_from_text, load_config
 from safeqp_cli.controller import fallback_torque
+from safeqp_cli.interrupts import interruptible
 from safeqp_cli.qp import QPStatus
 from safeqp_cli.store.runs import TIMING_ATTRS
 from safeqp_cli.robot import compute_state, end_effector_position
@@ -882,7 +883,7 @@ def test_interrupt_dropped_in_a_finalizer_is_raised_at_the_next_check(monkeypatc
             self.handled = True
 
     handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
-    with cli._interruptible() as check:
+    with interruptible() as check:
         SignalledWhileFinalized()
         with pytest.raises(KeyboardInterrupt):
             check()

@@ -17,8 +17,7 @@ from collections.abc import Collection, Mapping, Sequence
 import numpy as np
 
 from ..config import Config
-from ..trace import QPStatus
-from ..trace import Trace
+from ..trace import TRACE_FIELDS, QPStatus, Trace
 from .samples import Samples, contact_sample_mask, contact_samples, impact_samples, recorded
 
 ARMS = ("without", "with")
@@ -148,17 +147,40 @@ def summary(traces: Sequence[Trace], config: Config) -> dict:
     }
 
 
+def constraint_diagnostics(traces: Sequence[Trace]) -> dict:
+    """Per field the run's safety constraints declared (``Trace.fields`` beyond ``TRACE_FIELDS``):
+    unit, description, and the mean and maximum over the simulated samples where it is finite."""
+    out = {}
+    core = {f.name for f in TRACE_FIELDS}
+    for spec in (traces[0].fields if traces else ()):
+        if spec.name in core:
+            continue
+        values = np.concatenate([t.arrays[spec.name][recorded(t)].ravel() for t in traces]).astype(float)
+        values = values[np.isfinite(values)]
+        out[spec.name] = {"unit": spec.unit, "description": spec.description, "samples": int(values.size),
+                          "mean": _number(values.mean()) if values.size else None,
+                          "max": _number(values.max()) if values.size else None}
+    return out
+
+
 def build_tables(arms: Mapping[str, Sequence[Trace]], config: Config) -> dict:
-    """Everything the analysis reports, JSON-ready (see the module docstring for None)."""
+    """Everything the analysis reports, JSON-ready (see the module docstring for None).
+
+    ``constraint_diagnostics`` is there only when the run's constraints declared fields of their own.
+    """
     present = arms_present(arms)
     excluded = degenerate_scenarios(arms)
-    return {
+    tables = {
         "table1": {arm: impact_table(arms[arm], config) for arm in present},
         "table2": {arm: contact_table(arms[arm], config, excluded) for arm in present},
         "excluded_degenerate": degenerate_report(arms, excluded, config),
         "summary": {arm: summary(arms[arm], config) for arm in present},
         "qp": {arm: qp_report(arms[arm]) for arm in present},
     }
+    declared = {arm: constraint_diagnostics(arms[arm]) for arm in present}
+    if any(declared.values()):
+        tables["constraint_diagnostics"] = declared
+    return tables
 
 
 def format_value(value: object, pct: bool = False) -> str:
@@ -249,4 +271,10 @@ def tables_markdown(tables: dict) -> str:
         counts = ", ".join(f"{name} {n}" for name, n in qp["status_samples"].items() if n)
         out.append(f"- {ARM_TITLES[arm]}: {counts or 'no samples'}; fallback torque at {qp['fallback_samples']} samples")
         out += [f"  - scenario {d['scenario']} diverged: {d['message']}" for d in qp["diverged"]]
+    if "constraint_diagnostics" in tables:
+        out += ["", "## Constraint diagnostics (fields the run's safety constraints declared)", ""]
+        for arm, fields in tables["constraint_diagnostics"].items():
+            for name, d in fields.items():
+                out.append(f"- {ARM_TITLES[arm]}: `{name}` [{d['unit']}] mean {format_value(d['mean'])}, "
+                           f"max {format_value(d['max'])} over {d['samples']} samples ({d['description']})")
     return "\n".join(out) + "\n"
