@@ -224,29 +224,13 @@ def simulate_many(
                 states[j] = (state, *rows)
 
         tau_qp, qp_status, qp_rows = _solve_qps(config, states, tau_star, run, solvers, limit)
-        reference = unconstrained.copy()
-        again = [j for j, step in steps.items() if step.context.prediction_used]
-        for _ in range(cons.prediction_passes - 1):
-            # Rows built at a predicted pose: predict again under the torque the QP chose and solve again,
-            # until the torque is the one the pose was predicted under (then the pose is q_k+1 itself).
-            again = [j for j in again if np.abs(tau_qp[j] - reference[j]).max() > PREDICTION_TOL]
-            if not again:
-                break
-            for j in again:
-                reference[j] = tau_qp[j]
-                steps[j] = predict_again(steps[j], constraints, config, partial(predict_pose, robot, data, tau=tau_qp[j]))
-                states[j] = (states[j][0], steps[j].rows, steps[j].torque_rows)
-            solved = _solve_qps(config, {j: states[j] for j in again}, tau_star, run, solvers, limit)
-            for j in again:
-                tau_qp[j], qp_status[j], qp_rows[j] = solved[0][j], solved[1][j], solved[2][j]
+        if cons.prediction_passes > 1:
+            _predict_again_and_solve(config, constraints, steps, states, (tau_qp, qp_status, qp_rows), unconstrained,
+                                     tau_star, run, solvers, robot, data)
         for j, step in steps.items():
             _record_diagnostics(traces[run.active[j]].arrays, k, step, run.tau_prev[j])
         tau = np.minimum(np.maximum(tau_qp, -limit), limit)
-        slack = np.zeros(n)
-        for j, (_, _, torque_rows) in states.items():
-            if torque_rows.count:
-                violation = torque_rows.largest_violation(tau[j])
-                slack[j] = violation if violation > SLACK_ROUNDOFF else 0.0
+        slack = _slack(states, tau)
         applied = (tau + run.tau_e) - robot.friction(run.dq)
         for j in range(n):
             run.ddq[j] = forward_dynamics(robot, data, run.q[j], run.dq[j], applied[j])
@@ -280,14 +264,46 @@ def simulate_many(
     step_seconds = (time.perf_counter() - started) / int(simulated.sum())
     _record_goal(recorded, ee_jacobian_rec, np.array([s.goal for s in scenarios]).reshape(-1, 3))
     sc = config.scenarios
-    for trace, steps in zip(traces, simulated):
+    for trace, steps_done in zip(traces, simulated):
         trace.extra["step_seconds"] = step_seconds
         arr = trace.arrays
-        arr["t"][:steps] = np.arange(steps) * dt
+        arr["t"][:steps_done] = np.arange(steps_done) * dt
         trace.goal_reached = trace.status == "completed" and reached_goal(
             arr["goal_error"], arr["goal_velocity"], sc.success_tolerance, sc.success_velocity, sc.success_samples
         )
     return traces
+
+
+def _predict_again_and_solve(config, constraints, steps, states, solution, reference, tau_star, run, solvers, robot,
+                             data) -> None:
+    """Rows built at a predicted pose: predict again under the torque the QP chose and solve again,
+    until the torque is the one the pose was predicted under (the pose is then q_k+1 itself), at most
+    ``constraints.prediction_passes`` solves in all. Updates ``steps``, ``states`` and ``solution``
+    = (tau_qp, qp_status, qp_rows) in place; ``reference`` holds the torques of the first prediction."""
+    tau_qp, qp_status, qp_rows = solution
+    reference = reference.copy()
+    again = [j for j, step in steps.items() if step.context.prediction_used]
+    for _ in range(config.constraints.prediction_passes - 1):
+        again = [j for j in again if np.abs(tau_qp[j] - reference[j]).max() > PREDICTION_TOL]
+        if not again:
+            return
+        for j in again:
+            reference[j] = tau_qp[j]
+            steps[j] = predict_again(steps[j], constraints, config, partial(predict_pose, robot, data, tau=tau_qp[j]))
+            states[j] = (states[j][0], steps[j].rows, steps[j].torque_rows)
+        solved = _solve_qps(config, {j: states[j] for j in again}, tau_star, run, solvers, robot.torque_limit)
+        for j in again:
+            tau_qp[j], qp_status[j], qp_rows[j] = solved[0][j], solved[1][j], solved[2][j]
+
+
+def _slack(states: dict[int, tuple[RobotState, ConstraintRows, ConstraintRows]], tau: np.ndarray) -> np.ndarray:
+    """qp_slack of every running scenario: the largest violation [N m] of its torque rows by the applied ``tau``."""
+    slack = np.zeros(len(tau))
+    for j, (_, _, torque_rows) in states.items():
+        if torque_rows.count:
+            violation = torque_rows.largest_violation(tau[j])
+            slack[j] = violation if violation > SLACK_ROUNDOFF else 0.0
+    return slack
 
 
 def _solve_qps(
