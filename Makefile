@@ -34,7 +34,7 @@ RUN      := $(BIN)/safeqp run --overwrite --with-constraints
 LABELS   := --label "no constraints" --label paper $(foreach v,$(VARIANTS),--label $(v)) --label safest --label speed_barrier
 
 ablation: $(STAMP)
-	@set -e; start=$$(date +%s); mkdir -p $(ABL)/paper $(ABL)/fresh $(ABL)/two_obstacles; \
+	@set -e; start=$$(date +%s); mkdir -p $(ABL)/paper $(ABL)/fresh $(ABL)/two_obstacles docs/figures; \
 	$(BIN)/safeqp find-scenarios configs/paper.yaml --out $(ABL)/paper/scenarios.h5 --overwrite; \
 	$(BIN)/safeqp find-scenarios configs/ablation/fresh.yaml --out $(ABL)/fresh/scenarios.h5 --overwrite; \
 	$(BIN)/safeqp find-scenarios configs/ablation/two_obstacles.yaml --out $(ABL)/two_obstacles/scenarios.h5 --overwrite; \
@@ -45,12 +45,14 @@ ablation: $(STAMP)
 	  $(RUN) -s $$dir/scenarios.h5 -c configs/safest.yaml -o $$dir/safest.h5; \
 	  $(BIN)/safeqp compare $$dir/paper.h5 $(foreach v,$(VARIANTS),$$dir/$(v).h5) $$dir/safest.h5 $$dir/speed_barrier.h5 \
 	    --arm both $(LABELS) --out $$dir/compare --overwrite; \
+	  cp $$dir/compare/compare.png docs/figures/ablation-$$set.png; \
 	done; \
 	dir=$(ABL)/two_obstacles; \
 	$(BIN)/safeqp run --overwrite -s $$dir/scenarios.h5 -c configs/ablation/two_obstacles.yaml -o $$dir/paper.h5; \
 	$(RUN) -s $$dir/scenarios.h5 -c configs/safest.yaml -o $$dir/safest.h5; \
 	$(BIN)/safeqp compare $$dir/paper.h5 $$dir/safest.h5 --arm both --label "no constraints" --label paper \
 	  --label safest --out $$dir/compare --overwrite; \
+	cp $$dir/compare/compare.png docs/figures/ablation-two_obstacles.png; \
 	awk '/^<!-- include .* -->$$/ { f = $$3; while ((getline line < f) > 0) print line; close(f); next } { print }' \
 	  docs/ablation.in.md > docs/ablation.md; \
 	echo "make ablation: $$(( $$(date +%s) - start )) s -> $(ABL)/*/compare/, docs/ablation.md"

@@ -359,3 +359,19 @@ def test_guard_at_a_zero_jacobian_is_finite(robot, data, safety_context):
     context = safety_context(state, np.array([[0.0, -0.3, state.points[1][2]]]))
     a, b = guard_rows(state, jacobian, 3.0, context)
     assert a.shape == (0, 6) and b.shape == (0,)  # no axis along which the point can move
+
+
+def test_predict_alone_is_the_papers_link_at_the_predicted_pose(robot, data, rng, safety_context):
+    """predict without per_link: one row per obstacle with an approaching point, at the predicted pose's
+    nearest point of the approaching point's link (the per-link predicted row of that link)."""
+    alone = ImpactEnergy(ImpactEnergyConfig(predict=True), LIMITS)
+    every = ImpactEnergy(ImpactEnergyConfig(per_link=True, predict=True), LIMITS)
+    for state, obstacle, tau_e, _, diag in _frozen_cases(robot, data, rng, 6):
+        context = safety_context(state, obstacle)
+        rows, values = alone.compute(context)
+        all_links, _ = every.compute(context)
+        link = int(diag.link[0]) - 1
+        assert rows.count == values["impact_rows"] == 1
+        # The same row; one (1, n) and one (6, n) product round differently.
+        np.testing.assert_allclose(rows.A[0], all_links.A[link], rtol=1e-12, atol=1e-18)
+        np.testing.assert_allclose(rows.b[0], all_links.b[link], rtol=1e-12, atol=1e-12)

@@ -244,16 +244,22 @@ class ImpactEnergy:
             )
 
     def points(self, context: SafetyContext) -> tuple[RobotState, LinkPoints]:
-        """Where the rows are built, and the state of that pose."""
+        """Where the rows are built, and the state of that pose.
+
+        Without ``per_link``: one point per obstacle with an approaching point, the paper's; with
+        ``predict``, the nearest point at the predicted pose of that point's link (the link the
+        paper's row is for; a nearest point elsewhere may recede while this link approaches).
+        """
         opt = self.options
+        approaching = [(k, a) for k, a in enumerate(context.nearest.approaches) if a is not None]
         if not (opt.per_link or opt.predict):
             return context.state, LinkPoints.of([(k, a.link, a.s, a.distance, a.direction * a.distance)
-                                                 for k, a in enumerate(context.nearest.approaches) if a is not None])
+                                                 for k, a in approaching])
         state, points = link_points(context, opt.predict)
-        if not opt.per_link and points.count:  # predicted, one row per obstacle: its nearest predicted point
-            order = np.lexsort((points.distance, points.obstacle))
-            first = np.concatenate([[True], np.diff(points.obstacle[order]) != 0])
-            points = points.take(order[first])
+        if not opt.per_link:
+            wanted = {(k, a.link) for k, a in approaching}
+            keep = [i for i, key in enumerate(zip(points.obstacle.tolist(), points.link.tolist())) if key in wanted]
+            points = points.take(np.array(keep, dtype=int))
         return state, points
 
     def compute(self, context: SafetyContext) -> tuple[ConstraintRows, dict[str, object]]:
