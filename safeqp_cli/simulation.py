@@ -97,7 +97,7 @@ def predict_again(step: SafetyStep, constraints: tuple[SafetyConstraint, ...], c
                   predictor: Callable[[SafetyContext], PredictedPose]) -> SafetyStep:
     """``step`` with its rows rebuilt at the pose ``predictor`` gives; its measurements unchanged."""
     context = step.context
-    context.reset_prediction(lambda: predictor(context))
+    context.reset_prediction(predictor)
     rows, torque_rows, diagnostics = safety_inequalities(constraints, context, config.constraints.formulation)
     return dataclasses.replace(step, rows=rows, torque_rows=torque_rows, diagnostics=diagnostics)
 
@@ -209,7 +209,6 @@ def simulate_many(
             # The controller's inputs come from the same calls with or without obstacles.
             run.ee[j], run.ee_jacobian[j], run.gravity[j] = end_point_terms(robot, data, run.q[j])
         tau_star = impedance_torque(run.ee, run.ee_jacobian, run.dq, run.gravity, run.task, t, ctrl, limit)[1]
-        unconstrained = tau_star / (1.0 + eps)
         states: dict[int, tuple[RobotState, ConstraintRows, ConstraintRows]] = {}
         steps: dict[int, SafetyStep] = {}
         for j, b in enumerate(run.active):
@@ -218,19 +217,19 @@ def simulate_many(
                 rows = no_rows
                 if len(scenarios[b].obstacles):
                     # The pose at the end of the step is predicted under the QP's torque without rows.
-                    predictor = partial(predict_pose, robot, data, tau=unconstrained[j])
+                    predictor = partial(predict_pose, robot, data, tau=tau_star[j] / (1.0 + eps))
                     steps[j] = step = safety_step(state, scenarios[b].obstacles, config, constraints, predictor)
                     rows, run.tau_e[j] = (step.rows, step.torque_rows), step.tau_external
                 states[j] = (state, *rows)
 
         tau_qp, qp_status, qp_rows = _solve_qps(config, states, tau_star, run, solvers, limit)
-        if cons.prediction_passes > 1:
-            _predict_again_and_solve(config, constraints, steps, states, (tau_qp, qp_status, qp_rows), unconstrained,
+        if steps and cons.prediction_passes > 1:
+            _predict_again_and_solve(config, constraints, steps, states, (tau_qp, qp_status, qp_rows), tau_star / (1.0 + eps),
                                      tau_star, run, solvers, robot, data)
         for j, step in steps.items():
             _record_diagnostics(traces[run.active[j]].arrays, k, step, run.tau_prev[j])
         tau = np.minimum(np.maximum(tau_qp, -limit), limit)
-        slack = _slack(states, tau)
+        slack = _slack(states, tau) if states else 0.0
         applied = (tau + run.tau_e) - robot.friction(run.dq)
         for j in range(n):
             run.ddq[j] = forward_dynamics(robot, data, run.q[j], run.dq[j], applied[j])

@@ -69,6 +69,22 @@ def test_shares_worst_excess_and_counts_on_hand_made_traces():
     assert row["qp"] == {"fallback_samples": 2, "slack_samples": 0, "step_cost_us": None}
 
 
+def test_breaches_count_samples_over_one_percent_and_those_after_a_step_with_slack():
+    """A sample more than 1 % over its limit is a breach; it is 'after slack' when the step into it
+    (qp_slack at k-1) could not hold its rows. Energy excesses 2, 7, 1.5 J (all > 0.03 J) and -2 J; force
+    excess 10 N (> 1.5 N) and 50 N. Slack at sample 2 of scenario 0 precedes its 7 J breach (sample 3)."""
+    traces = known_runs()
+    for trace in traces:
+        trace.arrays["qp_slack"][:] = 0.0
+    traces[0].arrays["qp_slack"][2] = 5.0
+    row = build_comparison([("x", traces, CONFIG)], resamples=10)["rows"][0]
+    assert (row["energy"]["breach_samples"], row["energy"]["breach_after_slack"]) == (3, 1)
+    assert (row["force"]["breach_samples"], row["force"]["breach_after_slack"]) == (2, 1)
+    traces[0].arrays["qp_slack"][2] = 0.0
+    row = build_comparison([("x", traces, CONFIG)], resamples=10)["rows"][0]
+    assert row["energy"]["breach_after_slack"] == 0 and row["force"]["breach_after_slack"] == 0
+
+
 def test_time_to_goal_is_the_start_of_the_last_stretch_that_passes_the_test():
     trace = make_trace()
     trace.arrays["goal_error"][:] = [0.001, 0.001, 0.5, 0.001, 0.001, 0.001]
@@ -230,7 +246,8 @@ def test_markdown_and_cells_show_intervals_and_na():
     result = build_comparison([("known", known_runs(), CONFIG), ("empty", [make_trace(), make_trace()], CONFIG)],
                               resamples=100)
     headers, rows = comparison_cells(result)
-    assert len(headers) == len(rows[0]) == 16 and rows[0][0] == "known" and rows[1][0] == "empty"
+    assert len(headers) == len(rows[0]) == 18 and rows[0][0] == "known" and rows[1][0] == "empty"
+    assert rows[0][headers.index("E > 1.01 E_lim: samples (after slack)")] == "3 (0)"
     assert rows[0][headers.index("E > E_lim [%]")].startswith("50.00 % [")
     assert rows[0][headers.index("worst E excess [J] (% E_lim)")] == "7 (233.33 %)"
     assert rows[0][headers.index("goals reached")] == "1/2"

@@ -34,8 +34,11 @@ from .tables import qp_report, table1_samples
 
 Run = tuple[str, Sequence[Trace], Config]
 LEVEL = 0.95  # of the bootstrap intervals
+#: A sample more than this fraction over its limit breaches it (the target of docs/ablation.md) [-].
+BREACH = 0.01
 RATIO_FLOOR = 1e-3  # left end of the figure's value / limit axes: samples far below the limit are not of interest
 _CURVE_POINTS = 2000  # at most, per curve of the figure
+SLACK_FLOOR = 1e-3  # where the figure draws samples whose step had no slack [N m]
 _ABSENT = "(absent)"
 _PLAIN = FuncFormatter(lambda value, _: f"{value:g}")
 
@@ -136,9 +139,23 @@ def _excluded(runs: Sequence[Run]) -> list[int]:
     return degenerate_scenarios({str(i): traces for i, (_, traces, _) in enumerate(runs)})
 
 
-def _limit_block(records: Samples, limit: np.ndarray, sums: dict, n: int) -> dict:
-    """Stats of ``records.excess`` against ``limit`` (per record); adds the per-scenario sums to ``sums``."""
+def after_slack(records: Samples, traces: Sequence[Trace]) -> np.ndarray:
+    """Per record: ``qp_slack`` of the step into its sample (k-1 -> k), whose rows it was built from [N m]
+    (0 at k = 0). > 0: that step could not hold its safety rows."""
+    out = np.zeros(records.count)
+    for i, (scenario, sample) in enumerate(zip(records.scenario.astype(int).tolist(), records.sample.astype(int).tolist())):
+        if sample > 0:
+            out[i] = traces[scenario].arrays["qp_slack"][sample - 1]
+    return np.nan_to_num(out)
+
+
+def _limit_block(records: Samples, limit: np.ndarray, sums: dict, n: int, slack_before: np.ndarray) -> dict:
+    """Stats of ``records.excess`` against ``limit`` (per record); adds the per-scenario sums to ``sums``.
+
+    ``breach_samples`` counts the records more than BREACH x limit over it, ``breach_after_slack``
+    those of them whose step into the sample could not hold its rows (``slack_before`` > 0)."""
     excess, scenario = records.excess, records.scenario.astype(int)
+    breach = excess > BREACH * limit
     over = excess > 0
     sums.update(samples=np.bincount(scenario, minlength=n), over=np.bincount(scenario, over.astype(float), n),
                 positive=np.bincount(scenario, np.where(over, excess, 0.0), n))
@@ -153,6 +170,7 @@ def _limit_block(records: Samples, limit: np.ndarray, sums: dict, n: int) -> dic
         "worst_excess_pct": None if w is None else _number(100.0 * excess[w] / limit[w]),
         "worst_scenario": None if w is None else int(records.scenario[w]),
         "worst_sample": None if w is None else int(records.sample[w]),
+        "breach_samples": int(breach.sum()), "breach_after_slack": int((breach & (slack_before > 0)).sum()),
     }  # fmt: skip
 
 
@@ -168,10 +186,11 @@ def _row(label: str, traces: Sequence[Trace], config: Config, excluded: Sequence
     row = {
         "label": label,
         "scenarios": n,
-        "energy": _limit_block(energy, energy.limit, sums["energy"], n),
+        "energy": _limit_block(energy, energy.limit, sums["energy"], n, after_slack(energy, traces)),
         "force": {"scenarios_with_contact": contact["scenarios_with_contact"],
                   "contact_seconds": contact["contact_seconds"],
-                  **_limit_block(force, np.full(force.count, config.limits.force_safe), sums["force"], n)},
+                  **_limit_block(force, np.full(force.count, config.limits.force_safe), sums["force"], n,
+                                 after_slack(force, traces))},
         "goal": {"reached": sum(bool(t.goal_reached) for t in traces),
                  "mean_time": _number(sums["goal"]["time"].sum() / sums["goal"]["timed"].sum())
                  if sums["goal"]["timed"].any() else None, "mean_time_ci": None},
@@ -238,9 +257,15 @@ def _worst(b: dict) -> str:
     return "n/a" if b["worst_excess"] is None else f"{format_value(b['worst_excess'])} ({pct})"
 
 
+def _breaches(b: dict) -> str:
+    return f"{b['breach_samples']} ({b['breach_after_slack']})"
+
+
 HEADERS = (
     "run", "E > E_lim [%]", "worst E excess [J] (% E_lim)", "mean E excess [J]", "std E excess [J]",
+    "E > 1.01 E_lim: samples (after slack)",
     "F > F_safe [%]", "worst F excess [N] (% F_safe)", "mean F excess [N]", "std F excess [N]",
+    "F > 1.01 F_safe: samples (after slack)",
     "scenarios with contact", "contact [s]", "goals reached", "mean time to goal [s]",
     "QP fallbacks", "slack samples", "step cost [us]",
 )  # fmt: skip
@@ -254,8 +279,10 @@ def comparison_cells(comparison: dict) -> tuple[list[str], list[list[str]]]:
         rows.append([
             r["label"], _with_ci(e["positive_error_pct"], e["positive_error_pct_ci"], True), _worst(e),
             _with_ci(e["mean_positive_error"], e["mean_positive_error_ci"]), format_value(e["std_positive_error"]),
+            _breaches(e),
             _with_ci(f["positive_error_pct"], f["positive_error_pct_ci"], True), _worst(f),
             _with_ci(f["mean_positive_error"], f["mean_positive_error_ci"]), format_value(f["std_positive_error"]),
+            _breaches(f),
             format_value(f["scenarios_with_contact"]), format_value(f["contact_seconds"]),
             f"{g['reached']}/{r['scenarios']}", _with_ci(g["mean_time"], g["mean_time_ci"]),
             format_value(qp["fallback_samples"]), format_value(qp["slack_samples"]), format_value(qp["step_cost_us"]),
@@ -303,15 +330,20 @@ def comparison_figure(runs: Sequence[Run], path: str | Path) -> Path:
     Each curve is the share of its samples with value / limit >= x on log-log axes (its height at
     x = 1 is the row's share over the limit); x starts at RATIO_FLOOR.
     """
-    fig = Figure(figsize=(11.0, 5.0), dpi=100, layout="constrained")
+    fig = Figure(figsize=(16.0, 5.0), dpi=100, layout="constrained")
     FigureCanvasAgg(fig)  # a bare Figure on its own Agg canvas, as figures.py (no pyplot)
-    axes = fig.subplots(1, 2)
+    axes = fig.subplots(1, 3)
     excluded = _excluded(runs)
     drawn: list[list[float]] = [[], []]
     for i, (label, traces, config) in enumerate(runs):
         energy, force = _records(traces, config, excluded)
         for p, ratio in enumerate((energy.energy / energy.limit, force.force / config.limits.force_safe)):
             drawn[p] += _ccdf(axes[p], ratio, label, f"C{i % 10}")
+            records = (energy, force)[p]
+            near = ratio >= 1.0 - 2 * BREACH  # the samples at or over the limit
+            axes[2].scatter(np.maximum(after_slack(records, traces)[near], SLACK_FLOOR), ratio[near], s=8,
+                            marker="o" if p == 0 else "^", color=f"C{i % 10}", alpha=0.6,
+                            label=label if p == 0 else None)
     names = (r"$E_\mathrm{imp} / E_\mathrm{lim}$ (Table I samples)", r"$F / F_\mathrm{safe}$ (Table II samples)")
     for ax, name, has in zip(axes, names, drawn):
         ax.set_xlabel(name)
@@ -333,6 +365,18 @@ def comparison_figure(runs: Sequence[Run], path: str | Path) -> Path:
         ax.axvline(1.01, color="black", lw=1.0, ls=":", label="1 % over the limit")
         ax.grid(True, which="major", alpha=0.3)
         ax.legend(fontsize=7, loc="lower left")
-    fig.suptitle("Distribution of value / limit per run", fontsize=11)
+    slack_ax = axes[2]
+    slack_ax.set_xscale("log")
+    slack_ax.set_yscale("log")
+    slack_ax.yaxis.set_major_formatter(_PLAIN)
+    slack_ax.set_xlabel(f"qp_slack of the step into the sample [N m] (no slack drawn at {SLACK_FLOOR:g})")
+    slack_ax.set_ylabel("value / limit, samples within 2 % of it or over (o energy, ^ force)")
+    slack_ax.axhline(1.0 + BREACH, color="black", lw=1.0, ls=":", label="1 % over the limit")
+    slack_ax.axvline(SLACK_FLOOR * 2, color="0.6", lw=0.8)
+    slack_ax.set_title("breaches against the slack of their step", fontsize=9)
+    slack_ax.grid(True, which="major", alpha=0.3)
+    if slack_ax.collections:
+        slack_ax.legend(fontsize=7, loc="upper left")
+    fig.suptitle("Distribution of value / limit per run, and the breaches against the slack of their step", fontsize=11)
     fig.savefig(path, dpi=100)
     return Path(path)

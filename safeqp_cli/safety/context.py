@@ -46,7 +46,9 @@ class SafetyContext:
         dt: time step [s].
         impact: the approaching points' measurement (``impact.measure_approach``).
         contact: the contacts' measurement, None without contact.
-        predict: computes the ``PredictedPose`` (set by the simulation loop).
+        predictor: ``predictor(context)`` computes the ``PredictedPose`` (set by the simulation loop;
+            a function of the context rather than a closure over it, so that a context is no
+            reference cycle for the garbage collector to find at every step).
     """
 
     state: RobotState
@@ -57,7 +59,7 @@ class SafetyContext:
     dt: float
     impact: ImpactDiagnostics
     contact: ContactDiagnostics | None = None
-    predict: Callable[[], PredictedPose] | None = None
+    predictor: Callable[[SafetyContext], PredictedPose] | None = None
     _free_acceleration: np.ndarray | None = field(default=None, repr=False)
     _predicted: PredictedPose | None = field(default=None, repr=False)
 
@@ -71,9 +73,9 @@ class SafetyContext:
     def predicted(self) -> PredictedPose:
         """The pose at the end of this step under the controller's torque (computed once)."""
         if self._predicted is None:
-            if self.predict is None:
-                raise ValueError("this context has no predictor (SafetyContext.predict)")
-            self._predicted = self.predict()
+            if self.predictor is None:
+                raise ValueError("this context has no predictor (SafetyContext.predictor)")
+            self._predicted = self.predictor(self)
         return self._predicted
 
     @property
@@ -81,9 +83,9 @@ class SafetyContext:
         """Whether a constraint read the predicted pose at this step."""
         return self._predicted is not None
 
-    def reset_prediction(self, predict: Callable[[], PredictedPose]) -> None:
-        """Predict the end of the step anew with ``predict`` (e.g. under the torque the QP chose)."""
-        self.predict, self._predicted = predict, None
+    def reset_prediction(self, predictor: Callable[[SafetyContext], PredictedPose]) -> None:
+        """Predict the end of the step anew with ``predictor`` (e.g. under the torque the QP chose)."""
+        self.predictor, self._predicted = predictor, None
 
     def in_formulation(self, rows: ConstraintRows, formulation: Formulation) -> ConstraintRows:
         """Torque rows expressed in the QP's decision variable."""

@@ -44,7 +44,4 @@ def measure_step(
         tau_e = np.zeros(nv)
         fdiag = ContactDiagnostics.none((len(nearest.links), len(state.points) - 1), nv)
     idiag = measure_approach(state, nearest.approaches, config.limits)
-    context = SafetyContext(state, obstacles, nearest, contacts, tau_e, config.simulation.dt, idiag, fdiag)
-    if predictor is not None:
-        context.reset_prediction(lambda: predictor(context))
-    return context
+    return SafetyContext(state, obstacles, nearest, contacts, tau_e, config.simulation.dt, idiag, fdiag, predictor)
