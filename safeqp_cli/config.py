@@ -197,7 +197,8 @@ class ConstraintsConfig(_Section):
         "the torque no longer changes"
     )
     slack_penalty: float = Field(
-        1e5, gt=0, description="cost per unit of slack of a safety row scaled to unit norm [1/(N m)]"
+        1e5, gt=0, description="cost per unit of slack of a safety row scaled to unit norm, added to the objective "
+        "in (N m)^2: [N m] per N m of slack in the torque form (per rad/s^2 in the acceleration form)"
     )
     degenerate_jacobian_norm: float = Field(
         1e-3,

@@ -275,22 +275,25 @@ def simulate_many(
 
 def _predict_again_and_solve(config, constraints, steps, states, solution, reference, tau_star, run, solvers, robot,
                              data) -> None:
-    """Rows built at a predicted pose: predict again under the torque the QP chose and solve again,
-    until the torque is the one the pose was predicted under (the pose is then q_k+1 itself), at most
-    ``constraints.prediction_passes`` solves in all. Updates ``steps``, ``states`` and ``solution``
-    = (tau_qp, qp_status, qp_rows) in place; ``reference`` holds the torques of the first prediction."""
+    """Rows built at a predicted pose: predict again under the torque the step will apply and solve again,
+    until it is the torque the pose was predicted under (the pose is then q_k+1 itself), at most
+    ``constraints.prediction_passes`` solves in all. The applied torque is the QP's, clipped to the torque
+    limit with ``torque_limit: clip``. Updates ``steps``, ``states`` and ``solution`` = (tau_qp, qp_status,
+    qp_rows) in place; ``reference`` holds the torques of the first prediction."""
     tau_qp, qp_status, qp_rows = solution
+    limit, clip = robot.torque_limit, config.constraints.torque_limit == "clip"
     reference = reference.copy()
     again = [j for j, step in steps.items() if step.context.prediction_used]
     for _ in range(config.constraints.prediction_passes - 1):
-        again = [j for j in again if np.abs(tau_qp[j] - reference[j]).max() > PREDICTION_TOL]
+        applied = np.minimum(np.maximum(tau_qp, -limit), limit) if clip else tau_qp.copy()
+        again = [j for j in again if np.abs(applied[j] - reference[j]).max() > PREDICTION_TOL]
         if not again:
             return
         for j in again:
-            reference[j] = tau_qp[j]
-            steps[j] = predict_again(steps[j], constraints, config, partial(predict_pose, robot, data, tau=tau_qp[j]))
+            reference[j] = applied[j]
+            steps[j] = predict_again(steps[j], constraints, config, partial(predict_pose, robot, data, tau=applied[j]))
             states[j] = (states[j][0], steps[j].rows, steps[j].torque_rows)
-        solved = _solve_qps(config, {j: states[j] for j in again}, tau_star, run, solvers, robot.torque_limit)
+        solved = _solve_qps(config, {j: states[j] for j in again}, tau_star, run, solvers, limit)
         for j in again:
             tau_qp[j], qp_status[j], qp_rows[j] = solved[0][j], solved[1][j], solved[2][j]
 
