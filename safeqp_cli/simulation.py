@@ -186,6 +186,8 @@ def simulate_many(
     # Both arms record the same fields; only the arm with constraints computes them.
     declared = build_constraints(config)
     constraints = declared if with_constraints else ()
+    # Only rows at the predicted pose need a predictor and the prediction passes.
+    predicting = any(c.predicts for c in constraints)
     limit, eps, speed_limit = robot.torque_limit, ctrl.regularization, sim.max_joint_velocity
     recorded, traces = allocate_traces(count, samples, nv, [len(s.obstacles) for s in scenarios], robot.n_links,
                                        constraint_fields(declared))
@@ -217,13 +219,13 @@ def simulate_many(
                 rows = no_rows
                 if len(scenarios[b].obstacles):
                     # The pose at the end of the step is predicted under the QP's torque without rows.
-                    predictor = partial(predict_pose, robot, data, tau=tau_star[j] / (1.0 + eps))
+                    predictor = partial(predict_pose, robot, data, tau=tau_star[j] / (1.0 + eps)) if predicting else None
                     steps[j] = step = safety_step(state, scenarios[b].obstacles, config, constraints, predictor)
                     rows, run.tau_e[j] = (step.rows, step.torque_rows), step.tau_external
                 states[j] = (state, *rows)
 
         tau_qp, qp_status, qp_rows = _solve_qps(config, states, tau_star, run, solvers, limit)
-        if steps and cons.prediction_passes > 1:
+        if predicting and steps and cons.prediction_passes > 1:
             _predict_again_and_solve(config, constraints, steps, states, (tau_qp, qp_status, qp_rows), tau_star / (1.0 + eps),
                                      tau_star, run, solvers, robot, data)
         for j, step in steps.items():

@@ -49,3 +49,11 @@ def test_two_constraints_declaring_one_field_are_refused():
     entries = (ImpactEnergyConfig(per_link=True), ImpactEnergyConfig(predict=True))
     with pytest.raises(ValueError, match="declared twice: impact_guarded, impact_rows"):
         build_constraints(with_overrides(Config(), "constraints", safety=entries))
+
+
+def test_constraints_say_whether_they_read_the_predicted_pose():
+    """predicts: the simulation builds a predictor only for constraints that read the predicted pose."""
+    entries = (ImpactEnergyConfig(), ImpactEnergyConfig(predict=True), ContactForceConfig(),
+               ContactForceConfig(pose="both"), SpeedBarrierConfig())
+    predicts = [CONSTRAINT_TYPES[e.type](e, Config()).predicts for e in entries]
+    assert predicts == [False, True, False, True, True]

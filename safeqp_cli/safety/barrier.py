@@ -38,6 +38,7 @@ from .rows import ConstraintRows
 class SpeedBarrier:
     """Discrete control-barrier rows on every link's approach speed margin (see the module docstring)."""
 
+    predicts = True
     fields = (
         FieldSpec("barrier_margin", "m/s", "(S, K)", "smallest speed margin h_k over the links, per obstacle"),
         FieldSpec("barrier_rows", "1", "(S,)", "speed-barrier rows in the QP", "int16"),

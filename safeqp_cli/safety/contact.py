@@ -169,6 +169,7 @@ class ContactForce:
         self.options, self.radius = options, radius
         self.force_limit = float(force_safe) * (1.0 - options.margin)
         self.paper = options.activation_distance == 0 and options.pose == "current" and options.normal_guard == 0
+        self.predicts = options.pose != "current"
         self.fields: tuple[FieldSpec, ...] = () if self.paper else (
             FieldSpec("force_rows", "1", "(S,)", "contact-force rows in the QP (links within r_phi + "
                       "contact_force.activation_distance, at the current and/or predicted pose)", "int16"),

@@ -235,6 +235,7 @@ class ImpactEnergy:
     def __init__(self, options: ImpactEnergyConfig, limits: LimitsConfig):
         self.options, self.limits = options, limits
         self.paper = not (options.per_link or options.predict or options.min_jacobian_norm > 0)
+        self.predicts = options.predict
         self.fields: tuple[FieldSpec, ...] = ()
         if not self.paper:
             self.fields = (

@@ -3,6 +3,7 @@
 A safety constraint is an object with
 
     fields:  tuple[trace.FieldSpec, ...]   the diagnostics it records (name, unit, shape)
+    predicts: bool                         whether it reads the pose predicted for the end of the step
     compute(context: SafetyContext) -> (ConstraintRows, {field name: value of this sample})
 
 whose rows are on the actuator torque (``rows.ConstraintRows``, A tau <= b); the QP builder
@@ -30,6 +31,7 @@ class SafetyConstraint(Protocol):
     """Rows A tau <= b of one safety constraint at each step, and the diagnostics it records."""
 
     fields: tuple[FieldSpec, ...]
+    predicts: bool
 
     def compute(self, context: SafetyContext) -> tuple[ConstraintRows, dict[str, object]]: ...
 
