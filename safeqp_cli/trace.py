@@ -171,8 +171,6 @@ def allocate_traces(
             if spec.name in shared:
                 arrays[spec.name] = shared[spec.name][:, b]
             else:
-                shape = {"(S, K)": (samples, k), "(S, K, L)": (samples, k, n_links)}.get(
-                    spec.shape, (samples, *shapes.get(spec.shape, (samples,))[1:]))
-                arrays[spec.name] = spec.blank(shape)
+                arrays[spec.name] = spec.blank({**shapes, "(S, K)": (samples, k), "(S, K, L)": (samples, k, n_links)}[spec.shape])
         traces.append(Trace(arrays, fields=fields))
     return shared, traces

@@ -31,7 +31,7 @@ import safeqp_cli.analysis
 import safeqp_cli.scenarios
 import safeqp_cli.simulation
 import safeqp_cli.study
-from safeqp_cli import cli, qp
+from safeqp_cli import qp
 from safeqp_cli.cli import app
 
 from cli_helpers import assert_usage_error, interrupt_search_at, invoke
