@@ -330,10 +330,13 @@ def analyze_cmd(
 ) -> None:
     """Tables I and II and Figures 5-14 of the paper from the stored traces (nothing is re-simulated).
 
-    Writes tables.md, tables.json and fig05a.png ... fig14.png to the output folder and prints the tables.
+    Writes tables.md, tables.json and fig05a.png ... fig14.png to the output folder and prints the tables,
+    then the scenarios with the largest energy and force excesses per arm, each with the 'safeqp show'
+    command that opens it.
     """
     from .analysis import build_tables, make_figures, tables_markdown
     from .analysis.tables import ARM_TITLES, DEGENERATE_REASON
+    from .analysis.worst import worst_lines, worst_markdown, worst_scenarios
     from .store import provenance, read_run
 
     with _user_errors():
@@ -350,11 +353,12 @@ def analyze_cmd(
                           f"{len(next(iter(arms.values())))} scenarios finished in arm(s) {', '.join(arms)}",
                           soft_wrap=True)
         tables = build_tables(arms, run.config)
+        tables["worst_scenarios"] = worst_scenarios(arms, run.config, run.common_indices(), str(run_path))
         # What the numbers come from and what computed them, as the HDF5 files record it.
         tables["source"] = {"run_file": str(Path(run_path).resolve()), "run_complete": run.complete,
                             "scenarios_sha256": run.scenarios_sha256, "run": run.provenance, "analysis": provenance()}
         (out_dir / "tables.json").write_text(json.dumps(tables, indent=2, allow_nan=False) + "\n")
-        (out_dir / "tables.md").write_text(tables_markdown(tables))
+        (out_dir / "tables.md").write_text(tables_markdown(tables) + worst_markdown(tables["worst_scenarios"]))
         figures = make_figures(arms, run.config, out_dir)
     _print_tables(tables)
     if tables["excluded_degenerate"]:
@@ -369,6 +373,10 @@ def analyze_cmd(
             f"F > F_safe at {s['force_exceedance_pct'] or 0:.2f} % of contact samples, "
             f"fallback torque at {qp['fallback_samples']} samples, diverged {s['diverged']}"
         )
+    for heading, lines in worst_lines(tables["worst_scenarios"]):
+        out.print(f"{heading}:", highlight=False)
+        for line in lines:
+            out.print(f"  {line}", highlight=False, soft_wrap=True)
     out.print(f"tables: {out_dir / 'tables.md'}, {out_dir / 'tables.json'}")
     out.print(f"figures: {len(figures)} PNG files in {out_dir}/ (fig05a.png ... fig14.png)")
 

@@ -492,6 +492,30 @@ def test_analyze_tables_json(study):
         assert tables["table2"][arm]["contact_seconds"] == pytest.approx(sum(touching) * dt_, rel=SECONDS_RTOL)
 
 
+def test_analyze_lists_the_worst_scenarios_with_the_command_that_opens_each(study, write_config, tmp_path):
+    # Limits the study's unconstrained motion exceeds, so that both lists have entries.
+    config = write_config(tmp_path / "strict.yaml", explicit=study["explicit"], seed=STUDY_SEED,
+                          sections={"limits": {"energy_safe": 0.01, "force_safe": 1.0}})
+    run_path, analysis = tmp_path / "strict.h5", tmp_path / "analysis"
+    assert invoke("run", "-s", study["scenarios"], "-c", config, "-o", run_path, "--without-constraints",
+                  "-j", "1").exit_code == 0
+    result = invoke("analyze", run_path, "-o", analysis)
+    assert result.exit_code == 0, result.text
+    worst = json.loads((analysis / "tables.json").read_text())["worst_scenarios"]
+    run = read_run(run_path)
+    for limit, excess in (("energy", lambda t: t.approach_energy - t.approach_energy_limit),
+                          ("force", lambda t: t.contact_force - 1.0)):
+        traces = run.arms["without"]
+        peaks = {i: float(np.nanmax(excess(t), initial=-np.inf)) for i, t in zip(run.indices["without"], traces)}
+        over = sorted((i for i in peaks if peaks[i] > 0), key=lambda i: -peaks[i])
+        assert over, limit
+        assert [(e["scenario"], e["excess"]) for e in worst[limit]] == [(i, peaks[i]) for i in over[:3]]
+    for e in worst["energy"] + worst["force"]:
+        assert e["command"] == f"safeqp show {run_path} --scenario {e['scenario']} --arm without"
+        assert e["command"] in result.text
+        assert f"`{e['command']}`" in (analysis / "tables.md").read_text()
+
+
 def test_analyze_missing_file(tmp_path):
     missing = tmp_path / "none.h5"
     assert_usage_error(invoke("analyze", missing, "-o", tmp_path / "a"), str(missing), "file not found")

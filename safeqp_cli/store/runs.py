@@ -93,13 +93,19 @@ class RunData:
         """The traces of the scenarios present in every non-empty arm, in scenario order.
 
         For a complete run this is ``arms``; for an interrupted one, the part that the
-        arms can be compared on.
+        arms can be compared on. ``common_indices`` names their scenarios.
         """
-        held = {arm: dict(zip(self.indices[arm], traces)) for arm, traces in self.arms.items() if traces}
-        if not held:
-            return {}
-        common = sorted(set.intersection(*(set(h) for h in held.values())))
+        held = self._held()
+        common = self.common_indices()
         return {arm: [h[i] for i in common] for arm, h in held.items()} if common else {}
+
+    def common_indices(self) -> list[int]:
+        """Scenario indices (0-based, as the groups s000, s001, ...) finished in every non-empty arm, sorted."""
+        held = self._held()
+        return sorted(set.intersection(*(set(h) for h in held.values()))) if held else []
+
+    def _held(self) -> dict[str, dict[int, Trace]]:
+        return {arm: dict(zip(self.indices[arm], traces)) for arm, traces in self.arms.items() if traces}
 
 
 def run_arms(path: Path) -> tuple[str, str, dict[str, int]]:
