@@ -2,12 +2,13 @@
 #   make test    create .venv, install safeqp with its test extra, run the tests
 #   make paper   create .venv if needed, install, run the paper's whole study
 #   make ablation  the constraint variants on three scenario sets -> results/ablation/, docs/ablation.md
+#   make reproduction  the paper's tables beside safeqp's, four columns -> results/reproduction/, docs/reproduction.md
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: test paper ablation bench install clean
+.PHONY: test paper ablation reproduction bench install clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -56,6 +57,29 @@ ablation: $(STAMP)
 	awk '/^<!-- include .* -->$$/ { f = $$3; while ((getline line < f) > 0) print line; close(f); next } { print }' \
 	  docs/ablation.in.md > docs/ablation.md; \
 	echo "make ablation: $$(( $$(date +%s) - start )) s -> $(ABL)/*/compare/, docs/ablation.md"
+
+# The reproduction (docs/reproduction.md): the paper's study with the correct spring torque (point),
+# with the paper code's (its own scenario search), on a second scenario draw, and the first set with a
+# 1 ms step; plus the paper's dropped scenario 50 built by hand.
+REP := results/reproduction
+
+reproduction: $(STAMP)
+	@set -e; start=$$(date +%s); mkdir -p $(REP) docs/figures; \
+	for col in point:configs/paper.yaml paper_code:configs/reproduction/paper_code.yaml \
+	           second_draw:configs/reproduction/second_draw.yaml scenario50:configs/reproduction/scenario50.yaml; do \
+	  name=$${col%%:*}; config=$${col#*:}; mkdir -p $(REP)/$$name; \
+	  $(BIN)/safeqp find-scenarios $$config --out $(REP)/$$name/scenarios.h5 --overwrite; \
+	  $(BIN)/safeqp run --overwrite -s $(REP)/$$name/scenarios.h5 -o $(REP)/$$name/run.h5; \
+	done; \
+	mkdir -p $(REP)/dt1; \
+	$(BIN)/safeqp run --overwrite -s $(REP)/point/scenarios.h5 -c configs/reproduction/dt1.yaml -o $(REP)/dt1/run.h5; \
+	$(BIN)/safeqp reproduction $(REP)/point/run.h5 $(REP)/paper_code/run.h5 $(REP)/second_draw/run.h5 $(REP)/dt1/run.h5 \
+	  --label point --label paper_code --label "second draw" --label "point, dt 1 ms" \
+	  --scenario50 $(REP)/scenario50/run.h5 --out $(REP)/report --overwrite; \
+	cp $(REP)/report/reproduction.png docs/figures/reproduction.png; \
+	awk '/^<!-- include .* -->$$/ { f = $$3; while ((getline line < f) > 0) print line; close(f); next } { print }' \
+	  docs/reproduction.in.md > docs/reproduction.md; \
+	echo "make reproduction: $$(( $$(date +%s) - start )) s -> $(REP)/report/, docs/reproduction.md"
 
 bench: $(STAMP)
 	$(BIN)/safeqp bench

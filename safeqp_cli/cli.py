@@ -469,6 +469,63 @@ def compare_cmd(
     out.print(f"comparison: {', '.join(str(out_dir / name) for name in COMPARE_OUTPUTS)}")
 
 
+REPRODUCTION_OUTPUTS = ("reproduction.md", "reproduction.json", "reproduction.png")
+
+
+@app.command("reproduction")
+def reproduction_cmd(
+    run_paths: Annotated[list[Path], typer.Argument(metavar="RUN.h5", help="run files with both arms, one per column")],
+    label: Annotated[Optional[list[str]], typer.Option("--label", help="name of a column, once per run file in order "
+                                                                       "[default: the file names]")] = None,
+    scenario50: Annotated[Optional[Path], typer.Option(
+        "--scenario50", metavar="RUN.h5", help="a run of hand-built degenerate-contact scenarios, reported per scenario "
+        "(configs/reproduction/scenario50.yaml)")] = None,
+    out_dir: Annotated[Path, typer.Option("--out", "-o", help="folder for the report")] = Path("results/reproduction"),
+    seed: Annotated[int, typer.Option(min=0, help="seed of the bootstrap over scenarios")] = 0,
+    resamples: Annotated[int, typer.Option(min=1, help="bootstrap resamples")] = 1000,
+    overwrite: OverwriteOpt = False,
+) -> None:
+    """The paper's Tables I and II beside each run's, with 95 % bootstrap intervals over its scenarios.
+
+    One column per run file (each its own scenario set, with both arms): Table I, Table II, the contact time per
+    scenario with contact, the with / without ratios, the scenarios flagged degenerate; each number says whether
+    the paper's value lies in its interval. Writes reproduction.md, reproduction.json and reproduction.png.
+    """
+    from .analysis.reproduction import degenerate_rows, reproduction_column, reproduction_figure, reproduction_markdown
+    from .store import provenance, read_run
+
+    with _user_errors():
+        labels = list(label) if label else [p.stem for p in run_paths]
+        if len(labels) != len(run_paths):
+            raise UsageError(f"--label given {len(labels)} times for {len(run_paths)} run files")
+        columns, sources = [], []
+        for path, name in zip(run_paths, labels):
+            run = read_run(path)
+            if set(run.finished_in_every_arm()) != {"without", "with"}:
+                raise UsageError(f"{path}: needs both arms finished (it holds: {', '.join(run.arms) or 'none'}); "
+                                 "run 'safeqp run' without --with-constraints / --without-constraints, or --resume it")
+            columns.append(reproduction_column(name, run.finished_in_every_arm(), run.config, run.common_indices(),
+                                               seed, resamples))
+            sources.append({"run_file": str(path.resolve()), "run_complete": run.complete, "run": run.provenance})
+        degenerate = None
+        if scenario50 is not None:
+            run = read_run(scenario50)
+            arms = run.finished_in_every_arm()
+            degenerate = degenerate_rows(arms, run.config, [run.scenarios.scenarios[i].obstacles
+                                                            for i in run.common_indices()])
+            sources.append({"run_file": str(scenario50.resolve()), "run_complete": run.complete, "run": run.provenance})
+        for name in REPRODUCTION_OUTPUTS:
+            _check_output(out_dir / name, overwrite, "report")
+        report = {"columns": columns, "scenario50": degenerate,
+                  "bootstrap": {"seed": seed, "resamples": resamples, "level": 0.95, "unit": "scenario"},
+                  "source": {"runs": sources, "analysis": provenance()}}
+        (out_dir / "reproduction.json").write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
+        (out_dir / "reproduction.md").write_text(reproduction_markdown(report))
+        reproduction_figure(report, out_dir / "reproduction.png")
+    out.print(reproduction_markdown(report), highlight=False, markup=False, soft_wrap=True)
+    out.print(f"report: {', '.join(str(out_dir / name) for name in REPRODUCTION_OUTPUTS)}")
+
+
 @app.command("bench")
 def bench_cmd(
     config_path: Annotated[

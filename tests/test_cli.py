@@ -716,3 +716,31 @@ def test_find_scenarios_interrupted_then_resumed(tmp_path, write_config, monkeyp
     result = invoke("find-scenarios", cfg, "-o", out, "-j", "1", "--resume")  # nothing left to do
     assert result.exit_code == 0 and "already complete" in result.text
     assert _bytes(out) == before
+
+
+# ----------------------------------------------------------------------------- reproduction
+
+
+def test_reproduction_sets_each_run_beside_the_paper(tmp_path, study):
+    out = tmp_path / "rep"
+    result = invoke("reproduction", study["run"], study["run"], "--label", "a", "--label", "b",
+                    "--scenario50", study["run"], "--out", out, "--resamples", "50")
+    assert result.exit_code == 0, result.text
+    assert sorted(p.name for p in out.iterdir()) == ["reproduction.json", "reproduction.md", "reproduction.png"]
+    report = json.loads((out / "reproduction.json").read_text())
+    tables = json.loads((study["analysis"] / "tables.json").read_text())
+    assert [c["label"] for c in report["columns"]] == ["a", "b"]
+    for arm in ARMS:
+        cells = report["columns"][0]["arms"][arm]
+        assert cells["energy_pct"]["value"] == pytest.approx(tables["table1"][arm]["positive_error_pct"], rel=1e-12)
+        assert cells["contact_scenarios"] == tables["table2"][arm]["scenarios_with_contact"]
+    assert len(report["scenario50"]) == 2 * 3 and report["source"]["runs"][0]["run_file"] == str(study["run"].resolve())
+    assert "| paper | a | b |" in result.text and "| paper | a | b |" in (out / "reproduction.md").read_text()
+    assert_usage_error(invoke("reproduction", study["run"], "--out", out), "reproduction.md", "--overwrite")
+
+
+def test_reproduction_refuses_a_run_without_both_arms_and_miscounted_labels(tmp_path, study, soft_run):
+    assert_usage_error(invoke("reproduction", soft_run, "--out", tmp_path / "r"), str(soft_run), "needs both arms")
+    assert_usage_error(invoke("reproduction", study["run"], "--label", "a", "--label", "b", "--out", tmp_path / "r"),
+                       "--label given 2 times for 1 run files")
+    assert not (tmp_path / "r").exists()

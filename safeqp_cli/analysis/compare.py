@@ -121,14 +121,25 @@ def ratio_intervals(num: np.ndarray, den: np.ndarray, weights: np.ndarray, scale
 
     ``num``, ``den``: per-scenario sums, (rows, scenarios); ``weights`` from ``resample_weights``.
     """
+    # row by row: a row's interval is the same alone or with others
+    return [percentile_interval(resampled_ratios(n, d, weights, scale)) for n, d in zip(np.asarray(num, float),
+                                                                                      np.asarray(den, float))]
+
+
+def resampled_ratios(num: np.ndarray, den: np.ndarray, weights: np.ndarray, scale: float = 1.0) -> np.ndarray:
+    """scale * sum(num) / sum(den) in each resample, (resamples,); NaN where sum(den) is 0.
+
+    ``num``, ``den``: per-scenario sums, (scenarios,); ``weights`` from ``resample_weights``."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratios = scale * (weights @ np.asarray(num, float)) / (weights @ np.asarray(den, float))
+    return np.where(np.isfinite(ratios), ratios, np.nan)
+
+
+def percentile_interval(values: np.ndarray) -> list | None:
+    """The LEVEL percentile interval [lo, hi] of the finite ``values``; None without one."""
+    values = values[np.isfinite(values)]
     tail = 50.0 * (1.0 - LEVEL)
-    out = []
-    for n, d in zip(np.asarray(num, float), np.asarray(den, float)):  # row by row: alike alone or with others
-        with np.errstate(invalid="ignore", divide="ignore"):
-            ratios = scale * (weights @ n) / (weights @ d)
-        ratios = ratios[np.isfinite(ratios)]
-        out.append([_number(v) for v in np.percentile(ratios, [tail, 100.0 - tail])] if ratios.size else None)
-    return out
+    return [_number(v) for v in np.percentile(values, [tail, 100.0 - tail])] if values.size else None
 
 
 def _records(traces: Sequence[Trace], config: Config, excluded: Sequence[int]) -> tuple[Samples, Samples]:
