@@ -94,12 +94,14 @@ DOCUMENTED_DEFAULTS = {
     ("run", "workers"): "[default: the machine's cores]",
     ("run", "with_constraints"): "[default: both arms]",
     ("bench", "config_path"): "[default: the paper's setup]",
+    ("show", "config_path"): "[default: the run's config]",
 }
 EXPECTED_DEFAULTS = {
     "find-scenarios": ["[default: results/scenarios.h5]"],
     "run": ["[default: results/scenarios.h5]", "[default: results/run.h5]"],
     "analyze": ["[default: results/analysis]"],
     "compare": ["[default: results/compare]", "[default: with]", "[default: 1000]"],
+    "show": ["[default: both]", "[default: results/show]", "[default: 1.0]", "[default: 20]", "[default: gif]"],
 }
 
 
@@ -692,3 +694,132 @@ def test_find_scenarios_interrupted_then_resumed(tmp_path, write_config, monkeyp
     result = invoke("find-scenarios", cfg, "-o", out, "-j", "1", "--resume")  # nothing left to do
     assert result.exit_code == 0 and "already complete" in result.text
     assert _bytes(out) == before
+
+
+# ----------------------------------------------------------------------------- show
+
+#: Playback of the show tests: the study's 0.3 s scenarios in floor(0.3 * 5 / 0.25) + 1 = 7 frames.
+SHOW_FPS, SHOW_SPEED = 5, 0.25
+
+
+def _show(study, out, *args):
+    return invoke("show", study["run"], "--out", out, "--fps", SHOW_FPS, "--speed", SHOW_SPEED, *args)
+
+
+def test_show_writes_the_dashboard_and_a_gif_of_the_frames_asked_for(tmp_path, study):
+    from PIL import Image
+
+    out = tmp_path / "show"
+    result = _show(study, out, "--scenario", 1)
+    assert result.exit_code == 0, result.text
+    dashboard, gif = out / "scenario-001-dashboard.png", out / "scenario-001.gif"
+    assert sorted(p.name for p in out.iterdir()) == [dashboard.name, gif.name]
+    assert f"dashboard: {dashboard}" in result.text and f"animation: {gif}" in result.text
+    with h5py.File(study["run"]) as f:
+        t = f["with/s001/t"][()]
+    expected = int(np.floor(round((t[-1] - t[0]) * SHOW_FPS / SHOW_SPEED, 6))) + 1
+    assert expected == 7
+    with Image.open(gif) as image:
+        assert image.n_frames == expected
+    assert dashboard.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    before = _bytes(gif)
+    assert_usage_error(_show(study, out, "--scenario", 1), str(dashboard), "--overwrite")
+    assert _bytes(gif) == before
+    assert _show(study, out, "--scenario", 1, "--overwrite").exit_code == 0
+
+
+def test_show_dashboard_curves_are_the_run_file_s_datasets(tmp_path, study, monkeypatch):
+    import safeqp_cli.show
+
+    figures = []
+    real = safeqp_cli.show.write_dashboard
+    monkeypatch.setattr(safeqp_cli.show, "write_dashboard", lambda *a, **k: figures.append(real(*a, **k)))
+    result = _show(study, tmp_path, "--scenario", 1, "--video", "none")
+    assert result.exit_code == 0, result.text
+    assert [p.name for p in tmp_path.iterdir()] == ["scenario-001-dashboard.png"] and "animation" not in result.text
+    lines = {line.get_gid(): line for ax in figures[0].axes for line in ax.get_lines() if line.get_gid()}
+    with h5py.File(study["run"]) as f:
+        for arm in ARMS:
+            g = f[f"{arm}/s001"]
+            assert np.asarray(lines[f"{arm}:goal_error"].get_ydata()).tobytes() == g["goal_error"][()].tobytes()
+            for j in range(2):  # scenario 1 has two obstacles
+                for name in ("approach_distance", "approach_energy", "approach_energy_limit", "approach_link"):
+                    line = lines[f"{arm}:{name}:{j}"]
+                    assert np.asarray(line.get_xdata()).tobytes() == g["t"][()].tobytes()
+                    assert np.asarray(line.get_ydata()).tobytes() == g[name][:, j].tobytes(), (arm, name, j)
+            force = g["contact_force"][()]
+            touched = list(zip(*np.nonzero(np.isfinite(force).any(axis=0))))
+            assert touched, arm  # the study's obstacles sit on the free motion: the robot touches them
+            for j, link in touched:
+                line = lines[f"{arm}:contact_force:{j}:{link}"]
+                assert np.asarray(line.get_ydata()).tobytes() == force[:, j, link].tobytes()
+
+
+def test_show_one_arm(tmp_path, study):
+    result = _show(study, tmp_path, "--scenario", 0, "--arm", "without")
+    assert result.exit_code == 0, result.text
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["scenario-000-dashboard.png", "scenario-000.gif"]
+
+
+def test_show_refuses_unknown_scenarios_arms_and_playback(tmp_path, study, soft_run):
+    out = tmp_path / "show"
+    assert_usage_error(_show(study, out, "--scenario", 3), str(study["run"]), "has no scenario 3", "0-2")
+    assert_usage_error(invoke("show", soft_run, "--scenario", 0, "--arm", "without", "--out", out),
+                       str(soft_run), "has no arm 'without'", "it holds: with")
+    assert_usage_error(_show(study, out, "--scenario", 0, "--arm", "neither"), "--arm", "'neither'")
+    assert_usage_error(_show(study, out, "--scenario", 0, "--video", "avi"), "--video", "'avi'")
+    assert_usage_error(invoke("show", study["run"], "--scenario", 0, "--speed", 0.001, "--out", out),
+                       "--speed 0.001", "the smallest speed is fps * dt = 0.04")
+    assert_usage_error(invoke("show", study["run"], "--scenario", 0, "--speed", 0, "--out", out), "speed must be > 0")
+    assert_usage_error(invoke("show", study["run"], "--scenario", 0, "--fps", 0, "--out", out), "fps must be > 0")
+    assert not out.exists()
+
+
+def test_show_of_a_scenario_not_finished_in_an_arm(tmp_path, study):
+    (run,) = _copy(study, tmp_path, "run")
+    with h5py.File(run, "r+") as f:
+        del f["with/s001"]
+        f.attrs["complete"] = False
+    out = tmp_path / "show"
+    assert_usage_error(invoke("show", run, "--scenario", 1, "--arm", "with", "--out", out),
+                       "scenario 1 is not finished in arm with", "'with': 0, 2")
+    assert not out.exists()
+    result = invoke("show", run, "--scenario", 1, "--video", "none", "--out", out)  # both: the arm that has it
+    assert result.exit_code == 0, result.text
+    assert "not finished in arm 'with'; showing without" in result.text
+
+
+def test_show_mp4_without_ffmpeg_is_a_usage_error(tmp_path, study, monkeypatch):
+    from matplotlib import animation
+
+    monkeypatch.setattr(animation.FFMpegWriter, "isAvailable", classmethod(lambda cls: False))
+    assert_usage_error(_show(study, tmp_path / "show", "--scenario", 0, "--video", "mp4"), "--video mp4 needs ffmpeg",
+                       "install ffmpeg", "--video gif")
+    assert not (tmp_path / "show").exists()
+
+
+def test_show_mp4(tmp_path, study):
+    from safeqp_cli.show import mp4_available
+
+    if not mp4_available():
+        pytest.skip("ffmpeg is not installed")
+    result = _show(study, tmp_path, "--scenario", 0, "--video", "mp4")
+    assert result.exit_code == 0, result.text
+    assert (tmp_path / "scenario-000.mp4").read_bytes()[4:8] == b"ftyp"
+
+
+def test_show_of_a_run_whose_stored_urdf_is_gone_takes_config(tmp_path, study):
+    (run,) = _copy(study, tmp_path, "run")
+    with h5py.File(run, "r+") as f:
+        text = f["config"][()].decode()
+        stored = load_config(study["config"]).robot.urdf
+        del f["config"]
+        f.create_dataset("config", data=text.replace(str(stored), str(tmp_path / "elsewhere.urdf")))
+    out = tmp_path / "show"
+    assert_usage_error(_show_run(run, out), f"{run}:/config", "URDF file not found", "--config")
+    result = _show_run(run, out, "--config", study["config"])
+    assert result.exit_code == 0, result.text
+
+
+def _show_run(run, out, *args):
+    return invoke("show", run, "--scenario", 0, "--out", out, "--fps", SHOW_FPS, "--speed", SHOW_SPEED, *args)
