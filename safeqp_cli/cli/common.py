@@ -1,0 +1,176 @@
+"""What every command shares: the app, its consoles, usage errors, output checks, progress and options."""
+
+from __future__ import annotations
+
+import os
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Annotated, Iterator, Optional
+
+import typer
+from rich.console import Console
+from rich.markup import escape
+from rich.measure import Measurement
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.table import Table
+
+from ..config import Config, ConfigError
+from ..parallel import default_workers
+from ..robot import RobotModelError
+
+
+app = typer.Typer(
+    name="safeqp",
+    help=(
+        "Human-safety QP constraints for robot control: reproduce and extend the study of impact-energy "
+        "and contact-force limits on a 6-DoF manipulator.\n\n"
+        "Typical use:  safeqp find-scenarios configs/paper.yaml;  safeqp run;  safeqp analyze results/run.h5"
+    ),
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    rich_markup_mode="markdown",
+)
+console = Console(stderr=True)
+out = Console()
+
+EXIT_USAGE = 2
+
+
+class UsageError(Exception):
+    """A problem with the user's inputs or outputs."""
+
+
+@contextmanager
+def _user_errors() -> Iterator[None]:
+    from ..store import StoreError
+
+    try:
+        yield
+    except (ConfigError, StoreError, RobotModelError, UsageError) as exc:
+        console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+        raise typer.Exit(EXIT_USAGE) from None
+
+
+def _check_output(path: Path, overwrite: bool, what: str = "output file") -> None:
+    """Refuse an existing file without --overwrite; make sure its folder is writable now."""
+    if path.exists() and not overwrite:
+        raise UsageError(f"{path}: {what} exists; pass --overwrite to replace it, or choose another --out")
+    _check_folder(path.parent)
+
+
+def _check_folder(folder: Path) -> None:
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = folder / f".safeqp-write-test-{os.getpid()}"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise UsageError(f"{folder}: cannot write there ({exc.strerror})") from None
+
+
+def _load_robot(config: Config, source: str, stored: bool = False):
+    """The robot of ``config``; a bad URDF or robot key is reported with the config it came from.
+
+    ``stored``: the config is the one a result file recorded, whose ``robot.urdf`` is the
+    absolute path of the machine and checkout that made it.
+    """
+    from ..robot import load_robot
+
+    try:
+        return load_robot(config.robot)
+    except RobotModelError as exc:
+        hint = ""
+        if stored and not Path(config.robot.urdf).is_file():
+            hint = ("; the file was made in another checkout or on another machine: pass --config with the "
+                    "study's YAML (its robot.urdf resolves against the YAML's folder)")
+        raise RobotModelError(f"{source}: {exc}{hint}") from None
+
+
+def _progress() -> Progress:
+    return Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[info]}"),
+        TimeElapsedColumn(),
+        TextColumn("ETA"),
+        TimeRemainingColumn(),
+        console=console,
+        transient=False,
+    )
+
+
+WorkersOpt = Annotated[
+    Optional[int], typer.Option("--workers", "-j", min=1, help="worker processes [default: the machine's cores]")
+]
+OverwriteOpt = Annotated[bool, typer.Option("--overwrite", help="replace an existing output file")]
+ExecutorOpt = Annotated[
+    str,
+    typer.Option("--executor", help="'local' worker processes, or 'dask' to send the tasks to a Dask cluster"),
+]
+SchedulerOpt = Annotated[
+    Optional[str], typer.Option("--scheduler", help="Dask scheduler address (tcp://HOST:PORT) for --executor dask")
+]
+
+
+def _executor(kind: str, workers: int | None, scheduler: str | None):
+    from ..parallel import Executor
+
+    if kind not in ("local", "dask"):
+        raise UsageError(f"--executor must be 'local' or 'dask', not {kind!r}")
+    if kind == "dask" and not scheduler:
+        raise UsageError("--executor dask needs --scheduler tcp://HOST:PORT")
+    if kind == "dask":
+        try:
+            import dask.distributed  # noqa: F401
+        except ImportError:
+            raise UsageError("--executor dask needs the cluster extra: pip install 'safeqp[cluster]'") from None
+    return Executor(kind, workers or default_workers(), scheduler)
+
+
+
+def _table(title: str, headers: list[str], rows: list[list[str]], label_header: str = "") -> Table:
+    """A rich table whose label column (header ``label_header``) is left-aligned and the others right-aligned."""
+    table = Table(title=escape(title), title_justify="left")
+    for h in headers:
+        table.add_column(escape(h), justify="left" if h == label_header else "right", overflow="fold")
+    for row in rows:
+        table.add_row(*map(escape, row))  # units such as [s] are text, not rich markup
+    return table
+
+
+def _print_wide_table(title: str, headers: list[str], rows: list[list[str]], label_header: str = "") -> None:
+    """One row per item if that fits the terminal unwrapped, else transposed (one column per item)."""
+    table = _table(title, headers, rows, label_header)
+    if Measurement.get(out, out.options.update_width(1_000_000), table).maximum > out.width:
+        transposed = [[h, *(row[i] for row in rows)] for i, h in enumerate(headers) if i]
+        table = _table(title, [headers[0], *(row[0] for row in rows)], transposed, headers[0])
+    out.print(table)
+
+
+
+
+ARM_CHOICES = ("with", "without", "both")
+
+
+def _check_choice(option: str, value: str, choices: tuple[str, ...]) -> None:
+    """Refuse an option value that is not one of ``choices``."""
+    if value not in choices:
+        listed = ", ".join(repr(c) for c in choices[:-1]) + f" or {choices[-1]!r}"
+        raise UsageError(f"{option} must be {listed}, not {value!r}")
+
+
+
+
+def _arms_asked(path: Path, run, arm: str) -> list[str]:
+    """The arms of ``run`` that ``--arm`` asks for: ``arm``, or with "both" every arm the file holds."""
+    from ..store import ARMS
+
+    held = [a for a in ARMS if run.arms.get(a)]
+    if not held:
+        raise UsageError(f"{path}: holds no arm; run 'safeqp run' first")
+    if arm != "both" and arm not in held:
+        raise UsageError(f"{path}: has no arm {arm!r} (it holds: {', '.join(held)}); "
+                         "pass --arm with one it holds, or --arm both")
+    return held if arm == "both" else [arm]

@@ -1,0 +1,223 @@
+"""The commands that read run files: analyze, compare and reproduction."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from ..config import Config
+
+from .common import (
+    app, ARM_CHOICES, _arms_asked, _check_choice, _check_output, console, out, OverwriteOpt, _print_wide_table,
+    _table, UsageError, _user_errors,
+)
+
+
+def _print_tables(tables: dict) -> None:
+    from ..analysis.tables import table_cells
+
+    titles = {"table1": "Table I: impact energy E_imp - E_lim", "table2": "Table II: contact force F - F_safe",
+              "summary": "Summary"}
+    for section, title in titles.items():
+        out.print(_table(title, *table_cells(tables, section)))
+
+
+@app.command("analyze")
+def analyze_cmd(
+    run_path: Annotated[Path, typer.Argument(metavar="RUN.h5", help="run file from 'safeqp run'")],
+    out_dir: Annotated[Path, typer.Option("--out", "-o", help="folder for tables and figures")] = Path("results/analysis"),
+    overwrite: OverwriteOpt = False,
+) -> None:
+    """Tables I and II and Figures 5-14 of the paper from the stored traces (nothing is re-simulated).
+
+    Writes tables.md, tables.json and fig05a.png ... fig14.png to the output folder and prints the tables,
+    then the scenarios with the largest energy and force excesses per arm, each with the 'safeqp show'
+    command that opens it.
+    """
+    from ..analysis import build_tables, make_figures, tables_markdown
+    from ..analysis.tables import ARM_TITLES, DEGENERATE_REASON
+    from ..analysis.worst import worst_lines, worst_markdown, worst_scenarios
+    from ..store import provenance, read_run
+
+    with _user_errors():
+        run = read_run(run_path)
+        if not run.arms:
+            raise UsageError(f"{run_path}: holds no arm; run 'safeqp run' first")
+        arms = run.finished_in_every_arm()
+        if not arms:
+            raise UsageError(f"{run_path}: an interrupted run with no scenario finished in every arm it holds; "
+                             "continue it with 'safeqp run --resume'")
+        _check_output(out_dir / "tables.json", overwrite, "analysis")
+        if not run.complete:
+            console.print(f"[yellow]note:[/] {run_path} is an interrupted run; analysing the "
+                          f"{len(next(iter(arms.values())))} scenarios finished in arm(s) {', '.join(arms)}",
+                          soft_wrap=True)
+        tables = build_tables(arms, run.config)
+        tables["worst_scenarios"] = worst_scenarios(arms, run.config, run.common_indices(), str(run_path))
+        # What the numbers come from and what computed them, as the HDF5 files record it.
+        tables["source"] = {"run_file": str(Path(run_path).resolve()), "run_complete": run.complete,
+                            "scenarios_sha256": run.scenarios_sha256, "run": run.provenance, "analysis": provenance()}
+        (out_dir / "tables.json").write_text(json.dumps(tables, indent=2, allow_nan=False) + "\n")
+        (out_dir / "tables.md").write_text(tables_markdown(tables) + worst_markdown(tables["worst_scenarios"]))
+        figures = make_figures(arms, run.config, out_dir)
+    _print_tables(tables)
+    if tables["excluded_degenerate"]:
+        out.print(DEGENERATE_REASON)
+        for e in tables["excluded_degenerate"]:
+            out.print(f"  excluded: scenario {e['scenario']} ({e['arm']}), {e['degenerate_samples']} degenerate samples")
+    for arm, s in tables["summary"].items():
+        qp = tables["qp"][arm]
+        out.print(
+            f"{ARM_TITLES[arm]}: {s['scenarios']} scenarios, goal reached {s['goal_reached']}, "
+            f"{s['samples']} samples, E_imp > E_lim at {s['energy_exceedance_pct'] or 0:.2f} %, "
+            f"F > F_safe at {s['force_exceedance_pct'] or 0:.2f} % of contact samples, "
+            f"fallback torque at {qp['fallback_samples']} samples, diverged {s['diverged']}"
+        )
+    for heading, lines in worst_lines(tables["worst_scenarios"]):
+        out.print(f"{heading}:", highlight=False)
+        for line in lines:
+            out.print(f"  {line}", highlight=False, soft_wrap=True)
+    out.print(f"tables: {out_dir / 'tables.md'}, {out_dir / 'tables.json'}")
+    out.print(f"figures: {len(figures)} PNG files in {out_dir}/ (fig05a.png ... fig14.png)")
+
+
+COMPARE_OUTPUTS = ("compare.md", "compare.json", "compare.png")
+#: Values of --arm (compare, show): one arm, or every arm a file holds.
+
+
+def _compare_rows(run_paths: list[Path], runs: list, arm: str) -> list[tuple[str, str, dict, Config]]:
+    """(file, arm, {scenario index: trace}, config) per row; the files must hold the same scenarios and the arm."""
+    if len({r.scenarios_sha256 for r in runs}) > 1:
+        detail = ", ".join(f"{p} ({r.scenarios_sha256[:12] or 'none'})" for p, r in zip(run_paths, runs))
+        raise UsageError(f"run files of different scenario sets (scenarios_sha256 differ): {detail}; "
+                         "compare runs of the same scenarios file")
+    rows = []
+    for path, run in zip(run_paths, runs):
+        rows += [(str(path), a, dict(zip(run.indices[a], run.arms[a])), run.config)
+                 for a in _arms_asked(path, run, arm)]
+    return rows
+
+
+
+
+@app.command("compare")
+def compare_cmd(
+    run_paths: Annotated[list[Path], typer.Argument(metavar="RUN.h5", help="run files of the same scenarios")],
+    out_dir: Annotated[Path, typer.Option("--out", "-o", help="folder for the comparison")] = Path("results/compare"),
+    arm: Annotated[str, typer.Option("--arm", help="arm of each file: 'with', 'without' or 'both' (every arm it holds)")]
+    = "with",
+    seed: Annotated[int, typer.Option(min=0, help="seed of the bootstrap over scenarios")] = 0,
+    resamples: Annotated[int, typer.Option(min=1, help="bootstrap resamples")] = 1000,
+    label: Annotated[
+        Optional[list[str]],
+        typer.Option("--label", help="name of a row, once per row in order [default: the config keys that differ]"),
+    ] = None,
+    overwrite: OverwriteOpt = False,
+) -> None:
+    """Compare runs of the same scenarios: one row per (run file, arm), with 95 % bootstrap intervals.
+
+    Each row is labelled by the config keys whose values differ between the rows, or by --label. Columns: shares of samples
+    over the energy and force limits, worst and mean excesses, contact, goals reached and time to the goal,
+    QP fallbacks, slack use and step cost (docs/api.md, "Comparing runs"). Writes compare.md, compare.json
+    and compare.png to the output folder and prints the table.
+    """
+    from ..analysis.compare import build_comparison, comparison_cells, comparison_figure, comparison_markdown, row_labels
+    from ..store import provenance, read_run
+
+    with _user_errors():
+        _check_choice("--arm", arm, ARM_CHOICES)
+        resolved = [p.resolve() for p in run_paths]
+        for i, p in enumerate(resolved):
+            if p in resolved[:i]:
+                raise UsageError(f"{run_paths[i]}: given twice")
+        runs = [read_run(p) for p in run_paths]
+        rows = _compare_rows(run_paths, runs, arm)
+        common = sorted(set.intersection(*(set(r[2]) for r in rows)))
+        if not common:
+            raise UsageError(f"{', '.join(map(str, run_paths))}: no scenario is finished in every run compared; "
+                             "continue the interrupted ones with 'safeqp run --resume'")
+        for name in COMPARE_OUTPUTS:
+            _check_output(out_dir / name, overwrite, "comparison")
+        if any(len(r[2]) > len(common) for r in rows):
+            console.print(f"[yellow]note:[/] comparing the {len(common)} scenarios finished in every run", soft_wrap=True)
+        labels, differing = row_labels([r[3] for r in rows], [r[1] for r in rows], [r[0] for r in rows])
+        if label:
+            if len(label) != len(rows):
+                raise UsageError(f"--label given {len(label)} times for {len(rows)} rows (one per run file and arm)")
+            labels = list(label)
+        inputs = [(label, [r[2][i] for i in common], r[3]) for label, r in zip(labels, rows)]
+        comparison = build_comparison(inputs, seed=seed, resamples=resamples, scenario_ids=common)
+        for row, r in zip(comparison["rows"], rows):
+            row.update(file=str(Path(r[0]).resolve()), arm=r[1])
+        comparison["source"] = {
+            "scenarios_sha256": runs[0].scenarios_sha256, "differing_keys": differing,
+            "runs": [{"run_file": str(p), "run_complete": r.complete, "run": r.provenance} for p, r in zip(resolved, runs)],
+            "analysis": provenance(),
+        }  # fmt: skip
+        (out_dir / "compare.json").write_text(json.dumps(comparison, indent=2, allow_nan=False) + "\n")
+        (out_dir / "compare.md").write_text(comparison_markdown(comparison))
+        comparison_figure(inputs, out_dir / "compare.png")
+    title = f"Comparison over {len(common)} scenarios [95 % bootstrap interval]"
+    _print_wide_table(title, *comparison_cells(comparison), label_header="run")
+    out.print(f"comparison: {', '.join(str(out_dir / name) for name in COMPARE_OUTPUTS)}")
+
+
+REPRODUCTION_OUTPUTS = ("reproduction.md", "reproduction.json", "reproduction.png")
+
+
+@app.command("reproduction")
+def reproduction_cmd(
+    run_paths: Annotated[list[Path], typer.Argument(metavar="RUN.h5", help="run files with both arms, one per column")],
+    label: Annotated[Optional[list[str]], typer.Option("--label", help="name of a column, once per run file in order "
+                                                                       "[default: the file names]")] = None,
+    scenario50: Annotated[Optional[Path], typer.Option(
+        "--scenario50", metavar="RUN.h5", help="a run of hand-built degenerate-contact scenarios, reported per scenario "
+        "(configs/reproduction/scenario50.yaml)")] = None,
+    out_dir: Annotated[Path, typer.Option("--out", "-o", help="folder for the report")] = Path("results/reproduction"),
+    seed: Annotated[int, typer.Option(min=0, help="seed of the bootstrap over scenarios")] = 0,
+    resamples: Annotated[int, typer.Option(min=1, help="bootstrap resamples")] = 1000,
+    overwrite: OverwriteOpt = False,
+) -> None:
+    """The paper's Tables I and II beside each run's, with 95 % bootstrap intervals over its scenarios.
+
+    One column per run file (each its own scenario set, with both arms): Table I, Table II, the contact time per
+    scenario with contact, the with / without ratios, the scenarios flagged degenerate; each number says whether
+    the paper's value lies in its interval. Writes reproduction.md, reproduction.json and reproduction.png.
+    """
+    from ..analysis.reproduction import degenerate_rows, reproduction_column, reproduction_figure, reproduction_markdown
+    from ..store import provenance, read_run
+
+    with _user_errors():
+        labels = list(label) if label else [p.stem for p in run_paths]
+        if len(labels) != len(run_paths):
+            raise UsageError(f"--label given {len(labels)} times for {len(run_paths)} run files")
+        columns, sources = [], []
+        for path, name in zip(run_paths, labels):
+            run = read_run(path)
+            if set(run.finished_in_every_arm()) != {"without", "with"}:
+                raise UsageError(f"{path}: needs both arms finished (it holds: {', '.join(run.arms) or 'none'}); "
+                                 "run 'safeqp run' without --with-constraints / --without-constraints, or --resume it")
+            columns.append(reproduction_column(name, run.finished_in_every_arm(), run.config, run.common_indices(),
+                                               seed, resamples))
+            sources.append({"run_file": str(path.resolve()), "run_complete": run.complete, "run": run.provenance})
+        degenerate = None
+        if scenario50 is not None:
+            run = read_run(scenario50)
+            arms = run.finished_in_every_arm()
+            degenerate = degenerate_rows(arms, run.config, [run.scenarios.scenarios[i].obstacles
+                                                            for i in run.common_indices()])
+            sources.append({"run_file": str(scenario50.resolve()), "run_complete": run.complete, "run": run.provenance})
+        for name in REPRODUCTION_OUTPUTS:
+            _check_output(out_dir / name, overwrite, "report")
+        report = {"columns": columns, "scenario50": degenerate,
+                  "bootstrap": {"seed": seed, "resamples": resamples, "level": 0.95, "unit": "scenario"},
+                  "source": {"runs": sources, "analysis": provenance()}}
+        (out_dir / "reproduction.json").write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
+        (out_dir / "reproduction.md").write_text(reproduction_markdown(report))
+        reproduction_figure(report, out_dir / "reproduction.png")
+    out.print(reproduction_markdown(report), highlight=False, markup=False, soft_wrap=True)
+    out.print(f"report: {', '.join(str(out_dir / name) for name in REPRODUCTION_OUTPUTS)}")
+#: Values of show --video: show.VIDEO_FORMATS and "none" (spelt out: matplotlib loads only when a command draws).

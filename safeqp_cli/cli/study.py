@@ -1,0 +1,174 @@
+"""The commands that simulate: find-scenarios and run."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from ..config import ConfigError, load_config, with_overrides
+from ..interrupts import interruptible
+
+from .common import (
+    app, _check_folder, _check_output, console, _executor, ExecutorOpt, _load_robot, out, OverwriteOpt, _progress,
+    SchedulerOpt, UsageError, _user_errors, WorkersOpt,
+)
+
+
+@app.command("find-scenarios")
+def find_scenarios_cmd(
+    config_path: Annotated[Path, typer.Argument(metavar="CONFIG", help="YAML config (keys override the paper's defaults)")],
+    out_path: Annotated[Path, typer.Option("--out", "-o", help="scenarios file to write")] = Path("results/scenarios.h5"),
+    seed: Annotated[Optional[int], typer.Option(help="override scenarios.seed")] = None,
+    count: Annotated[Optional[int], typer.Option(help="override scenarios.count")] = None,
+    workers: WorkersOpt = None,
+    executor: ExecutorOpt = "local",
+    scheduler: SchedulerOpt = None,
+    resume: Annotated[bool, typer.Option("--resume", help="continue an interrupted search in --out")] = False,
+    overwrite: OverwriteOpt = False,
+) -> None:
+    """Find randomized scenarios whose free motion reaches its goal, and place obstacles on each path.
+
+    Goals and starts are drawn at random; each try is simulated for the configured duration without
+    obstacles and kept if the end-effector settles on the goal (SPEC section 7). Its scenarios.obstacles
+    obstacles (default 1) are then put on the robot's wire at random samples, links and positions, each
+    at a sample of its own and on a link of its own while obstacle_links has one left. Scenarios listed
+    under scenarios.explicit are stored as given instead. The same seed and config give the same scenarios, with any --workers.
+    """
+    from ..scenarios import check_scenarios, explicit_scenarios, search_scenarios
+    from ..store import read_scenarios, write_scenarios
+
+    with _user_errors():
+        config = load_config(config_path)
+        if seed is not None:
+            config = with_overrides(config, "scenarios", seed=seed)
+        if count is not None:
+            if config.scenarios.explicit:
+                raise UsageError(f"{config_path}: --count does not apply to scenarios.explicit (all are stored)")
+            config = with_overrides(config, "scenarios", count=count)
+        previous = None
+        if resume and out_path.exists():
+            previous, stored, _ = read_scenarios(out_path)
+            if stored.to_yaml() != config.to_yaml():
+                raise UsageError(f"{out_path}: a search with another config; --resume needs the same config and options")
+            if previous.complete:
+                out.print(f"{out_path}: the search is already complete ({previous.accepted} scenarios)")
+                return
+        else:
+            _check_output(out_path, overwrite)
+        robot = _load_robot(config, str(config_path))  # report a bad URDF before any work
+        sc = config.scenarios
+        if not sc.explicit and sc.obstacle_links[1] > robot.n_links:
+            raise UsageError(f"{config_path}: scenarios.obstacle_links {list(sc.obstacle_links)} goes past the "
+                             f"robot's {robot.n_links} links (robot.points)")
+        started = time.perf_counter()
+        if sc.explicit:
+            sset = explicit_scenarios(config)
+            check_scenarios(sset.scenarios, robot, source=str(config_path), key="scenarios.explicit")
+            console.print(f"{sset.accepted} explicit scenarios from {config_path}")
+        else:
+            jobs = _executor(executor, workers, scheduler)
+            with _progress() as progress, interruptible() as check_interrupt:
+                task = progress.add_task("scenarios", total=sc.count, info="")
+
+                def on_try(result, accepted: int) -> None:
+                    check_interrupt()
+                    tries = result.index + 1
+                    progress.update(task, completed=accepted,
+                                    info=f"tries {tries}  accepted {accepted}  rate {100 * accepted / tries:.1f} %")
+
+                try:
+                    sset = search_scenarios(config, workers=jobs, on_try=on_try, resume_from=previous,
+                                            on_checkpoint=lambda partial: write_scenarios(out_path, partial, config))
+                    check_interrupt()  # one that came while the workers were being ended
+                except (RuntimeError, ConfigError) as exc:
+                    raise UsageError(f"{config_path}: {exc}") from None
+                except KeyboardInterrupt:
+                    progress.stop()
+                    console.print(f"[yellow]interrupted:[/] {out_path} holds the search so far (marked incomplete); "
+                                  "continue with --resume", soft_wrap=True)
+                    raise typer.Exit(130) from None
+        write_scenarios(out_path, sset, config)
+    elapsed = time.perf_counter() - started
+    out.print(
+        f"{sset.accepted} scenarios from {sset.tries} tries "
+        f"({100 * sset.accepted / max(sset.tries, 1):.1f} % accepted) in {elapsed:.1f} s -> {out_path}"
+    )
+
+
+@app.command("run")
+def run_cmd(
+    scenarios_path: Annotated[Path, typer.Option("--scenarios", "-s", help="scenarios file from find-scenarios")] = Path(
+        "results/scenarios.h5"
+    ),
+    config_path: Annotated[
+        Optional[Path], typer.Option("--config", "-c", help="YAML config to use instead of the one stored with the scenarios")
+    ] = None,
+    with_constraints: Annotated[
+        Optional[bool],
+        typer.Option(
+            "--with-constraints/--without-constraints",
+            help="run only the arm with (or without) the safety constraints [default: both arms]",
+            show_default=False,
+        ),
+    ] = None,
+    out_path: Annotated[Path, typer.Option("--out", "-o", help="run file to write")] = Path("results/run.h5"),
+    workers: WorkersOpt = None,
+    executor: ExecutorOpt = "local",
+    scheduler: SchedulerOpt = None,
+    resume: Annotated[bool, typer.Option("--resume", help="continue an interrupted run from its checkpoints")] = False,
+    overwrite: OverwriteOpt = False,
+) -> None:
+    """Simulate every scenario with and/or without the safety constraints and store every trace.
+
+    With one arm flag, that arm is added to the output file next to the other arm if the file already
+    holds it for the same scenarios and config. Every finished scenario is checkpointed in OUT.parts/,
+    so an interrupted run continues with --resume.
+    """
+    from ..scenarios import check_scenarios
+    from ..store import RunWriter, read_scenarios
+    from ..study import run_arms
+
+    arms = ("without", "with") if with_constraints is None else (("with",) if with_constraints else ("without",))
+    with _user_errors():
+        sset, stored_config, digest = read_scenarios(scenarios_path)
+        if not sset.complete:
+            raise UsageError(f"{scenarios_path}: an interrupted scenario search ({sset.accepted} found so far); "
+                             "finish it with 'safeqp find-scenarios CONFIG --resume'")
+        config = load_config(config_path) if config_path else stored_config
+        robot = _load_robot(config, str(config_path) if config_path else f"{scenarios_path}:/config",
+                            stored=config_path is None)
+        check_scenarios(sset.scenarios, robot, source=str(scenarios_path))
+        _check_folder(out_path.parent)
+        writer = RunWriter(out_path, sset, digest, config, arms)
+        jobs = _executor(executor, workers, scheduler)
+        writer.open(resume=resume, overwrite=overwrite)
+        started = time.perf_counter()
+        reached = {arm: 0 for arm in arms}
+        with _progress() as progress, interruptible() as check_interrupt:
+            task = progress.add_task("scenarios", total=sset.accepted * len(arms), info="")
+
+            def on_done(arm: str, index: int, outcome) -> None:
+                check_interrupt()
+                if outcome is not None and outcome.goal_reached:
+                    reached[arm] += 1
+                info = "  ".join(f"{a}: goal {n}" for a, n in reached.items())
+                progress.update(task, advance=1, info=info + ("" if outcome is not None else "  (resumed)"))
+
+            try:
+                run_arms(config, sset, arms, writer, workers=jobs, resume=resume, on_done=on_done)
+                check_interrupt()  # one that came while the workers were being ended
+            except KeyboardInterrupt:
+                progress.stop()
+                writer.sync()  # the signal may have come between a checkpoint and its index
+                console.print(
+                    f"[yellow]interrupted:[/] {out_path} holds the finished scenarios (marked incomplete); "
+                    "continue with --resume",
+                    soft_wrap=True,
+                )
+                raise typer.Exit(130) from None
+            complete = writer.finish()
+    note = "" if complete else " (incomplete: an arm kept from the earlier file is partial)"
+    out.print(f"{sset.accepted} scenarios x {len(arms)} arm(s) in {time.perf_counter() - started:.1f} s -> {out_path}{note}")
