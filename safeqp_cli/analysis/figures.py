@@ -46,7 +46,8 @@ FIGURE_NAMES = (
 FIGSIZE = (7.0, 4.5)  # [in]
 DPI = 100
 JAP_GUIDE = 0.03  # |J_ap| guide line of Figs. 9-11 [m/rad]
-_ARM_STYLE = {"without": ("tab:orange", "o"), "with": ("tab:blue", "^")}
+#: (colour, marker) of each arm, in every figure of the package.
+ARM_STYLE = {"without": ("tab:orange", "o"), "with": ("tab:blue", "^")}
 _ENERGY = r"$E_\mathrm{imp} - E_\mathrm{lim}$"
 _FORCE = r"$F - F_\mathrm{safe}$"
 _STEP_Q = r"$\|q_k - q_{k-1}\|$ [rad]"
@@ -89,7 +90,8 @@ class Panel:
     extra: list[Patch] = field(default_factory=list)
 
 
-def _set_scale(ax, axis: str, values: np.ndarray, linthresh: float | None, signed: bool = False) -> None:
+def set_scale(ax, axis: str, values: np.ndarray, linthresh: float | None, signed: bool = False) -> None:
+    """Log or symlog scale on ``axis`` ("x" or "y") by the finite ``values``, as the module docstring says."""
     values = values[np.isfinite(values)]
     if values.size == 0 or linthresh is None:
         return
@@ -164,8 +166,8 @@ def render(panel: Panel, path: Path) -> Path:
         ax.set_xticks([])
         ax.set_yticks([])
     else:
-        _set_scale(ax, "x", x, panel.xlin)
-        _set_scale(ax, "y", y, panel.ylin, signed=panel.zones)
+        set_scale(ax, "x", x, panel.xlin)
+        set_scale(ax, "y", y, panel.ylin, signed=panel.zones)
         if panel.xlim:
             ax.set_xlim(*panel.xlim)
         if panel.guide_x is not None:
@@ -191,13 +193,13 @@ def render(panel: Panel, path: Path) -> Path:
 def _arm_series(data: Mapping[str, Samples], x: str, y: str, scale_x: float = 1.0) -> list[Series]:
     out = []
     for arm, rec in data.items():
-        color, marker = _ARM_STYLE[arm]
+        color, marker = ARM_STYLE[arm]
         out.append(Series(rec[x] * scale_x, rec[y], ARM_TITLES[arm], color, marker))
     return out
 
 
 def _one(rec: Samples, x: str, y: str, label: str, arm: str) -> list[Series]:
-    color, marker = _ARM_STYLE[arm]
+    color, marker = ARM_STYLE[arm]
     return [Series(rec[x], rec[y], label, color, marker)]
 
 
@@ -265,7 +267,7 @@ def _panels(arms: Mapping[str, Sequence[Trace]], config: Config) -> dict[str, Pa
                        ylin=1.0, xlim=(0.0, radius * mm)),
         "fig13": Panel("Fig. 13: excess force vs distance, first contacts circled" + suffix, "contact distance [mm]",
                        ex_f, [Series(over.distance * mm, over.excess, _F_OVER,
-                                     *_ARM_STYLE[main]),
+                                     *ARM_STYLE[main]),
                               Series(over.where(over.first).distance * mm, over.where(over.first).excess,
                                      "first contact", "red", hollow=True)],
                        note=note_excl, xlin=None, ylin=1.0),

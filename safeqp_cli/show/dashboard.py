@@ -29,7 +29,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from ..analysis.figures import _ARM_STYLE, _set_scale
+from ..analysis.figures import ARM_STYLE, set_scale
 from ..analysis.samples import recorded
 from ..analysis.tables import ARM_TITLES, arms_present
 from ..config import Config
@@ -44,7 +44,7 @@ OVER_MARKERS = {"without": "x", "with": "+"}
 OVER_COLOR = "tab:red"
 #: Linear range of the symlog energy axis [J]: an E_imp of 0 and limits of 3 J to 100 J all read.
 ENERGY_LINTHRESH = 0.1
-#: Linear thresholds of the data-dependent log / symlog choice (``analysis.figures._set_scale``).
+#: Linear thresholds of the data-dependent log / symlog choice (``analysis.figures.set_scale``).
 DISTANCE_LINTHRESH = 1e-3  # [m]
 FORCE_LINTHRESH = 1.0  # [N]
 #: Offset of each arm's marks around a link's or joint's row in panels 4 and 5 (rows are 1 apart).
@@ -101,7 +101,7 @@ def _marks(ax, t: np.ndarray, y: np.ndarray, mask: np.ndarray, gid: str, marker:
 def _distance_panel(ax, arms: Mapping[str, Trace], config: Config) -> None:
     values = [config.human.radius, config.limits.distance_safe]
     for arm, trace in arms.items():
-        color = _ARM_STYLE[arm][0]
+        color = ARM_STYLE[arm][0]
         d = trace.arrays["approach_distance"]
         for j in range(d.shape[1]):
             _curve(ax, trace.arrays["t"], d[:, j], f"{arm}:approach_distance:{j}", color=color, ls=_style(j), lw=1.2)
@@ -110,14 +110,14 @@ def _distance_panel(ax, arms: Mapping[str, Trace], config: Config) -> None:
                label=f"contact radius $r_\\phi$ = {config.human.radius:g} m")
     ax.axhline(config.limits.distance_safe, color="0.3", lw=0.8, ls=":",
                label=f"$d_\\mathrm{{safe}}$ = {config.limits.distance_safe:g} m")
-    _set_scale(ax, "y", np.hstack(values), DISTANCE_LINTHRESH)
+    set_scale(ax, "y", np.hstack(values), DISTANCE_LINTHRESH)
     ax.set_ylabel("approaching point to\nobstacle [m]")
     ax.legend(fontsize=7, loc="upper right")
 
 
 def _energy_panel(ax, arms: Mapping[str, Trace]) -> None:
     for arm, trace in arms.items():
-        color, t = _ARM_STYLE[arm][0], trace.arrays["t"]
+        color, t = ARM_STYLE[arm][0], trace.arrays["t"]
         energy, limit = trace.arrays["approach_energy"], trace.arrays["approach_energy_limit"]
         label = f"{arm}: E_imp > E_lim ({int(over_limit(energy, limit).sum())} samples)"
         for j in range(energy.shape[1]):
@@ -136,7 +136,7 @@ def _energy_panel(ax, arms: Mapping[str, Trace]) -> None:
 def _force_panel(ax, arms: Mapping[str, Trace], config: Config) -> None:
     f_safe, values = config.limits.force_safe, [config.limits.force_safe]
     for arm, trace in arms.items():
-        color, t, force = _ARM_STYLE[arm][0], trace.arrays["t"], trace.arrays["contact_force"]
+        color, t, force = ARM_STYLE[arm][0], trace.arrays["t"], trace.arrays["contact_force"]
         label = f"{arm}: F > F_safe ({int(over_limit(force, f_safe).sum())} link samples)"
         for j, link in zip(*np.nonzero(np.isfinite(force).any(axis=0))):
             _curve(ax, t, force[:, j, link], f"{arm}:contact_force:{j}:{link}", color=color, ls=_style(j), lw=1.2)
@@ -146,7 +146,7 @@ def _force_panel(ax, arms: Mapping[str, Trace], config: Config) -> None:
             label = label if not over.any() else None  # one legend entry per arm
             values.append(force[:, j, link])
     ax.axhline(f_safe, color="0.3", lw=0.8, ls="--", label=f"$F_\\mathrm{{safe}}$ = {f_safe:g} N")
-    _set_scale(ax, "y", np.hstack(values), FORCE_LINTHRESH)
+    set_scale(ax, "y", np.hstack(values), FORCE_LINTHRESH)
     if len(values) == 1:
         ax.text(0.5, 0.5, "no contact", transform=ax.transAxes, ha="center", va="center", color="0.4")
     ax.set_ylabel("contact force per link\nin contact [N]")
@@ -156,7 +156,7 @@ def _force_panel(ax, arms: Mapping[str, Trace], config: Config) -> None:
 def _link_panel(ax, arms: Mapping[str, Trace]) -> None:
     n_links = 1
     for arm, trace in arms.items():
-        color, t = _ARM_STYLE[arm][0], trace.arrays["t"]
+        color, t = ARM_STYLE[arm][0], trace.arrays["t"]
         link, force = trace.arrays["approach_link"], trace.arrays["contact_force"]
         n_links = max(n_links, force.shape[2])
         for j in range(link.shape[1]):
@@ -178,7 +178,7 @@ def _saturation_panel(ax, arms: Mapping[str, Trace], config: Config) -> None:
         n = max(n, saturated.shape[1])
         for i in range(saturated.shape[1]):
             _marks(ax, t, np.full(len(t), i + 1 + ROW_OFFSET[arm]), saturated[:, i], f"{arm}:torque_saturation:{i}",
-                   "|", _ARM_STYLE[arm][0], ms=7, mew=1.0)
+                   "|", ARM_STYLE[arm][0], ms=7, mew=1.0)
     ax.set_yticks(range(1, n + 1))
     ax.set_ylim(0.5, n + 0.5)
     ax.set_ylabel(f"joint whose QP torque\nwas clipped (|tau| <= {config.robot.torque_limit:g} N m)")
@@ -186,7 +186,7 @@ def _saturation_panel(ax, arms: Mapping[str, Trace], config: Config) -> None:
 
 def _goal_panel(ax, arms: Mapping[str, Trace], config: Config) -> None:
     for arm, trace in arms.items():
-        _curve(ax, trace.arrays["t"], trace.arrays["goal_error"], f"{arm}:goal_error", color=_ARM_STYLE[arm][0], lw=1.2)
+        _curve(ax, trace.arrays["t"], trace.arrays["goal_error"], f"{arm}:goal_error", color=ARM_STYLE[arm][0], lw=1.2)
     ax.axhline(config.scenarios.success_tolerance, color="0.3", lw=0.8, ls="--",
                label=f"success tolerance {config.scenarios.success_tolerance:g} m")
     ax.set_yscale("log")
@@ -215,7 +215,7 @@ def dashboard_figure(traces: Mapping[str, Trace], config: Config, label: str) ->
     for ax in axes:
         ax.grid(True, which="major", alpha=0.3)
     k = max(t.arrays["approach_energy"].shape[1] for t in arms.values())
-    keys = [Line2D([], [], color=_ARM_STYLE[arm][0], lw=2, label=ARM_TITLES[arm]) for arm in arms]
+    keys = [Line2D([], [], color=ARM_STYLE[arm][0], lw=2, label=ARM_TITLES[arm]) for arm in arms]
     keys += [Line2D([], [], color="0.3", ls=_style(j), label=f"obstacle {j}") for j in range(k)] if k > 1 else []
     fig.legend(handles=keys, loc="outside lower center", ncols=len(keys), fontsize=8, frameon=False)
     lines = [f"{ARM_TITLES[arm]}: {arm_summary(trace, config)}" for arm, trace in arms.items()]
