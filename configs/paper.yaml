@@ -5,7 +5,7 @@
 robot:
   urdf: ../urdf/myrobot.urdf        # relative to this file
   points: [link01, link02, link03, link04, link05, link06, endeffector]  # wire points p1..p7
-  torque_limit: 320.0               # tau_max per joint [N m]
+  torque_limit: null                # tau_max [N m]: one value, one per joint, or null: the URDF's effort limits (320 each)
   gravity: [0.0, 0.0, -9.81]        # [m/s^2]
   friction:
     viscous: [0.24150, 0.37328, 0.24150, 0.37328, 0.24150, 0.37328]   # D_v [N m s/rad]

@@ -66,9 +66,23 @@ class RobotConfig(_Section):
         DEFAULT_POINTS,
         description="frames whose origins form the wire model p1..pN+1 (link i is p_i -> p_i+1)",
     )
-    torque_limit: float = Field(320.0, gt=0, description="actuator limit tau_max, every joint [N m]")
+    torque_limit: Union[float, tuple[float, ...], None] = Field(
+        None,
+        description="actuator limits tau_max [N m]: one value for every joint, one value per joint, or null for "
+        "the URDF's effort limits (urdf/myrobot.urdf: 320, the paper's)",
+    )
     gravity: tuple[float, float, float] = Field((0.0, 0.0, -9.81), description="gravity in world [m/s^2]")
     friction: Friction = Friction()
+
+    @field_validator("torque_limit")
+    @classmethod
+    def _positive_limits(cls, v: float | tuple[float, ...] | None) -> float | tuple[float, ...] | None:
+        values = v if isinstance(v, tuple) else () if v is None else (v,)
+        if isinstance(v, tuple) and not v:
+            raise ValueError("give one value per joint, one for every joint, or null for the URDF's effort limits")
+        if not all(math.isfinite(x) and x > 0 for x in values):
+            raise ValueError("torque limits must be finite and > 0 [N m]")
+        return v
 
     @field_validator("points")
     @classmethod

@@ -62,7 +62,7 @@ def impedance_torque(
     task: ImpedanceTask,
     t: float,
     ctrl: ControllerConfig,
-    torque_limit: float,
+    torque_limit: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Controller torques at time t [s] of one robot, or of B robots stacked on a leading axis.
 
@@ -85,13 +85,13 @@ def impedance_torque(
 
 
 def task_torque(
-    state: RobotState, task: ImpedanceTask, t: float, ctrl: ControllerConfig, torque_limit: float
+    state: RobotState, task: ImpedanceTask, t: float, ctrl: ControllerConfig, torque_limit: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """``impedance_torque`` at ``state``: (tau_t, tau*) [N m]."""
     jacobian = np.concatenate([state.point_jacobians[-1], state.ee_angular_jacobian])
     return impedance_torque(state.points[-1], jacobian, state.dq, state.gravity, task, t, ctrl, torque_limit)
 
 
-def fallback_torque(state: RobotState, ctrl: ControllerConfig, torque_limit: float) -> np.ndarray:
+def fallback_torque(state: RobotState, ctrl: ControllerConfig, torque_limit: np.ndarray) -> np.ndarray:
     """Safe-stop torque used when the QP fails: gravity compensation plus joint damping [N m]."""
     return np.clip(state.gravity - ctrl.damping * state.dq, -torque_limit, torque_limit)

@@ -30,7 +30,7 @@ class RobotModel:
         model: Pinocchio model (gravity set from the config).
         point_frames: frame ids of the wire points p_1..p_{N+1}.
         point_names: their frame names.
-        torque_limit: actuator limit tau_max [N m], every joint.
+        torque_limit: actuator limits tau_max [N m], (nv,): the config's, else the URDF's effort limits.
         viscous: D_v per joint [N m s/rad].
         coulomb: D_s per joint [N m].
         lower_triangle: indices of the strictly lower triangle of an (nv, nv) matrix, or None
@@ -40,7 +40,7 @@ class RobotModel:
     model: pin.Model
     point_frames: tuple[int, ...]
     point_names: tuple[str, ...]
-    torque_limit: float
+    torque_limit: np.ndarray
     viscous: np.ndarray
     coulomb: np.ndarray
     lower_triangle: tuple[np.ndarray, np.ndarray] | None
@@ -78,6 +78,24 @@ def _check_inertias(model: pin.Model, source: Path) -> None:
             )
 
 
+def _torque_limits(cfg: RobotConfig, model: pin.Model, source: Path) -> np.ndarray:
+    """tau_max per joint [N m], (nv,): robot.torque_limit (one value, or one per joint), else the URDF's efforts."""
+    if cfg.torque_limit is None:
+        limits = np.array(model.effortLimit, dtype=float)
+        joints = [(model.names[j], limits[model.idx_vs[j]:model.idx_vs[j] + model.nvs[j]]) for j in range(1, model.njoints)]
+        bad = [name for name, values in joints if not np.all(np.isfinite(values) & (values > 0))]
+        if bad:
+            raise RobotModelError(f"robot.torque_limit: {source} gives no positive effort limit for joint(s) "
+                                  f"{', '.join(bad)}; give robot.torque_limit (one value, or one per joint) [N m]")
+        return limits
+    if isinstance(cfg.torque_limit, tuple):
+        if len(cfg.torque_limit) != model.nv:
+            raise RobotModelError(f"robot.torque_limit: {len(cfg.torque_limit)} values given, but {source} has "
+                                  f"{model.nv} joints")
+        return np.array(cfg.torque_limit, dtype=float)
+    return np.full(model.nv, float(cfg.torque_limit))
+
+
 def load_robot(cfg: RobotConfig) -> RobotModel:
     """Build the Pinocchio model of ``cfg.urdf`` and check it against the config."""
     path = Path(cfg.urdf)
@@ -111,7 +129,7 @@ def load_robot(cfg: RobotConfig) -> RobotModel:
         model=model,
         point_frames=tuple(frames),
         point_names=tuple(cfg.points),
-        torque_limit=float(cfg.torque_limit),
+        torque_limit=_torque_limits(cfg, model, path),
         viscous=np.array(cfg.friction.viscous, dtype=float),
         coulomb=np.array(cfg.friction.coulomb, dtype=float),
         lower_triangle=None if _fills_both_triangles(model) else np.tril_indices(model.nv, -1),

@@ -316,7 +316,7 @@ def _solve_qps(
     tau_star: np.ndarray,
     run: _Running,
     solvers: dict[int, QPSolver],
-    limit: float,
+    limit: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray | int, np.ndarray | int]:
     """tau_qp [N m] (n, nv) of every running scenario, with its QP status and row count.
 
@@ -341,7 +341,7 @@ def _solve_qps(
         else:
             qp = acceleration_qp(tau_star[j], eps, state.mass_matrix, offset, rows)
         if cons.torque_limit == "qp":
-            box = _torque_box(len(tau_star[j]), limit)
+            box = _torque_box(tuple(limit))
             box = box if torque_form else box.in_acceleration(state.mass_matrix, offset)
             x, status = solver.solve_within(qp, box, cons.slack_penalty)
         else:
@@ -354,10 +354,10 @@ def _solve_qps(
 
 
 @functools.lru_cache(maxsize=None)
-def _torque_box(nv: int, limit: float) -> ConstraintRows:
-    """-tau_max <= tau <= tau_max as torque rows: one shared instance per (nv, limit), read-only."""
-    eye = np.eye(nv)
-    return ConstraintRows(read_only(np.vstack([eye, -eye])), read_only(np.full(2 * nv, float(limit))), "torque")
+def _torque_box(limit: tuple[float, ...]) -> ConstraintRows:
+    """-tau_max <= tau <= tau_max as torque rows, ``limit`` [N m] per joint: one shared instance per limits, read-only."""
+    eye = np.eye(len(limit))
+    return ConstraintRows(read_only(np.vstack([eye, -eye])), read_only(np.array(limit + limit, dtype=float)), "torque")
 
 
 def _record_goal(recorded: dict[str, np.ndarray], ee_jacobian: np.ndarray, goal: np.ndarray) -> None:

@@ -7,6 +7,8 @@ import numpy as np
 from safeqp_cli import Config, Scenario, Trace
 
 CONFIG = Config()
+#: tau_max of the paper robot, every joint (urdf/myrobot.urdf's effort limits) [N m].
+TORQUE_LIMIT = np.full(6, 320.0)
 #: Start of configs/quick.yaml [rad]; the synthetic motion goes from it by MOTION [rad].
 Q0 = np.array([1.578662, 2.06186, -0.095958, -1.745759, 0.829282, 2.577516])
 MOTION = np.array([-0.6, 0.4, 0.3, -0.5, 0.2, 0.1])
@@ -35,7 +37,7 @@ def synthetic_trace(seed: int, samples: int = 101, diverged_at: int | None = Non
     a["q"][:] = Q0 + np.linspace(0, 1, samples)[:, None] * MOTION
     a["dq"][:] = MOTION / (samples * dt)
     a["tau_qp"][:] = rng.normal(0, 250, (samples, 6))
-    a["tau"][:] = np.clip(a["tau_qp"], -CONFIG.robot.torque_limit, CONFIG.robot.torque_limit)
+    a["tau"][:] = np.clip(a["tau_qp"], -TORQUE_LIMIT, TORQUE_LIMIT)
     a["ee"][:] = GOAL + np.linspace(1, 0, samples)[:, None] * rng.normal(0, 0.3, 3)
     a["goal_error"][:] = np.linspace(0.8, 0.004, samples)
     for j in range(len(OBSTACLES)):

@@ -17,7 +17,7 @@ def test_defaults_are_the_papers():
     robot = cfg.robot
     assert robot.urdf == DEFAULT_URDF and Path(robot.urdf).is_file()
     assert robot.points == ("link01", "link02", "link03", "link04", "link05", "link06", "endeffector")
-    assert robot.torque_limit == 320.0
+    assert robot.torque_limit is None  # the URDF's effort limits: 320 N m in urdf/myrobot.urdf
     assert robot.gravity == (0.0, 0.0, -9.81)
     assert robot.friction.viscous == (0.24150, 0.37328, 0.24150, 0.37328, 0.24150, 0.37328)
     assert robot.friction.coulomb == (0.31909, 0.18130, 0.31909, 0.18130, 0.31909, 0.18130)
@@ -99,7 +99,8 @@ CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
 def test_shipped_configs_load():
     """Every shipped config is valid; paper.yaml is Config() written out, and safest.yaml and the
     ablation's variants change only what their comments say (safest: the constraints alone)."""
-    files = sorted(CONFIG_DIR.glob("*.yaml")) + sorted((CONFIG_DIR / "ablation").glob("*.yaml"))
+    files = sorted(CONFIG_DIR.glob("*.yaml")) + sorted((CONFIG_DIR / "ablation").glob("*.yaml")) + sorted(
+        (CONFIG_DIR / "reproduction").glob("*.yaml"))
     configs = {path.relative_to(CONFIG_DIR).as_posix(): load_config(path) for path in files}
     assert {"paper.yaml", "quick.yaml", "safest.yaml", "ablation/fresh.yaml", "ablation/two_obstacles.yaml"} <= set(configs)
     assert configs["paper.yaml"] == Config()
@@ -108,3 +109,12 @@ def test_shipped_configs_load():
     assert safest.constraints.torque_limit == "qp" and safest.constraints.safety[0].per_link
     assert configs["ablation/fresh.yaml"].scenarios.seed != Config().scenarios.seed
     assert configs["ablation/two_obstacles.yaml"].scenarios.obstacles == 2
+    # make reproduction's columns: each changes the one key its comment names
+    paper = Config().model_dump()
+    for name, (section, key, value) in {"paper_code": ("controller", "spring_wrench", "paper_code"),
+                                        "second_draw": ("scenarios", "seed", 1), "dt1": ("simulation", "dt", 0.001)}.items():
+        dumped = configs[f"reproduction/{name}.yaml"].model_dump()
+        assert dumped[section].pop(key) == value and paper[section].get(key) != value
+        assert dumped == {**paper, section: {k: v for k, v in paper[section].items() if k != key}}
+    scenario50 = configs["reproduction/scenario50.yaml"].scenarios.explicit
+    assert [tuple(s.obstacles[0]) for s in scenario50] == [(0.0, 0.0, 0.6), (0.0, 0.0, 0.605), (0.0, 0.0, 0.4)]

@@ -676,7 +676,7 @@ def test_qp_failure_uses_the_fallback_torque_and_is_reported(tmp_path, binding_s
     failed = {arm: [np.flatnonzero(t.qp_status == code) for t in traces] for arm, traces in run.arms.items()}
     assert sum(len(k) for k in failed["with"]) == len(calls) > 0  # one failed sample per solver call
     assert sum(len(k) for k in failed["without"]) == 0  # no rows, no solver
-    ctrl, limit = run.config.controller, run.config.robot.torque_limit
+    ctrl, limit = run.config.controller, robot.torque_limit
     data = robot.create_data()
     for trace, samples in zip(run.arms["with"], failed["with"]):
         assert trace.status == "completed"

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pinocchio as pin
 import pytest
 
-from safeqp_cli.config import RobotConfig
+from safeqp_cli.config import DEFAULT_URDF, RobotConfig
 from safeqp_cli.robot import (
     RobotModelError,
     compute_state,
@@ -238,3 +240,18 @@ def test_pose_state_is_compute_states_kinematics(robot, data, random_state):
             np.testing.assert_allclose(getattr(pose, name), getattr(full, name), rtol=0, atol=1e-12, err_msg=name)
         for name in ("mass_matrix", "nonlinear", "gravity", "friction"):
             assert np.isnan(getattr(pose, name)).all(), name
+
+
+def test_torque_limits_come_from_the_urdf_unless_the_config_gives_them(tmp_path):
+    """robot.torque_limit: null -> the URDF's effort limits; a scalar -> every joint; a list -> per joint."""
+    assert load_robot(RobotConfig()).torque_limit.tolist() == [320.0] * 6  # urdf/myrobot.urdf's efforts
+    assert load_robot(RobotConfig(torque_limit=100.0)).torque_limit.tolist() == [100.0] * 6
+    per_joint = (1.0, 2.0, 3.0, 4.0, 5.0, 6.0)
+    assert load_robot(RobotConfig(torque_limit=per_joint)).torque_limit.tolist() == list(per_joint)
+    with pytest.raises(RobotModelError, match="robot.torque_limit: 2 values given, but .* has 6 joints"):
+        load_robot(RobotConfig(torque_limit=(1.0, 2.0)))
+    text = Path(DEFAULT_URDF).read_text().replace('effort="320"', 'effort="0"', 1)
+    (tmp_path / "r.urdf").write_text(text)
+    with pytest.raises(RobotModelError, match="no positive effort limit for joint.*joint01"):
+        load_robot(RobotConfig(urdf=tmp_path / "r.urdf"))
+    assert load_robot(RobotConfig(urdf=tmp_path / "r.urdf", torque_limit=50.0)).torque_limit.tolist() == [50.0] * 6

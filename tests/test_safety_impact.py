@@ -170,7 +170,7 @@ def test_impact_row_bounds_the_next_velocity(robot, data, rng, solver):
         tau_star = (1.0 + EPS) * (x0 + 2.0 * (b - a @ x0) * a / (a @ a))
         tau, status = solve(torque_qp(tau_star, EPS, rows), cfg)
         assert status is QPStatus.SOLVED
-        if np.abs(tau).max() > robot.torque_limit:
+        if np.any(np.abs(tau) > robot.torque_limit):
             continue  # clipped case: the row promises nothing about the clipped torque
         checked += 1
         assert rows.A @ tau <= rows.b + ROW_TOL

@@ -8,7 +8,7 @@ import pytest
 from safeqp_cli.show import dashboard_figure, write_dashboard
 from safeqp_cli.show.dashboard import OVER_MARKERS
 
-from show_helpers import CONFIG, CONTACTS, ENERGY_OVER, synthetic_trace
+from show_helpers import CONFIG, CONTACTS, ENERGY_OVER, TORQUE_LIMIT, synthetic_trace
 
 ARMS = ("without", "with")
 #: Dots per inch of the PNGs written here: small, so that the tests stay fast.
@@ -24,7 +24,7 @@ def traces():
 @pytest.fixture(scope="module")
 def lines(traces):
     """{gid: Line2D} of the dashboard of both arms."""
-    fig = dashboard_figure(traces, CONFIG, "synthetic, scenario 0")
+    fig = dashboard_figure(traces, CONFIG, "synthetic, scenario 0", TORQUE_LIMIT)
     found = {}
     for ax in fig.axes:
         for line in ax.get_lines():
@@ -92,13 +92,13 @@ def test_contact_links_and_torque_saturation_are_marked_at_their_samples(traces,
             assert _same(lines[f"{arm}:contact_link:{j}:{link}"].get_xdata(), a["t"][start : start + length])
         simulated = np.isfinite(a["t"])
         for i in range(6):
-            clipped = np.nonzero((np.abs(a["tau_qp"][:, i]) > CONFIG.robot.torque_limit) & simulated)[0]
+            clipped = np.nonzero((np.abs(a["tau_qp"][:, i]) > TORQUE_LIMIT[i]) & simulated)[0]
             assert clipped.size > 0
             assert _same(lines[f"{arm}:torque_saturation:{i}"].get_xdata(), a["t"][clipped])
 
 
 def test_title_names_the_scenario_each_arm_s_goal_and_worst_excess(traces):
-    fig = dashboard_figure(traces, CONFIG, "run.h5, scenario 7")
+    fig = dashboard_figure(traces, CONFIG, "run.h5, scenario 7", TORQUE_LIMIT)
     title = fig._suptitle.get_text()
     a = traces["without"].arrays
     worst = np.nanmax(a["approach_energy"] - a["approach_energy_limit"])
@@ -109,7 +109,7 @@ def test_title_names_the_scenario_each_arm_s_goal_and_worst_excess(traces):
 
 def test_write_dashboard_writes_a_png_of_one_arm(tmp_path, traces):
     path = tmp_path / "dash.png"
-    fig = write_dashboard({"with": traces["with"]}, CONFIG, path, "one arm", dpi=TEST_DPI)
+    fig = write_dashboard({"with": traces["with"]}, CONFIG, path, "one arm", TORQUE_LIMIT, dpi=TEST_DPI)
     assert path.read_bytes().startswith(PNG_SIGNATURE)
     gids = {line.get_gid() for ax in fig.axes for line in ax.get_lines()}
     assert "with:goal_error" in gids and not any(str(g).startswith("without:") for g in gids)
@@ -119,10 +119,10 @@ def test_a_trace_without_contact_or_approaching_point_still_draws(tmp_path):
     still = synthetic_trace(3)
     for name in ("approach_energy", "approach_energy_limit", "approach_distance", "approach_link", "contact_force"):
         still.arrays[name][:] = np.nan
-    fig = write_dashboard({"without": still}, CONFIG, tmp_path / "still.png", "still", dpi=TEST_DPI)
+    fig = write_dashboard({"without": still}, CONFIG, tmp_path / "still.png", "still", TORQUE_LIMIT, dpi=TEST_DPI)
     assert any(t.get_text() == "no contact" for ax in fig.axes for t in ax.texts)
 
 
 def test_unknown_arm_is_refused():
     with pytest.raises(ValueError, match="arms must be among"):
-        dashboard_figure({"maybe": synthetic_trace(1)}, CONFIG, "x")
+        dashboard_figure({"maybe": synthetic_trace(1)}, CONFIG, "x", TORQUE_LIMIT)

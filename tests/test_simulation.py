@@ -242,6 +242,21 @@ def test_torque_limit_clips_the_qp_solution(obstacle):
     assert np.all(np.abs(trace.tau_des) <= limit)
 
 
+def test_per_joint_torque_limits_are_never_exceeded(obstacle):
+    """robot.torque_limit per joint: every joint's applied torque and tau* stay within its own limit, which
+    some joints reach (tau* = its clip, eq. 43; tau = the clipped QP solution)."""
+    limits = (150.0, 120.0, 90.0, 60.0, 30.0, 15.0)  # [N m]
+    cfg = Config(robot=RobotConfig(torque_limit=limits), simulation=SimulationConfig(duration=2.0))
+    robot_model = load_robot(cfg.robot)
+    np.testing.assert_array_equal(robot_model.torque_limit, limits)
+    for constrained in (False, True):
+        trace = simulate(cfg, Scenario(Q0, GOAL, obstacle[None]), with_constraints=constrained, robot=robot_model)
+        assert np.all(np.abs(trace.tau) <= np.array(limits)) and np.all(np.abs(trace.tau_des) <= np.array(limits))
+        np.testing.assert_array_equal(trace.tau, np.clip(trace.tau_qp, -np.array(limits), np.array(limits)))
+        at_limit = np.isclose(np.abs(np.vstack([trace.tau, trace.tau_des])), limits, rtol=0, atol=1e-12).any(axis=0)
+        assert at_limit.sum() >= 2  # joints of different limits each saturate at their own
+
+
 def test_qp_slack_is_what_the_clipping_undid(obstacle):
     """torque_limit: clip (the paper): qp_slack is the largest violation of the safety rows by the applied
     (clipped) torque, rebuilt here from the recorded state; it is > 0 at samples where the QP solution was

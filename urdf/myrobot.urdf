@@ -1,5 +1,7 @@
 <?xml version="1.0"?>
-<!-- 6-DoF wire manipulator: six 0.5 m cylinder links, 5 kg each; joint axes z, x, z, x, z, x. -->
+<!-- 6-DoF wire manipulator: six 0.5 m cylinder links, 5 kg each; joint axes z, x, z, x, z, x.
+     Joint effort limits: the paper's actuator limit tau_max = 320 N m (eq. 43), which its controller
+     applies (its Appendix E URDF says 1000). Position limits: wide (the paper gives none). -->
 <robot name="myrobot">
   <link name="base">
     <visual>
@@ -12,7 +14,7 @@
     <parent link="base"/>
     <child link="link01"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-1000" upper="1000" effort="1000" velocity="100"/>
+    <limit lower="-1000" upper="1000" effort="320" velocity="100"/>
   </joint>
   <link name="link01">
     <inertial>
@@ -30,7 +32,7 @@
     <parent link="link01"/>
     <child link="link02"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-1000" upper="1000" effort="1000" velocity="100"/>
+    <limit lower="-1000" upper="1000" effort="320" velocity="100"/>
   </joint>
   <link name="link02">
     <inertial>
@@ -48,7 +50,7 @@
     <parent link="link02"/>
     <child link="link03"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-1000" upper="1000" effort="1000" velocity="100"/>
+    <limit lower="-1000" upper="1000" effort="320" velocity="100"/>
   </joint>
   <link name="link03">
     <inertial>
@@ -66,7 +68,7 @@
     <parent link="link03"/>
     <child link="link04"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-1000" upper="1000" effort="1000" velocity="100"/>
+    <limit lower="-1000" upper="1000" effort="320" velocity="100"/>
   </joint>
   <link name="link04">
     <inertial>
@@ -84,7 +86,7 @@
     <parent link="link04"/>
     <child link="link05"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-1000" upper="1000" effort="1000" velocity="100"/>
+    <limit lower="-1000" upper="1000" effort="320" velocity="100"/>
   </joint>
   <link name="link05">
     <inertial>
@@ -102,7 +104,7 @@
     <parent link="link05"/>
     <child link="link06"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-1000" upper="1000" effort="1000" velocity="100"/>
+    <limit lower="-1000" upper="1000" effort="320" velocity="100"/>
   </joint>
   <link name="link06">
     <inertial>

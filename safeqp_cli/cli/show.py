@@ -71,7 +71,7 @@ def show_cmd(
     config_path: Annotated[
         Optional[Path], typer.Option("--config", "-c", help="the study's YAML, whose robot (robot.urdf) draws the "
                                      "animation when the run file was made in another checkout or on another machine; "
-                                     "the limits drawn stay the run's [default: the run's config]")
+                                     "the limits drawn stay the run's, the torque limits are the robot's [default: the run's config]")
     ] = None,
     overwrite: OverwriteOpt = False,
 ) -> None:
@@ -96,24 +96,22 @@ def show_cmd(
         traces = _show_traces(run_path, run, scenario, arm)
         name = f"scenario-{scenario:03d}"
         outputs = [out_dir / f"{name}-dashboard.png"] + ([out_dir / f"{name}.{video}"] if video != "none" else [])
-        robot = None
         if video != "none":
             try:
                 check_playback(fps, speed, run.config.simulation.dt)
             except PlaybackError as exc:
                 raise UsageError(f"--fps {fps} --speed {speed:g}: {exc}") from None
-            source = str(config_path) if config_path else f"{run_path}:/config"
-            robot = _load_robot(load_config(config_path) if config_path else run.config, source,
-                                stored=config_path is None)
-            try:
-                check_robot(robot, traces)
-            except ValueError as exc:
-                raise UsageError(f"{source}: {exc}") from None
+        source = str(config_path) if config_path else f"{run_path}:/config"
+        robot = _load_robot(load_config(config_path) if config_path else run.config, source, stored=config_path is None)
+        try:
+            check_robot(robot, traces)
+        except ValueError as exc:
+            raise UsageError(f"{source}: {exc}") from None
         for path in outputs:
             _check_output(path, overwrite)
-        write_dashboard(traces, run.config, outputs[0], f"{run_path.name}, scenario {scenario}")
+        write_dashboard(traces, run.config, outputs[0], f"{run_path.name}, scenario {scenario}", robot.torque_limit)
         out.print(f"dashboard: {outputs[0]}")
-        if robot is not None:
+        if video != "none":
             started = time.perf_counter()
             with _progress() as progress:
                 task = progress.add_task("frames", total=None, info="")

@@ -3,11 +3,11 @@
     from safeqp_cli.show import write_animation, write_dashboard
 
     traces = {"without": trace_off, "with": trace_on}          # one scenario, one or both arms
-    write_dashboard(traces, config, "scenario-007-dashboard.png", "run.h5, scenario 7")
+    write_dashboard(traces, config, "scenario-007-dashboard.png", "run.h5, scenario 7", robot.torque_limit)
     write_animation(traces, scenario, config, robot, "scenario-007.gif", fps=20, speed=1.0)
 
-The dashboard draws the stored arrays only (no robot model); the animation uses the robot model
-for the forward kinematics of the stored joint positions. ``safeqp show`` calls both.
+The dashboard draws the stored arrays only (of the robot model, only its torque limits); the
+animation uses the robot model for the forward kinematics of the stored joint positions. ``safeqp show`` calls both.
 """
 
 from .animation import (

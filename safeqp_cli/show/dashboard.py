@@ -1,6 +1,6 @@
 """The dashboard of one scenario: its stored quantities over time, one arm or both overlaid, as a PNG.
 
-``write_dashboard(traces, config, path, label)`` draws six panels on a shared time axis [s]:
+``write_dashboard(traces, config, path, label, torque_limit)`` draws six panels on a shared time axis [s]:
 
 1. ``approach_distance`` [m] of each obstacle, with the contact radius r_phi and d_safe;
 2. ``approach_energy`` E_imp and ``approach_energy_limit`` E_lim(d) [J] (symlog y);
@@ -61,9 +61,9 @@ def over_limit(values: np.ndarray, limit: np.ndarray | float) -> np.ndarray:
         return np.asarray(values > limit) & np.isfinite(values)
 
 
-def torque_saturation(trace: Trace, torque_limit: float) -> np.ndarray:
+def torque_saturation(trace: Trace, torque_limit: np.ndarray) -> np.ndarray:
     """Mask (S, n) of the recorded samples at which a joint's QP torque was clipped:
-    ``tau_qp != tau`` or ``|tau_qp| > torque_limit`` [N m]."""
+    ``tau_qp != tau`` or ``|tau_qp| > torque_limit`` [N m], (n,) per joint (the robot's)."""
     a = trace.arrays
     with np.errstate(invalid="ignore"):
         clipped = (a["tau_qp"] != a["tau"]) | (np.abs(a["tau_qp"]) > torque_limit)
@@ -171,17 +171,18 @@ def _link_panel(ax, arms: Mapping[str, Trace]) -> None:
     ax.set_ylabel("link: approaching point\n(line), in contact (squares)")
 
 
-def _saturation_panel(ax, arms: Mapping[str, Trace], config: Config) -> None:
+def _saturation_panel(ax, arms: Mapping[str, Trace], torque_limit: np.ndarray) -> None:
     n = 1
     for arm, trace in arms.items():
-        saturated, t = torque_saturation(trace, config.robot.torque_limit), trace.arrays["t"]
+        saturated, t = torque_saturation(trace, torque_limit), trace.arrays["t"]
         n = max(n, saturated.shape[1])
         for i in range(saturated.shape[1]):
             _marks(ax, t, np.full(len(t), i + 1 + ROW_OFFSET[arm]), saturated[:, i], f"{arm}:torque_saturation:{i}",
                    "|", ARM_STYLE[arm][0], ms=7, mew=1.0)
     ax.set_yticks(range(1, n + 1))
     ax.set_ylim(0.5, n + 0.5)
-    ax.set_ylabel(f"joint whose QP torque\nwas clipped (|tau| <= {config.robot.torque_limit:g} N m)")
+    bound = f"{torque_limit[0]:g} N m" if np.all(torque_limit == torque_limit[0]) else "tau_max per joint"
+    ax.set_ylabel(f"joint whose QP torque\nwas clipped (|tau| <= {bound})")
 
 
 def _goal_panel(ax, arms: Mapping[str, Trace], config: Config) -> None:
@@ -195,10 +196,11 @@ def _goal_panel(ax, arms: Mapping[str, Trace], config: Config) -> None:
     ax.legend(fontsize=7, loc="upper right")
 
 
-def dashboard_figure(traces: Mapping[str, Trace], config: Config, label: str) -> Figure:
+def dashboard_figure(traces: Mapping[str, Trace], config: Config, label: str, torque_limit: np.ndarray) -> Figure:
     """The six-panel dashboard of one scenario in each arm of ``traces`` ({"without"|"with": Trace}).
 
-    ``config`` is the run's (its limits, contact radius, torque limit and success tolerance are drawn);
+    ``config`` is the run's (its limits, contact radius and success tolerance are drawn);
+    ``torque_limit`` is the robot's tau_max per joint [N m], (n,) (``RobotModel.torque_limit``);
     ``label`` names the scenario in the title (e.g. "run.h5, scenario 7"). Returns the Figure, on its
     own Agg canvas (no pyplot).
     """
@@ -210,7 +212,7 @@ def dashboard_figure(traces: Mapping[str, Trace], config: Config, label: str) ->
     _energy_panel(axes[1], arms)
     _force_panel(axes[2], arms, config)
     _link_panel(axes[3], arms)
-    _saturation_panel(axes[4], arms, config)
+    _saturation_panel(axes[4], arms, np.asarray(torque_limit, dtype=float))
     _goal_panel(axes[5], arms, config)
     for ax in axes:
         ax.grid(True, which="major", alpha=0.3)
@@ -224,8 +226,8 @@ def dashboard_figure(traces: Mapping[str, Trace], config: Config, label: str) ->
 
 
 def write_dashboard(traces: Mapping[str, Trace], config: Config, path: str | Path, label: str,
-                    dpi: float = DASHBOARD_DPI) -> Figure:
+                    torque_limit: np.ndarray, dpi: float = DASHBOARD_DPI) -> Figure:
     """Draw ``dashboard_figure`` and write it as a PNG to ``path`` at ``dpi``; returns the Figure."""
-    fig = dashboard_figure(traces, config, label)
+    fig = dashboard_figure(traces, config, label, torque_limit)
     fig.savefig(path, dpi=dpi)
     return fig
