@@ -69,7 +69,7 @@ scenarios:
   goal_radius: [1.5, 2.5]           # keep goals with 1.5 < |goal| < 2.5 [m]
   start_min_xy: 1.0                 # keep starts with end-effector |p_xy| > 1 [m]
   start_goal_distance: 2.0          # start end-effector at least 2 m from the goal [m]
-  joint_range: 3.141592653589793    # q0 uniform in [-pi, pi] [rad]
+  joint_range: 3.141592653589793    # q0 uniform in [-pi, pi], within the URDF's position limits [rad]
   success_tolerance: 0.01           # final distance to the goal [m]
   success_velocity: 0.01            # final velocity toward the goal at most [m/s]
   success_samples: 10               # the success test holds at the last 10 samples

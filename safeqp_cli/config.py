@@ -15,6 +15,8 @@ from typing import Annotated, Literal, Union
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
 
+from .packages import is_package_url
+
 #: The robot shipped with safeqp (the paper's Appendix E manipulator).
 DEFAULT_URDF = Path(__file__).resolve().parent.parent / "urdf" / "myrobot.urdf"
 
@@ -61,7 +63,11 @@ class Friction(_Section):
 class RobotConfig(_Section):
     """The robot model and its wire points."""
 
-    urdf: Path = Field(DEFAULT_URDF, description="URDF file; relative paths resolve against the config file's folder")
+    urdf: Union[Path, str] = Field(
+        DEFAULT_URDF,
+        description="URDF file; relative paths resolve against the config file's folder; package://NAME/PATH "
+        "against the installed package NAME (example-robot-data: pip install 'safeqp[robots]')",
+    )
     points: tuple[str, ...] = Field(
         DEFAULT_POINTS,
         description="frames whose origins form the wire model p1..pN+1 (link i is p_i -> p_i+1)",
@@ -73,6 +79,12 @@ class RobotConfig(_Section):
     )
     gravity: tuple[float, float, float] = Field((0.0, 0.0, -9.81), description="gravity in world [m/s^2]")
     friction: Friction = Friction()
+
+    @field_validator("urdf", mode="before")
+    @classmethod
+    def _path_or_package(cls, v: object) -> object:
+        # package://NAME/PATH stays text (a Path would fold its "//"); everything else is a path.
+        return v if is_package_url(v) else Path(v) if isinstance(v, str) else v
 
     @field_validator("torque_limit")
     @classmethod
@@ -276,7 +288,8 @@ class ScenariosConfig(_Section):
     goal_radius: tuple[float, float] = Field((1.5, 2.5), description="keep goals with lo < |goal| < hi [m]")
     start_min_xy: float = Field(1.0, ge=0, description="keep starts whose end-effector has |p_xy| above this [m]")
     start_goal_distance: float = Field(2.0, ge=0, description="minimum start-to-goal distance [m]")
-    joint_range: float = Field(math.pi, gt=0, description="q0 uniform in [-a, a] per joint [rad]")
+    joint_range: float = Field(
+        math.pi, gt=0, description="q0 uniform in [-a, a] per joint, within the URDF's position limits [rad]")
     success_tolerance: float = Field(0.01, gt=0, description="final distance to goal [m]")
     success_velocity: float = Field(0.01, description="final velocity toward goal at most [m/s]")
     success_samples: int = Field(10, ge=1, description="the success test holds at this many last samples")
@@ -357,7 +370,7 @@ class ConfigError(ValueError):
 
 def _resolve_paths(raw: dict, base: Path) -> dict:
     robot = raw.get("robot")
-    if isinstance(robot, dict) and isinstance(robot.get("urdf"), str):
+    if isinstance(robot, dict) and isinstance(robot.get("urdf"), str) and not is_package_url(robot["urdf"]):
         urdf = Path(robot["urdf"])
         if not urdf.is_absolute():
             robot = {**robot, "urdf": str((base / urdf).resolve())}

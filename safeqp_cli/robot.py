@@ -16,6 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 from .config import RobotConfig
+from .packages import PackageNotFound, is_package_url, resolve_package_url
 
 
 class RobotModelError(ValueError):
@@ -98,7 +99,13 @@ def _torque_limits(cfg: RobotConfig, model: pin.Model, source: Path) -> np.ndarr
 
 def load_robot(cfg: RobotConfig) -> RobotModel:
     """Build the Pinocchio model of ``cfg.urdf`` and check it against the config."""
-    path = Path(cfg.urdf)
+    if is_package_url(cfg.urdf):
+        try:
+            path = resolve_package_url(cfg.urdf)
+        except PackageNotFound as exc:
+            raise RobotModelError(f"robot.urdf: {exc}") from None
+    else:
+        path = Path(cfg.urdf)
     if not path.is_file():
         raise RobotModelError(f"{path}: URDF file not found (robot.urdf)")
     try:

@@ -112,16 +112,33 @@ def draw_goal(rng: np.random.Generator, sc) -> np.ndarray:
     )
 
 
+def start_bounds(robot, joint_range: float) -> tuple[np.ndarray, np.ndarray]:
+    """(lower, upper) of the start draws per joint [rad, or m for a prismatic joint], (nv,) each.
+
+    The URDF's position limits, cut to +-``joint_range`` (the limits alone where they lie entirely
+    beyond it); a joint without usable limits (not
+    finite, or lower >= upper, as Pinocchio reads a revolute joint without <limit>) takes
+    +-``joint_range``. The paper robot's limits (+-1000) are wider than +-pi, so its draws are the paper's.
+    """
+    lower, upper = np.array(robot.model.lowerPositionLimit, float), np.array(robot.model.upperPositionLimit, float)
+    usable = np.isfinite(lower) & np.isfinite(upper) & (lower < upper)
+    lo = np.where(usable, np.maximum(lower, -joint_range), -joint_range)
+    hi = np.where(usable, np.minimum(upper, joint_range), joint_range)
+    empty = lo >= hi  # limits entirely beyond +-joint_range: the limits themselves bound the draw
+    return np.where(empty, lower, lo), np.where(empty, upper, hi)
+
+
 def draw_start(rng: np.random.Generator, sc, robot, data, goal: np.ndarray) -> np.ndarray:
-    """q0 with the end-effector off the base axis and far enough from the goal, by rejection [rad].
+    """q0 within ``start_bounds``, the end-effector off the base axis and far enough from the goal, by rejection.
 
     Raises:
         RuntimeError: no start found in ``MAX_DRAWS`` draws.
     """
     from .robot import end_effector_position
 
+    lower, upper = start_bounds(robot, sc.joint_range)
     for _ in range(MAX_DRAWS):
-        q0 = rng.uniform(-sc.joint_range, sc.joint_range, robot.nv)
+        q0 = rng.uniform(lower, upper, robot.nv)
         ee = end_effector_position(robot, data, q0)
         if np.linalg.norm(ee[:2]) > sc.start_min_xy and np.linalg.norm(goal - ee) >= sc.start_goal_distance:
             return q0

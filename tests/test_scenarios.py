@@ -7,6 +7,8 @@ about 10 ms; one real search (the paper's 5 s success test) runs once for the mo
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import h5py
 import numpy as np
 import pytest
@@ -513,3 +515,32 @@ def test_two_obstacle_scenario_under_every_constraint_type(pair_search, robot):
         near = np.isfinite(trace.contact_distance[:, k]).any(axis=1)
         assert near.any() and np.all(trace.force_rows[near] > 0), k
     assert np.array_equal(trace.qp_rows, trace.impact_rows + trace.force_rows + trace.barrier_rows)
+
+
+def test_starts_are_drawn_inside_the_urdfs_position_limits(tmp_path):
+    """start_bounds: the URDF's limits cut to +-joint_range; unusable limits (lower >= upper) take the range;
+    limits entirely beyond the range bound the draw alone; the paper robot's +-1000 give the paper's +-pi."""
+    from safeqp_cli.config import DEFAULT_URDF, RobotConfig
+    from safeqp_cli.robot import load_robot
+    from safeqp_cli.scenarios import draw_start, start_bounds
+
+    paper = load_robot(RobotConfig())
+    lo, hi = start_bounds(paper, np.pi)
+    assert lo.tolist() == [-np.pi] * 6 and hi.tolist() == [np.pi] * 6
+    limits = ['lower="-0.5" upper="0.25"', 'lower="0" upper="0"', 'lower="4" upper="5"']
+    text = Path(DEFAULT_URDF).read_text()
+    for new in limits:  # joints 1-3 get these; 4-6 keep +-1000
+        text = text.replace('lower="-1000" upper="1000"', new, 1)
+    (tmp_path / "limited.urdf").write_text(text)
+    robot = load_robot(RobotConfig(urdf=tmp_path / "limited.urdf"))
+    lo, hi = start_bounds(robot, np.pi)
+    assert lo.tolist() == [-0.5, -np.pi, 4.0, -np.pi, -np.pi, -np.pi]
+    assert hi.tolist() == [0.25, np.pi, 5.0, np.pi, np.pi, np.pi]
+    sc = Config().scenarios.model_copy(update={"start_min_xy": 0.0, "start_goal_distance": 0.0})
+    rng, data = np.random.default_rng(3), robot.create_data()
+    starts = np.array([draw_start(rng, sc, robot, data, np.zeros(3)) for _ in range(200)])
+    assert np.all(starts >= lo) and np.all(starts <= hi)
+    assert starts[:, 0].min() < -0.4 and starts[:, 0].max() > 0.15  # the whole interval is drawn, not a corner
+    # the paper robot draws exactly as rng.uniform(-pi, pi, 6) did
+    a, b = np.random.default_rng(5), np.random.default_rng(5)
+    assert draw_start(a, sc, paper, paper.create_data(), np.zeros(3)).tobytes() == b.uniform(-np.pi, np.pi, 6).tobytes()
