@@ -10,6 +10,7 @@ robot:
   friction:
     viscous: [0.24150, 0.37328, 0.24150, 0.37328, 0.24150, 0.37328]   # D_v [N m s/rad]
     coulomb: [0.31909, 0.18130, 0.31909, 0.18130, 0.31909, 0.18130]   # D_s [N m]
+  locked_joints: {}                 # joint: position [rad, or m] held fixed, out of the model (e.g. a Panda's fingers)
 
 controller:
   stiffness: 175.0                  # K_t [N/m]

@@ -80,6 +80,12 @@ class RobotConfig(_Section):
     gravity: tuple[float, float, float] = Field((0.0, 0.0, -9.81), description="gravity in world [m/s^2]")
     friction: Friction = Friction()
 
+    locked_joints: dict[str, float] = Field(
+        {},
+        description="joints held fixed at the given position [rad, or m for a prismatic joint], removed from the "
+        "model (Pinocchio's reduced model), e.g. a Panda's fingers; {} locks none",
+    )
+
     @field_validator("urdf", mode="before")
     @classmethod
     def _path_or_package(cls, v: object) -> object:
@@ -361,7 +367,7 @@ class Config(_Section):
 #: (section, key) of the keys added after result files were first written whose default does what
 #: the files made before them did: left out of ``Config.to_yaml`` while at that default, so that a study
 #: that does not use the key writes the same config text, and so the same content hashes, as before it.
-OMITTED_AT_DEFAULT = (("scenarios", "obstacles"),)
+OMITTED_AT_DEFAULT = (("scenarios", "obstacles"), ("robot", "locked_joints"))
 
 
 class ConfigError(ValueError):

@@ -97,6 +97,27 @@ def _torque_limits(cfg: RobotConfig, model: pin.Model, source: Path) -> np.ndarr
     return np.full(model.nv, float(cfg.torque_limit))
 
 
+def _locked(model: pin.Model, locked: dict[str, float], source: Path) -> pin.Model:
+    """The model with ``locked`` joints fixed at their values (Pinocchio's reduced model); the frames stay."""
+    if not locked:
+        return model
+    ids, reference = [], pin.neutral(model)
+    for name, value in locked.items():
+        if not model.existJointName(name):
+            known = ", ".join(model.names[j] for j in range(1, model.njoints))
+            raise RobotModelError(f"robot.locked_joints: joint '{name}' is not in {source}; its joints: {known}")
+        jid = model.getJointId(name)
+        if model.nqs[jid] != 1:
+            raise RobotModelError(f"robot.locked_joints: joint '{name}' has {model.nqs[jid]} position coordinates; "
+                                  "only one-coordinate joints (revolute, prismatic) can be locked at a value")
+        lo, hi = model.lowerPositionLimit[model.idx_qs[jid]], model.upperPositionLimit[model.idx_qs[jid]]
+        if lo < hi and not lo <= value <= hi:
+            raise RobotModelError(f"robot.locked_joints: {name} = {value:g} is outside its limits [{lo:g}, {hi:g}]")
+        ids.append(jid)
+        reference[model.idx_qs[jid]] = value
+    return pin.buildReducedModel(model, ids, reference)
+
+
 def load_robot(cfg: RobotConfig) -> RobotModel:
     """Build the Pinocchio model of ``cfg.urdf`` and check it against the config."""
     if is_package_url(cfg.urdf):
@@ -116,6 +137,7 @@ def load_robot(cfg: RobotConfig) -> RobotModel:
         model = pin.buildModelFromUrdf(str(path))
     except (RuntimeError, ValueError) as exc:
         raise RobotModelError(f"{path}: Pinocchio cannot build a model from it ({exc})") from None
+    model = _locked(model, cfg.locked_joints, path)
     if model.nv == 0:
         raise RobotModelError(f"{path}: the model has no movable joint")
     _check_inertias(model, path)

@@ -255,3 +255,23 @@ def test_torque_limits_come_from_the_urdf_unless_the_config_gives_them(tmp_path)
     with pytest.raises(RobotModelError, match="no positive effort limit for joint.*joint01"):
         load_robot(RobotConfig(urdf=tmp_path / "r.urdf"))
     assert load_robot(RobotConfig(urdf=tmp_path / "r.urdf", torque_limit=50.0)).torque_limit.tolist() == [50.0] * 6
+
+
+def test_locked_joints_leave_the_model_and_keep_their_frames(tmp_path):
+    """robot.locked_joints: the joint is out of q (nq, nv and the torque limits shrink), the frames stay and sit
+    where the full model puts them with the joint at its locked value; unknown names and values out of limits
+    are refused."""
+    locked = load_robot(RobotConfig(locked_joints={"joint03": 0.7}, friction={"viscous": (0.0,) * 5,
+                                                                              "coulomb": (0.0,) * 5}))
+    full = load_robot(RobotConfig())
+    assert locked.nv == locked.model.nq == 5 and locked.torque_limit.tolist() == [320.0] * 5
+    assert "joint03" not in list(locked.model.names)
+    q_full = np.array([0.1, -0.4, 0.7, 0.3, -0.2, 0.5])
+    np.testing.assert_allclose(wire_points(locked, locked.create_data(), np.delete(q_full, 2)),
+                               wire_points(full, full.create_data(), q_full), rtol=0, atol=1e-12)
+    with pytest.raises(RobotModelError, match="joint 'nope' is not in .*joint01"):
+        load_robot(RobotConfig(locked_joints={"nope": 0.0}))
+    text = Path(DEFAULT_URDF).read_text().replace('lower="-1000" upper="1000"', 'lower="-1" upper="1"', 1)
+    (tmp_path / "r.urdf").write_text(text)
+    with pytest.raises(RobotModelError, match="joint01 = 2 is outside its limits"):
+        load_robot(RobotConfig(urdf=tmp_path / "r.urdf", locked_joints={"joint01": 2.0}))
