@@ -97,6 +97,35 @@ def _torque_limits(cfg: RobotConfig, model: pin.Model, source: Path) -> np.ndarr
     return np.full(model.nv, float(cfg.torque_limit))
 
 
+#: Position limits given to a continuous joint read as revolute [rad]: no limit in practice.
+CONTINUOUS_LIMIT = 1e9
+#: URDF joint types whose configuration is not one coordinate per velocity.
+_MULTI_COORDINATE = ("floating", "planar")
+
+
+def _revolute_continuous_joints(root: ElementTree.Element, source: Path) -> str:
+    """The URDF text with every continuous joint made a revolute joint of limits +-CONTINUOUS_LIMIT.
+
+    Pinocchio reads a continuous joint with two coordinates (cos, sin) per velocity; as a revolute joint its
+    one coordinate is the angle, so q keeps one entry per joint (q and dq of the same size, as the traces,
+    scenarios and integration q + dt dq + dt^2/2 ddq assume; for a one-coordinate joint that is what
+    pin.integrate does) and the angle may grow past +-pi. Joints of several coordinates are refused.
+    """
+    for joint in root.iter("joint"):
+        kind = joint.get("type")
+        if kind in _MULTI_COORDINATE:
+            raise RobotModelError(f"{source}: joint '{joint.get('name')}' is {kind}; safeqp simulates fixed-base arms "
+                                  "of revolute, continuous and prismatic joints")
+        if kind == "continuous":
+            joint.set("type", "revolute")
+            limit = joint.find("limit")
+            if limit is None:
+                limit = ElementTree.SubElement(joint, "limit", effort="0", velocity="0")
+            limit.set("lower", str(-CONTINUOUS_LIMIT))
+            limit.set("upper", str(CONTINUOUS_LIMIT))
+    return ElementTree.tostring(root, encoding="unicode")
+
+
 def _locked(model: pin.Model, locked: dict[str, float], source: Path) -> pin.Model:
     """The model with ``locked`` joints fixed at their values (Pinocchio's reduced model); the frames stay."""
     if not locked:
@@ -130,11 +159,11 @@ def load_robot(cfg: RobotConfig) -> RobotModel:
     if not path.is_file():
         raise RobotModelError(f"{path}: URDF file not found (robot.urdf)")
     try:
-        ElementTree.parse(path)
+        tree = ElementTree.parse(path)
     except (ElementTree.ParseError, OSError) as exc:
         raise RobotModelError(f"{path}: not a readable XML file ({exc})") from None
     try:
-        model = pin.buildModelFromUrdf(str(path))
+        model = pin.buildModelFromXML(_revolute_continuous_joints(tree.getroot(), path))
     except (RuntimeError, ValueError) as exc:
         raise RobotModelError(f"{path}: Pinocchio cannot build a model from it ({exc})") from None
     model = _locked(model, cfg.locked_joints, path)

@@ -275,3 +275,35 @@ def test_locked_joints_leave_the_model_and_keep_their_frames(tmp_path):
     (tmp_path / "r.urdf").write_text(text)
     with pytest.raises(RobotModelError, match="joint01 = 2 is outside its limits"):
         load_robot(RobotConfig(urdf=tmp_path / "r.urdf", locked_joints={"joint01": 2.0}))
+
+
+def test_a_continuous_joint_is_its_angle_and_integrates_past_pi(tmp_path):
+    """A continuous joint reads as a revolute joint without limits: one coordinate, the same dynamics and
+    traces as the revolute joint, and its angle integrates past pi without a wrap (q + dt dq + dt^2/2 ddq is
+    pin.integrate for a one-coordinate joint)."""
+    from safeqp_cli import Config, Scenario, simulate
+    from safeqp_cli.config import SimulationConfig
+
+    text = Path(DEFAULT_URDF).read_text()
+    start = text.index('<joint name="joint01" type="revolute">')
+    head, tail = text[:start], text[start:]
+    tail = tail.replace('type="revolute"', 'type="continuous"', 1).replace('lower="-1000" upper="1000" ', "", 1)
+    (tmp_path / "continuous.urdf").write_text(head + tail)
+    config = Config(simulation=SimulationConfig(duration=1.0))
+    continuous = load_robot(RobotConfig(urdf=tmp_path / "continuous.urdf"))
+    revolute = load_robot(config.robot)
+    assert continuous.model.nq == continuous.nv == 6 and continuous.model.upperPositionLimit[0] >= 1e9
+    q0 = np.array([3.0, 0.9, -0.6, 1.1, 0.3, -0.4])  # joint 1 near +pi, the goal a quarter turn further on
+    ee = end_effector_position(revolute, revolute.create_data(), q0)
+    turn = np.array([[0.0, -1.0], [1.0, 0.0]])
+    goal = np.array([*(turn @ ee[:2]), ee[2]])
+    runs = [simulate(config, Scenario(q0, goal), with_constraints=False, robot=r) for r in (continuous, revolute)]
+    assert runs[0].q.tobytes() == runs[1].q.tobytes()
+    assert runs[0].q[:, 0].max() > np.pi + 0.1  # past pi, no wrap to -pi
+
+
+def test_joints_of_several_coordinates_are_refused(tmp_path):
+    text = Path(DEFAULT_URDF).read_text().replace('type="revolute"', 'type="floating"', 1)
+    (tmp_path / "floating.urdf").write_text(text)
+    with pytest.raises(RobotModelError, match="joint 'joint01' is floating; safeqp simulates fixed-base arms"):
+        load_robot(RobotConfig(urdf=tmp_path / "floating.urdf"))
