@@ -384,10 +384,20 @@ def _resolve_paths(raw: dict, base: Path) -> dict:
     return raw
 
 
-def config_from_text(text: str, source: str = "<string>", base: Path | None = None) -> Config:
-    """Parse YAML ``text`` into a Config; ``base`` resolves relative paths."""
-    from pydantic import ValidationError
+def _merged(below: dict, above: dict) -> dict:
+    """``above`` over ``below``: mappings merge key by key, any other value (a list too) replaces."""
+    out = dict(below)
+    for key, value in above.items():
+        out[key] = _merged(out[key], value) if isinstance(value, dict) and isinstance(out.get(key), dict) else value
+    return out
 
+
+def _raw_config(text: str, source: str, base: Path | None, seen: tuple[Path, ...] = ()) -> dict:
+    """The YAML mapping of ``text``, its paths resolved against ``base`` and its ``extends`` files merged below it.
+
+    ``extends: FILE`` (or a list of files, merged in order) names configs, relative to ``base``, whose keys
+    this one overrides: ``extends: [ur5.yaml, safest.yaml]`` is the UR5 with the constraints of safest.yaml.
+    """
     try:
         raw = yaml.safe_load(text)
     except yaml.YAMLError as exc:
@@ -400,6 +410,28 @@ def config_from_text(text: str, source: str = "<string>", base: Path | None = No
         raise ConfigError(f"{source}: expected a mapping of sections at the top level, got {type(raw).__name__}")
     if base is not None:
         raw = _resolve_paths(raw, base)
+    parents = raw.pop("extends", [])
+    parents = [parents] if isinstance(parents, str) else parents
+    if not isinstance(parents, list) or not all(isinstance(p, str) for p in parents):
+        raise ConfigError(f"{source}: extends: expected a file name or a list of file names, got {parents!r}")
+    below: dict = {}
+    for name in parents:
+        path = ((base or Path.cwd()) / name).resolve()
+        if path in seen:
+            raise ConfigError(f"{source}: extends: {name} extends itself (through {' -> '.join(map(str, seen))})")
+        try:
+            parent_text = path.read_text()
+        except OSError as exc:
+            raise ConfigError(f"{source}: extends: cannot read {path} ({exc.strerror})") from None
+        below = _merged(below, _raw_config(parent_text, str(path), path.parent, (*seen, path)))
+    return _merged(below, raw)
+
+
+def config_from_text(text: str, source: str = "<string>", base: Path | None = None) -> Config:
+    """Parse YAML ``text`` into a Config; ``base`` resolves relative paths and ``extends`` files."""
+    from pydantic import ValidationError
+
+    raw = _raw_config(text, source, base, () if base is None or source == "<string>" else (Path(source).resolve(),))
     try:
         return Config.model_validate(raw)
     except ValidationError as exc:

@@ -99,8 +99,7 @@ CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
 def test_shipped_configs_load():
     """Every shipped config is valid; paper.yaml is Config() written out, and safest.yaml and the
     ablation's variants change only what their comments say (safest: the constraints alone)."""
-    files = sorted(CONFIG_DIR.glob("*.yaml")) + sorted((CONFIG_DIR / "ablation").glob("*.yaml")) + sorted(
-        (CONFIG_DIR / "reproduction").glob("*.yaml"))
+    files = sorted(CONFIG_DIR.glob("**/*.yaml"))
     configs = {path.relative_to(CONFIG_DIR).as_posix(): load_config(path) for path in files}
     assert {"paper.yaml", "quick.yaml", "safest.yaml", "ablation/fresh.yaml", "ablation/two_obstacles.yaml"} <= set(configs)
     assert configs["paper.yaml"] == Config()
@@ -118,3 +117,32 @@ def test_shipped_configs_load():
         assert dumped == {**paper, section: {k: v for k, v in paper[section].items() if k != key}}
     scenario50 = configs["reproduction/scenario50.yaml"].scenarios.explicit
     assert [tuple(s.obstacles[0]) for s in scenario50] == [(0.0, 0.0, 0.6), (0.0, 0.0, 0.605), (0.0, 0.0, 0.4)]
+    for arm in ("ur5", "panda"):  # a preset with the constraints of safest.yaml, nothing else changed
+        combined = configs[f"robots/{arm}_safest.yaml"]
+        assert combined.constraints == safest.constraints
+        assert combined.model_dump(exclude={"constraints"}) == configs[f"{arm}.yaml"].model_dump(exclude={"constraints"})
+
+
+def test_extends_merges_files_below_this_one(tmp_path):
+    """extends: mappings merge key by key in order, lists are replaced, paths resolve in their own file's folder,
+    and a file may not extend itself."""
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "sub" / "robot.yaml").write_text("robot: {urdf: arm.urdf, torque_limit: 50.0}\n"
+                                                "limits: {force_safe: 100.0, energy_safe: 2.0}\n")
+    (tmp_path / "limits.yaml").write_text("limits: {force_safe: 120.0}\nscenarios: {obstacle_links: [3, 4]}\n")
+    (tmp_path / "top.yaml").write_text("extends: [sub/robot.yaml, limits.yaml]\nscenarios: {obstacle_links: [2, 2]}\n")
+    config = load_config(tmp_path / "top.yaml")
+    assert config.robot.urdf == (tmp_path / "sub" / "arm.urdf").resolve() and config.robot.torque_limit == 50.0
+    assert (config.limits.force_safe, config.limits.energy_safe) == (120.0, 2.0)
+    assert config.scenarios.obstacle_links == (2, 2)
+    assert "extends:" not in config.to_yaml()  # the stored config is the merged one
+    (tmp_path / "loop.yaml").write_text("extends: loop2.yaml\n")
+    (tmp_path / "loop2.yaml").write_text("extends: loop.yaml\n")
+    with pytest.raises(ConfigError, match="extends: loop.yaml extends itself"):
+        load_config(tmp_path / "loop.yaml")
+    (tmp_path / "missing.yaml").write_text("extends: nowhere.yaml\n")
+    with pytest.raises(ConfigError, match="extends: cannot read .*nowhere.yaml"):
+        load_config(tmp_path / "missing.yaml")
+    (tmp_path / "bad.yaml").write_text("extends: {a: 1}\n")
+    with pytest.raises(ConfigError, match="extends: expected a file name or a list"):
+        load_config(tmp_path / "bad.yaml")
