@@ -3,12 +3,16 @@
 #   make paper   create .venv if needed, install, run the paper's whole study
 #   make ablation  the constraint variants on three scenario sets -> results/ablation/, docs/ablation.md
 #   make reproduction  the paper's tables beside safeqp's, four columns -> results/reproduction/, docs/reproduction.md
+#   make robots  the paper's study on a UR5 and a Franka Panda -> results/robots/, docs/robots.md
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: test paper ablation reproduction bench install clean
+.PHONY: test paper ablation reproduction robots bench install clean
+
+# Writes a page from its .in.md: each line <!-- include FILE --> is replaced by FILE's content.
+INCLUDE := awk '/^<!-- include .* -->$$/ { f = $$3; while ((getline line < f) > 0) print line; close(f); next } { print }'
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -54,8 +58,7 @@ ablation: $(STAMP)
 	$(BIN)/safeqp compare $$dir/paper.h5 $$dir/safest.h5 --arm both --label "no constraints" --label paper \
 	  --label safest --out $$dir/compare --overwrite; \
 	cp $$dir/compare/compare.png docs/figures/ablation-two_obstacles.png; \
-	awk '/^<!-- include .* -->$$/ { f = $$3; while ((getline line < f) > 0) print line; close(f); next } { print }' \
-	  docs/ablation.in.md > docs/ablation.md; \
+	$(INCLUDE) docs/ablation.in.md > docs/ablation.md; \
 	echo "make ablation: $$(( $$(date +%s) - start )) s -> $(ABL)/*/compare/, docs/ablation.md"
 
 # The reproduction (docs/reproduction.md): the paper's study with the correct spring torque (point),
@@ -77,9 +80,28 @@ reproduction: $(STAMP)
 	  --label point --label paper_code --label "second draw" --label "point, dt 1 ms" \
 	  --scenario50 $(REP)/scenario50/run.h5 --out $(REP)/report --overwrite; \
 	cp $(REP)/report/reproduction.png docs/figures/reproduction.png; \
-	awk '/^<!-- include .* -->$$/ { f = $$3; while ((getline line < f) > 0) print line; close(f); next } { print }' \
-	  docs/reproduction.in.md > docs/reproduction.md; \
+	$(INCLUDE) docs/reproduction.in.md > docs/reproduction.md; \
 	echo "make reproduction: $$(( $$(date +%s) - start )) s -> $(REP)/report/, docs/reproduction.md"
+
+# The study on real arms (docs/robots.md): the paper's 50 scenarios drawn for each robot (the paper's
+# arm, configs/ur5.yaml, configs/panda.yaml), both arms, and the constraints of configs/safest.yaml.
+ROB := results/robots
+
+robots: $(STAMP)
+	@set -e; start=$$(date +%s); mkdir -p docs/figures; \
+	for arm in paper ur5 panda; do \
+	  dir=$(ROB)/$$arm; mkdir -p $$dir; \
+	  if [ $$arm = paper ]; then config=configs/paper.yaml; safest=configs/safest.yaml; \
+	  else config=configs/$$arm.yaml; safest=configs/robots/$${arm}_safest.yaml; fi; \
+	  $(BIN)/safeqp find-scenarios $$config --out $$dir/scenarios.h5 --overwrite; \
+	  $(BIN)/safeqp run --overwrite -s $$dir/scenarios.h5 -c $$config -o $$dir/run.h5; \
+	  $(BIN)/safeqp run --overwrite --with-constraints -s $$dir/scenarios.h5 -c $$safest -o $$dir/safest.h5; \
+	  $(BIN)/safeqp compare $$dir/run.h5 $$dir/safest.h5 --arm both --label "no constraints" --label paper \
+	    --label safest --out $$dir/compare --overwrite; \
+	  cp $$dir/compare/compare.png docs/figures/robots-$$arm.png; \
+	done; \
+	$(INCLUDE) docs/robots.in.md > docs/robots.md; \
+	echo "make robots: $$(( $$(date +%s) - start )) s -> $(ROB)/*/compare/, docs/robots.md"
 
 bench: $(STAMP)
 	$(BIN)/safeqp bench
