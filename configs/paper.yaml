@@ -17,6 +17,11 @@ controller:
   approach_time: 2.5                # T*: spring end reaches the goal [s]
   regularization: 0.01              # epsilon of the QP objective [-]
   spring_wrench: point              # point (J_v^T F) | paper_code (adds J_w^T (p x F), as the paper's MATLAB)
+  tasks: []                         # tasks added to the end point's, each in its null space (docs/method.md); the paper has none
+  # Available: {type: posture, stiffness: 20.0 [N m/rad], damping: 0.0 [N m s/rad], weight: 1.0 [-],
+  #             nominal: null (the start q0) or one value per joint [rad]}
+  #            {type: orientation, stiffness: 50.0 [N m/rad], damping: 0.0 [N m s/rad], weight: 1.0 [-],
+  #             rpy: null (the start orientation) or [roll, pitch, yaw] in world [rad]}
 
 human:
   stiffness: 30000.0                # k_h [N/m] (30 N/mm)

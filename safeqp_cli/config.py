@@ -92,8 +92,68 @@ class RobotConfig(_Section):
         return v
 
 
+class _Options(BaseModel):
+    """A list entry chosen by its ``type`` key (a discriminator may not have a field validator)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_bool_for_numbers(cls, raw: object) -> object:
+        if isinstance(raw, dict):
+            for name, value in raw.items():
+                spec = cls.model_fields.get(name)
+                if spec is not None and spec.annotation is not bool and name != "type" and _holds_bool(value):
+                    raise ValueError(f"{name}: true/false given where a number is expected")
+        return raw
+
+
+class _NullSpaceTaskConfig(_Options):
+    """A spring-damper task in the end point's null space, weighted against the end-point task (docs/method.md)."""
+
+    type: str
+    stiffness: float = Field(ge=0, description="spring of the task [N m/rad]")
+    damping: float = Field(
+        0.0, ge=0, description="damping of the task on top of the end-point task's joint damping B, which already "
+        "damps every joint (more damping lowers the explicit step's stability bound, docs/method.md) [N m s/rad]"
+    )
+    weight: float = Field(1.0, gt=0, description="w of the task's term, against the end-point task's 1 [-]")
+
+
+class PostureTaskConfig(_NullSpaceTaskConfig):
+    """Joint-space spring-damper tau_p = K_p (q_n - q) - D_p dq toward a nominal configuration."""
+
+    type: Literal["posture"] = "posture"
+    stiffness: float = Field(20.0, ge=0, description="K_p: joint spring toward the nominal configuration [N m/rad]")
+    nominal: Union[tuple[float, ...], None] = Field(
+        None, description="q_n, one value per joint [rad]; null: the scenario's start configuration q0"
+    )
+
+    @field_validator("nominal")
+    @classmethod
+    def _one_value_per_joint(cls, v: tuple[float, ...] | None) -> tuple[float, ...] | None:
+        if v is not None and not v:
+            raise ValueError("give one value per joint [rad], or null for the start configuration")
+        return v
+
+
+class OrientationTaskConfig(_NullSpaceTaskConfig):
+    """Rotational spring-damper on the end-effector frame: the moment K_o e - D_o omega, e its orientation error."""
+
+    type: Literal["orientation"] = "orientation"
+    stiffness: float = Field(50.0, ge=0, description="K_o: rotational spring of the end-effector frame [N m/rad]")
+    rpy: Union[tuple[float, float, float], None] = Field(
+        None, description="desired orientation in world, roll, pitch, yaw about world x, y, z "
+        "(R = Rz(yaw) Ry(pitch) Rx(roll), the URDF convention) [rad]; null: the start orientation"
+    )
+
+
+#: One entry of ``controller.tasks``, chosen by its ``type`` key.
+TaskConfig = Annotated[Union[PostureTaskConfig, OrientationTaskConfig], Field(discriminator="type")]
+
+
 class ControllerConfig(_Section):
-    """Impedance controller with gravity compensation (paper eq. 42-46)."""
+    """Impedance controller with gravity compensation (paper eq. 42-46), and the tasks added to it."""
 
     stiffness: float = Field(175.0, gt=0, description="translational spring K_t [N/m]")
     damping: float = Field(7.5, ge=0, description="joint damping B [N m s/rad]")
@@ -105,6 +165,12 @@ class ControllerConfig(_Section):
             "'point': tau_S = J_v^T F (correct); 'paper_code': the paper's MATLAB pairing, "
             "which adds J_w^T (p_x x F)"
         ),
+    )
+    tasks: tuple[TaskConfig, ...] = Field(
+        (),
+        description="tasks added to the end-point task, each chosen by its 'type' (posture, orientation) with its "
+        "options; each adds a term to the QP objective acting in the end point's null space (docs/method.md); "
+        "the default, none, is the paper's controller",
     )
 
 
@@ -123,22 +189,6 @@ class LimitsConfig(_Section):
     distance_safe: float = Field(0.1, gt=0, description="d_safe: E_lim = E_safe up to this distance [m]")
     energy_slope: float = Field(17.5, ge=0, description="kappa_E: growth of E_lim beyond d_safe [J/m]")
     force_safe: float = Field(150.0, gt=0, description="F_safe [N]")
-
-
-class _Options(BaseModel):
-    """A list entry chosen by its ``type`` key (a discriminator may not have a field validator)."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
-
-    @model_validator(mode="before")
-    @classmethod
-    def _no_bool_for_numbers(cls, raw: object) -> object:
-        if isinstance(raw, dict):
-            for name, value in raw.items():
-                spec = cls.model_fields.get(name)
-                if spec is not None and spec.annotation in (int, float) and _holds_bool(value):
-                    raise ValueError(f"{name}: true/false given where a number is expected")
-        return raw
 
 
 class ImpactEnergyConfig(_Options):
@@ -207,8 +257,8 @@ class ConstraintsConfig(_Section):
     )
     prediction_passes: int = Field(
         3, ge=1, description="most QP solves per step when rows use the predicted pose: each pass after the first "
-        "predicts the end of the step under the torque of the pass before (the first under tau*/(1 + eps)), until "
-        "the torque no longer changes"
+        "predicts the end of the step under the torque of the pass before (the first under the QP's minimiser "
+        "without rows: tau*/(1 + eps) for the paper's controller), until the torque no longer changes"
     )
     slack_penalty: float = Field(
         1e5, gt=0, description="cost per unit of slack of a safety row scaled to unit norm, added to the objective "
@@ -346,9 +396,9 @@ class Config(_Section):
 
 
 #: (section, key) of the keys added after result files were first written whose default does what
-#: the files made before them did: left out of ``Config.to_yaml`` while at that default, so that a study
+#: the files made before them did (one obstacle; no task but the paper's end point): left out of ``Config.to_yaml`` while at that default, so that a study
 #: that does not use the key writes the same config text, and so the same content hashes, as before it.
-OMITTED_AT_DEFAULT = (("scenarios", "obstacles"),)
+OMITTED_AT_DEFAULT = (("scenarios", "obstacles"), ("controller", "tasks"))
 
 
 class ConfigError(ValueError):

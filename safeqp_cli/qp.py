@@ -2,11 +2,13 @@
 
     min_x  1/2 x^T H x + f^T x    s.t.  A x <= b
 
-Torque form: x = tau, ||tau* - tau||^2 + eps ||tau||^2 gives H = 2 (1 + eps) I,
-f = -2 tau*. Acceleration form: x = ddq and the same objective on the torque it
-implies, tau = M ddq + c with c = gamma - tau_e, gives H = 2 (1 + eps) M M,
-f = 2 M ((1 + eps) c - tau*). With no rows the minimiser is closed form
-(tau*/(1 + eps) exactly in the torque form); no solver is called, and none either
+The objective is the sum of the controller's task terms on the torque, 1/2 tau^T H_t tau + c_t^T tau
+(``task_objective``, tasks.py); the paper's single end-point task ||tau* - tau||^2 + eps ||tau||^2
+gives H_t = 2 (1 + eps) I, c_t = -2 tau*. Torque form: x = tau, H = H_t, f = c_t. Acceleration
+form: x = ddq and the same objective on the torque it implies, tau = M ddq + o with
+o = gamma - tau_e: H = M H_t M, f = M (H_t o + c_t), for the paper's H = 2 (1 + eps) M M,
+f = 2 M ((1 + eps) o - tau*). With no rows the minimiser is closed form (-H^-1 f, a linear
+solve; tau*/(1 + eps) exactly for the paper's torque form); no solver is called, and none either
 when that minimiser already satisfies every row.
 """
 
@@ -17,10 +19,12 @@ import numpy as np
 
 from .config import SolverConfig
 from .safety.rows import ConstraintRows
+from .tasks import Objective, end_point_objective
 from .trace import QPStatus
 
 __all__ = [
-    "QPSolver", "QPStatus", "QuadraticProgram", "acceleration_qp", "safety_inequalities", "softened", "solve", "torque_qp",
+    "QPSolver", "QPStatus", "QuadraticProgram", "acceleration_qp", "objective_qp", "safety_inequalities", "softened",
+    "solve", "task_objective", "torque_qp",
 ]
 
 
@@ -47,18 +51,65 @@ class QuadraticProgram:
         return np.linalg.solve(self.H, -self.f)
 
 
+def objective_qp(
+    objective: Objective, rows: ConstraintRows, mass_matrix: np.ndarray | None = None,
+    torque_offset: np.ndarray | None = None,
+) -> QuadraticProgram:
+    """The QP of an objective (H, c) on the torque (``task_objective``) and ``rows`` in the QP's variable.
+
+    Without ``mass_matrix`` the torque form, x = tau [N m]; with it the acceleration form, x = ddq
+    [rad/s^2] with tau = M ddq + torque_offset: H_x = M H M, f = M (H o + c). H as a float h (h I,
+    the paper's objective) keeps the torque form on its closed form, and the acceleration form on the
+    arithmetic it has always had: 2 s M M and 2 M (s o - tau*) with s = h/2 = 1 + eps.
+    """
+    hessian, c = objective
+    scalar = not isinstance(hessian, np.ndarray)
+    if mass_matrix is None:
+        if scalar:
+            return QuadraticProgram(None, c, rows, identity_scale=hessian)
+        return QuadraticProgram(0.5 * (hessian + hessian.T), c, rows)
+    if scalar:
+        scale = 0.5 * hessian
+        hessian = 2.0 * scale * mass_matrix @ mass_matrix
+        f = 2.0 * mass_matrix @ (scale * torque_offset + 0.5 * c)
+    else:
+        f = mass_matrix @ (hessian @ torque_offset + c)
+        hessian = mass_matrix @ hessian @ mass_matrix
+    return QuadraticProgram(0.5 * (hessian + hessian.T), f, rows)
+
+
 def torque_qp(tau_star: np.ndarray, regularization: float, rows: ConstraintRows) -> QuadraticProgram:
-    """QP in the torque: x = tau [N m]."""
-    return QuadraticProgram(None, -2.0 * tau_star, rows, identity_scale=2.0 * (1.0 + regularization))
+    """The paper's QP (the end-point task alone) in the torque: x = tau [N m]."""
+    return objective_qp(end_point_objective(tau_star, regularization), rows)
 
 
 def acceleration_qp(
     tau_star: np.ndarray, regularization: float, mass_matrix: np.ndarray, torque_offset: np.ndarray, rows: ConstraintRows
 ) -> QuadraticProgram:
-    """QP in the joint acceleration: x = ddq [rad/s^2], tau = M ddq + torque_offset."""
-    scale = 1.0 + regularization
-    hessian = 2.0 * scale * mass_matrix @ mass_matrix
-    return QuadraticProgram(0.5 * (hessian + hessian.T), 2.0 * mass_matrix @ (scale * torque_offset - tau_star), rows)
+    """The paper's QP in the joint acceleration: x = ddq [rad/s^2], tau = M ddq + torque_offset."""
+    return objective_qp(end_point_objective(tau_star, regularization), rows, mass_matrix, torque_offset)
+
+
+def task_objective(tasks, context) -> Objective:
+    """Every task's term at ``context`` summed in order: (sum H_i, sum c_i) on the torque.
+
+    ``tasks`` are ``tasks.Task`` objects (the end-point task first), ``context`` their
+    ``tasks.TaskContext``. Hessians given as floats (multiples of I) stay a float while no matrix
+    joins them; the sum starts from the first term, so that the paper's task alone is its own term.
+    """
+    hessian, c = tasks[0].compute_qp_objective(context)
+    for task in tasks[1:]:
+        term_hessian, term_c = task.compute_qp_objective(context)
+        if isinstance(hessian, np.ndarray) or isinstance(term_hessian, np.ndarray):
+            hessian = _as_matrix(hessian, len(c)) + _as_matrix(term_hessian, len(c))
+        else:
+            hessian = hessian + term_hessian
+        c = c + term_c
+    return hessian, c
+
+
+def _as_matrix(hessian: float | np.ndarray, n: int) -> np.ndarray:
+    return hessian if isinstance(hessian, np.ndarray) else hessian * np.eye(n)
 
 
 def safety_inequalities(constraints, context, formulation: str) -> tuple[ConstraintRows, ConstraintRows, dict[str, object]]:

@@ -29,7 +29,7 @@ import numpy as np
 
 from .config import Config
 from .controller import ImpedanceTask, fallback_torque, impedance_torque, matrix_times
-from .qp import QPSolver, acceleration_qp, safety_inequalities, torque_qp
+from .qp import QPSolver, objective_qp, safety_inequalities, task_objective
 from .robot import (
     RobotModel,
     RobotState,
@@ -45,6 +45,7 @@ from .safety.rows import read_only
 from .safety.measure import measure_step
 from .safety.registry import SafetyConstraint, build_constraints, constraint_fields
 from .scenario import Scenario
+from .tasks import Objective, TaskContext, build_tasks, end_point_objective, end_point_rotation, task_start
 from .trace import QPStatus, Trace, allocate_traces, reached_goal
 
 #: A QP torque this close [N m] to the one the pose was predicted under moves the predicted pose by
@@ -191,15 +192,20 @@ def simulate_many(
     limit, eps, speed_limit = robot.torque_limit, ctrl.regularization, sim.max_joint_velocity
     recorded, traces = allocate_traces(count, samples, nv, [len(s.obstacles) for s in scenarios], robot.n_links,
                                        constraint_fields(declared))
-    # A scenario needs the whole RobotState (M, M^-1, the wire) for its safety rows and for
-    # the acceleration QP; free motion in the torque form needs only the end point.
-    needs_state = [len(s.obstacles) > 0 or cons.formulation != "torque" for s in scenarios]
+    # Tasks beyond the paper's end point give every step a QP objective of their own.
+    tasks = build_tasks(config, robot)
+    tasked = len(tasks) > 1
+    # A scenario needs the whole RobotState (M, M^-1, the wire) for its safety rows, for the
+    # acceleration QP and for added tasks; free motion of the paper's controller in the torque
+    # form needs only the end point.
+    needs_state = [len(s.obstacles) > 0 or cons.formulation != "torque" or tasked for s in scenarios]
     solvers = {b: QPSolver(config.solver) for b in range(count) if needs_state[b]}
     no_rows = ConstraintRows.empty(nv, cons.formulation), ConstraintRows.empty(nv, "torque")
     # The end point's linear Jacobian at every sample; the goal quantities follow after the loop.
     ee_jacobian_rec = np.full((samples, count, 3, nv), np.nan)
     simulated = np.full(count, samples)
     run = _Running.start(robot, data, scenarios)
+    starts = [task_start(robot, data, s.q0) for s in scenarios] if tasked else []
     started = time.perf_counter()
 
     for k in range(samples):
@@ -211,23 +217,31 @@ def simulate_many(
             # The controller's inputs come from the same calls with or without obstacles.
             run.ee[j], run.ee_jacobian[j], run.gravity[j] = end_point_terms(robot, data, run.q[j])
         tau_star = impedance_torque(run.ee, run.ee_jacobian, run.dq, run.gravity, run.task, t, ctrl, limit)[1]
+        # The QP's torque without rows: tau*/(1 + eps), or with added tasks their objective's minimiser.
+        free = tau_star / (1.0 + eps)
         states: dict[int, tuple[RobotState, ConstraintRows, ConstraintRows]] = {}
         steps: dict[int, SafetyStep] = {}
+        objectives: dict[int, Objective] = {}
         for j, b in enumerate(run.active):
             if needs_state[b]:
                 state = compute_state(robot, data, run.q[j], run.dq[j])
+                if tasked:
+                    context = TaskContext(state, end_point_rotation(robot, data, run.q[j]), tau_star[j], eps, starts[b])
+                    objectives[j] = task_objective(tasks, context)
+                    free[j] = objective_qp(objectives[j], no_rows[1]).unconstrained_minimizer()
                 rows = no_rows
                 if len(scenarios[b].obstacles):
                     # The pose at the end of the step is predicted under the QP's torque without rows.
-                    predictor = partial(predict_pose, robot, data, tau=tau_star[j] / (1.0 + eps)) if predicting else None
+                    predictor = partial(predict_pose, robot, data, tau=free[j]) if predicting else None
                     steps[j] = step = safety_step(state, scenarios[b].obstacles, config, constraints, predictor)
                     rows, run.tau_e[j] = (step.rows, step.torque_rows), step.tau_external
                 states[j] = (state, *rows)
 
-        tau_qp, qp_status, qp_rows = _solve_qps(config, states, tau_star, run, solvers, limit)
+        qp_inputs = (tau_star, free, objectives)
+        tau_qp, qp_status, qp_rows = _solve_qps(config, states, qp_inputs, run, solvers, limit)
         if predicting and steps and cons.prediction_passes > 1:
-            _predict_again_and_solve(config, constraints, steps, states, (tau_qp, qp_status, qp_rows), tau_star / (1.0 + eps),
-                                     tau_star, run, solvers, robot, data)
+            _predict_again_and_solve(config, constraints, steps, states, (tau_qp, qp_status, qp_rows), qp_inputs, run,
+                                     solvers, robot, data)
         for j, step in steps.items():
             _record_diagnostics(traces[run.active[j]].arrays, k, step, run.tau_prev[j])
         tau = np.minimum(np.maximum(tau_qp, -limit), limit)
@@ -275,16 +289,17 @@ def simulate_many(
     return traces
 
 
-def _predict_again_and_solve(config, constraints, steps, states, solution, reference, tau_star, run, solvers, robot,
+def _predict_again_and_solve(config, constraints, steps, states, solution, qp_inputs, run, solvers, robot,
                              data) -> None:
     """Rows built at a predicted pose: predict again under the torque the step will apply and solve again,
     until it is the torque the pose was predicted under (the pose is then q_k+1 itself), at most
     ``constraints.prediction_passes`` solves in all. The applied torque is the QP's, clipped to the torque
     limit with ``torque_limit: clip``. Updates ``steps``, ``states`` and ``solution`` = (tau_qp, qp_status,
-    qp_rows) in place; ``reference`` holds the torques of the first prediction."""
+    qp_rows) in place; ``qp_inputs`` are those of ``_solve_qps``, whose minimisers without rows are the
+    torques of the first prediction."""
     tau_qp, qp_status, qp_rows = solution
     limit, clip = robot.torque_limit, config.constraints.torque_limit == "clip"
-    reference = reference.copy()
+    reference = qp_inputs[1].copy()
     again = [j for j, step in steps.items() if step.context.prediction_used]
     for _ in range(config.constraints.prediction_passes - 1):
         applied = np.minimum(np.maximum(tau_qp, -limit), limit) if clip else tau_qp.copy()
@@ -295,7 +310,7 @@ def _predict_again_and_solve(config, constraints, steps, states, solution, refer
             reference[j] = applied[j]
             steps[j] = predict_again(steps[j], constraints, config, partial(predict_pose, robot, data, tau=applied[j]))
             states[j] = (states[j][0], steps[j].rows, steps[j].torque_rows)
-        solved = _solve_qps(config, {j: states[j] for j in again}, tau_star, run, solvers, limit)
+        solved = _solve_qps(config, {j: states[j] for j in again}, qp_inputs, run, solvers, limit)
         for j in again:
             tau_qp[j], qp_status[j], qp_rows[j] = solved[0][j], solved[1][j], solved[2][j]
 
@@ -313,33 +328,39 @@ def _slack(states: dict[int, tuple[RobotState, ConstraintRows, ConstraintRows]],
 def _solve_qps(
     config: Config,
     states: dict[int, tuple[RobotState, ConstraintRows, ConstraintRows]],
-    tau_star: np.ndarray,
+    qp_inputs: tuple[np.ndarray, np.ndarray, dict[int, Objective]],
     run: _Running,
     solvers: dict[int, QPSolver],
     limit: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray | int, np.ndarray | int]:
     """tau_qp [N m] (n, nv) of every running scenario, with its QP status and row count.
 
-    Without rows the torque QP's minimiser is tau*/(1 + eps) (closed form), inside the torque
-    limits since tau* is; the scenarios in ``states`` (row j -> its state and safety rows in
-    the QP's variable and on the torque) that have a QP to solve are solved one by one, each
-    with its own solver. With ``constraints.torque_limit: qp`` the limits are rows of the QP.
+    ``qp_inputs`` = (tau*, the QP's minimisers without rows, the added tasks' objectives by row j).
+    Without rows the torque QP's minimiser is its closed form (tau*/(1 + eps) for the paper's
+    task alone), inside the torque limits when tau* alone is, since tau* is clipped; the
+    scenarios in ``states`` (row j -> its state and safety rows in the QP's variable and on the
+    torque) that have a QP to solve are solved one by one, each with its own solver. With
+    ``constraints.torque_limit: qp`` the limits are rows of the QP.
     """
     ctrl, cons = config.controller, config.constraints
     torque_form, eps = cons.formulation == "torque", ctrl.regularization
-    tau_qp = tau_star / (1.0 + eps)
+    tau_star, free, objectives = qp_inputs
     if not states:
-        return tau_qp, int(QPStatus.SOLVED), 0
+        return free, int(QPStatus.SOLVED), 0
+    tau_qp = free.copy()
     qp_status, qp_rows = np.full(len(tau_star), int(QPStatus.SOLVED)), np.zeros(len(tau_star), dtype=int)
     for j, (state, rows, _) in states.items():
-        if torque_form and rows.count == 0:
+        objective = objectives.get(j)
+        # Added tasks can ask for more than the torque limit: with the limit inside the QP they need it.
+        if torque_form and rows.count == 0 and (objective is None or cons.torque_limit == "clip"):
             continue
         solver = solvers[run.active[j]]
         offset = None if torque_form else state.gamma - run.tau_e[j]
+        objective = end_point_objective(tau_star[j], eps) if objective is None else objective
         if torque_form:
-            qp = torque_qp(tau_star[j], eps, rows)
+            qp = objective_qp(objective, rows)
         else:
-            qp = acceleration_qp(tau_star[j], eps, state.mass_matrix, offset, rows)
+            qp = objective_qp(objective, rows, state.mass_matrix, offset)
         if cons.torque_limit == "qp":
             box = _torque_box(tuple(limit))
             box = box if torque_form else box.in_acceleration(state.mass_matrix, offset)

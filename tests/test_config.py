@@ -6,6 +6,7 @@ import math
 from pathlib import Path
 
 import pytest
+import yaml
 
 from safeqp_cli import Config, ConfigError, load_config
 from safeqp_cli.config import DEFAULT_URDF, ContactForceConfig, ImpactEnergyConfig
@@ -25,6 +26,7 @@ def test_defaults_are_the_papers():
     ctrl = cfg.controller
     assert (ctrl.stiffness, ctrl.damping, ctrl.approach_time, ctrl.regularization) == (175.0, 7.5, 2.5, 0.01)
     assert ctrl.spring_wrench == "point"
+    assert ctrl.tasks == ()  # the paper's end-point task alone
 
     assert (cfg.human.stiffness, cfg.human.radius, cfg.human.damping) == (30000.0, 0.01, 0.1)
 
@@ -118,3 +120,21 @@ def test_shipped_configs_load():
         assert dumped == {**paper, section: {k: v for k, v in paper[section].items() if k != key}}
     scenario50 = configs["reproduction/scenario50.yaml"].scenarios.explicit
     assert [tuple(s.obstacles[0]) for s in scenario50] == [(0.0, 0.0, 0.6), (0.0, 0.0, 0.605), (0.0, 0.0, 0.4)]
+
+
+def test_controller_tasks(tmp_path):
+    """controller.tasks: a list of entries chosen by their type, with their defaults and units; written into
+    Config.to_yaml and read back, and left out of it when empty, so that a study without tasks writes the config
+    text, and so the content hashes, it wrote before tasks existed."""
+    from safeqp_cli.config import OrientationTaskConfig, PostureTaskConfig, config_from_text
+
+    config = config_from_text("controller:\n  tasks:\n    - {type: posture, nominal: [0, 1, 2, 3, 4, 5]}\n"
+                              "    - {type: orientation, stiffness: 80, rpy: [0.1, 0.2, 0.3]}\n")
+    posture, orientation = config.controller.tasks
+    assert posture == PostureTaskConfig(nominal=(0.0, 1.0, 2.0, 3.0, 4.0, 5.0))
+    assert (posture.stiffness, posture.damping, posture.weight) == (20.0, 0.0, 1.0)
+    assert orientation == OrientationTaskConfig(stiffness=80.0, rpy=(0.1, 0.2, 0.3))
+    assert (orientation.damping, orientation.weight) == (0.0, 1.0)
+    assert config_from_text(config.to_yaml()) == config
+    assert "tasks" not in yaml.safe_load(Config().to_yaml())["controller"]
+    assert yaml.safe_load(config.to_yaml())["controller"]["tasks"][1]["type"] == "orientation"

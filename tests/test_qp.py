@@ -341,3 +341,71 @@ def test_largest_violation_is_in_torque_units():
     scaled = ConstraintRows(1e-3 * row.A, 1e-3 * row.b, "torque")
     assert scaled.largest_violation(tau) == pytest.approx(4.0)
     assert row.largest_violation(np.zeros(6)) == 0.0
+
+
+# ----------------------------------------------------------------------------- objectives of several tasks
+
+
+class _Term:
+    """A task with a fixed term (H, c)."""
+
+    def __init__(self, hessian, c):
+        self.term = (hessian, c)
+
+    def compute_qp_objective(self, context):
+        return self.term
+
+
+def _null_space_like_hessian(rng, weight: float = 3.0) -> np.ndarray:
+    """2 w P for a random rank-3 orthogonal projector P: PSD and singular, as an added task's Hessian."""
+    basis = np.linalg.qr(rng.normal(size=(6, 3)))[0]
+    return 2.0 * weight * basis @ basis.T
+
+
+def test_task_objective_sums_the_terms_in_order(rng):
+    """task_objective adds the terms: Hessians given as floats (multiples of I) stay a float, a matrix makes the sum a
+    matrix; the first term alone is returned as it is."""
+    c1, c2, c3 = rng.normal(size=(3, 6))
+    h3 = _null_space_like_hessian(rng)
+    hessian, c = qp_module.task_objective((_Term(2.02, c1),), None)
+    assert hessian == 2.02 and c is c1
+    hessian, c = qp_module.task_objective((_Term(2.02, c1), _Term(1.0, c2)), None)
+    assert hessian == 3.02 and not isinstance(hessian, np.ndarray)
+    np.testing.assert_array_equal(c, c1 + c2)
+    hessian, c = qp_module.task_objective((_Term(2.02, c1), _Term(1.0, c2), _Term(h3, c3)), None)
+    np.testing.assert_array_equal(hessian, 3.02 * np.eye(6) + h3)
+    np.testing.assert_array_equal(c, c1 + c2 + c3)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_general_objective_in_both_forms(robot, data, rng, random_state, solver):
+    """An objective with an added task's Hessian (2 (1 + eps) I + 2 w P): without rows its minimiser is the linear
+    solve -H^-1 c; with rows both solvers agree and the rows hold; the acceleration form gives the same torque; the
+    torque limits inside the QP (solve_within) hold with the rows."""
+    cfg, other = SolverConfig(name=solver), SolverConfig(name=[s for s in SOLVERS if s != solver][0])
+    for _ in range(10):
+        hessian = 2.0 * (1.0 + EPS) * np.eye(6) + _null_space_like_hessian(rng)
+        c = rng.normal(0.0, 200.0, 6)
+        free, status = solve(qp_module.objective_qp((hessian, c), ConstraintRows.empty(6, "torque")), cfg)
+        assert status is QPStatus.SOLVED
+        # The gradient H x + c, entries ~1e3, of a solve with condition number (1 + eps + 2 w) / (1 + eps) ~ 7:
+        # rounding only.
+        np.testing.assert_allclose(hessian @ free + c, 0.0, rtol=0, atol=1e-10)
+
+        rows, x0 = _random_feasible_rows(rng)
+        x, status = solve(qp_module.objective_qp((hessian, c), rows), cfg)
+        assert status is QPStatus.SOLVED and rows.largest_violation(x) <= ROW_TOL
+        objective = lambda y: 0.5 * y @ hessian @ y + c @ y  # noqa: E731
+        assert objective(x) <= objective(x0) + ROW_TOL
+        np.testing.assert_allclose(x, solve(qp_module.objective_qp((hessian, c), rows), other)[0], rtol=0,
+                                   atol=SOLUTION_TOL["clarabel"])
+
+        state = compute_state(robot, data, *random_state())
+        m, offset = state.mass_matrix, state.gamma - rng.normal(0.0, 5.0, 6)
+        acc_rows = ConstraintRows(rows.A @ m, rows.b - rows.A @ offset, "acceleration")
+        ddq, status = solve(qp_module.objective_qp((hessian, c), acc_rows, m, offset), cfg)
+        assert status is QPStatus.SOLVED
+        np.testing.assert_allclose(m @ ddq + offset, x, rtol=0, atol=ACC_TOL[solver])
+
+        limited, status = QPSolver(cfg).solve_within(qp_module.objective_qp((hessian, c), rows), _box(100.0), 1e5)
+        assert status.usable and np.abs(limited).max() <= 100.0 + SLACK_ZERO

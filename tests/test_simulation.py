@@ -24,7 +24,7 @@ from safeqp_cli.controller import ImpedanceTask, impedance_torque
 from safeqp_cli.human import find_contacts, human_reaction
 from safeqp_cli.qp import QPStatus
 from safeqp_cli.robot import compute_state, end_effector_position, end_point_terms, wire_points
-from safeqp_cli.safety import contact_force_rows, impact_energy_rows
+from safeqp_cli.safety import ConstraintRows, contact_force_rows, impact_energy_rows
 
 Q0 = (1.578662, 2.06186, -0.095958, -1.745759, 0.829282, 2.577516)
 GOAL = (-1.667532, -0.327314, 0.220748)
@@ -41,6 +41,8 @@ INACTIVE_TOL = 1e-6  # |tau_qp - tau*/(1 + eps)| above this means a row binds [N
 # end (t < T* = 2.5 s, sample 1250) including the middle of the run and the obstacle's sample, the moment the spring
 # end stops, and the settled end.
 CONTROLLER_SAMPLES = (0, 1, 2, 417, 999, 1000, 1249, 1250, 1251, 2000, 2500)
+#: Tasks added to the end point in the tests of the loop with a task objective (docs/method.md).
+TASKS = ({"type": "posture", "stiffness": 30.0, "damping": 1.0}, {"type": "orientation", "weight": 2.0})
 
 
 @pytest.fixture(scope="module")
@@ -416,6 +418,18 @@ def test_lockstep_batch_is_bitwise_each_scenario_alone(robot_model, obstacle, wi
     (whose per-scenario state must then move up a row), in both formulations and with both springs."""
     base = with_overrides(with_overrides(Config(), "constraints", formulation=formulation),
                           "controller", spring_wrench=spring)
+    _assert_lockstep_is_alone(base, robot_model, obstacle, with_constraints)
+
+
+@pytest.mark.parametrize("formulation", ["torque", "acceleration"])
+def test_lockstep_batch_with_tasks_is_bitwise_each_scenario_alone(robot_model, obstacle, formulation):
+    """The same with a posture and an orientation task: their objectives are computed per scenario, from its
+    own start, so a batch still gives every scenario its bits alone."""
+    base = with_overrides(with_overrides(Config(), "constraints", formulation=formulation), "controller", tasks=TASKS)
+    _assert_lockstep_is_alone(base, robot_model, obstacle, True)
+
+
+def _assert_lockstep_is_alone(base, robot_model, obstacle, with_constraints) -> None:
     near = np.array(Q0) + 0.3
     free = [Scenario(Q0, GOAL), Scenario(near, GOAL), Scenario(-near, GOAL)]
     probe = with_overrides(base, "simulation", duration=0.6)
@@ -475,3 +489,95 @@ def test_a_second_pass_predicts_under_the_first_pass_torque(robot_model, obstacl
     again = predict_again(step, constraints, cfg, partial(predict_pose, robot_model, data, tau=other))
     direct = safety_step(state, obstacle[None], cfg, constraints, partial(predict_pose, robot_model, data, tau=other))
     assert again.rows.A.tobytes() == direct.rows.A.tobytes() and again.rows.b.tobytes() == direct.rows.b.tobytes()
+
+
+# ----------------------------------------------------------------------------- added tasks in the loop
+
+
+@pytest.fixture(scope="module")
+def tasked():
+    """Config with TASKS, the reference scenario's free motion under it and an obstacle on it (link 4, s = 0.5,
+    sample 500), each run 1.6 s."""
+    config = with_overrides(with_overrides(Config(), "controller", tasks=TASKS), "simulation", duration=1.6)
+    robot_model = load_robot(config.robot)
+    free = simulate(config, Scenario(Q0, GOAL), False, robot=robot_model)
+    points = wire_points(robot_model, robot_model.create_data(), free.q[500])
+    return config, robot_model, free, points[3] + 0.5 * (points[4] - points[3])
+
+
+def _task_minimizer(config, robot_model, data, trace, k, start):
+    """The tasks' unconstrained optimum at recorded sample k, rebuilt from the recorded state and tau_des."""
+    from safeqp_cli.qp import objective_qp, task_objective
+    from safeqp_cli.tasks import TaskContext, build_tasks, end_point_rotation
+
+    state = compute_state(robot_model, data, trace.q[k], trace.dq[k])
+    context = TaskContext(state, end_point_rotation(robot_model, data, trace.q[k]), trace.tau_des[k],
+                          config.controller.regularization, start)
+    return objective_qp(task_objective(build_tasks(config, robot_model), context),
+                        ConstraintRows.empty(6, "torque")).unconstrained_minimizer()
+
+
+def test_tasks_set_the_torque_without_rows(tasked):
+    """With added tasks, a free motion applies the tasks' unconstrained optimum (a linear solve, no solver), bit for
+    bit as rebuilt from the recorded sample, and every sample records a solved QP without rows."""
+    from safeqp_cli.tasks import task_start
+
+    config, robot_model, free, _ = tasked
+    data = robot_model.create_data()
+    start = task_start(robot_model, data, np.array(Q0))
+    assert np.all(free.qp_rows == 0) and np.all(free.qp_status == QPStatus.SOLVED)
+    assert np.abs(free.tau_qp - free.tau_des / (1 + EPS)).max() > 1.0  # the tasks change the torque
+    for k in (0, 1, 2, 417, 799, 800):  # the start, the first steps, the middle and the end of the 1.6 s
+        assert free.tau_qp[k].tobytes() == _task_minimizer(config, robot_model, data, free, k, start).tobytes(), k
+
+
+@pytest.mark.parametrize("torque_limit", ["clip", "qp"])
+@pytest.mark.parametrize("solver", ["clarabel", "daqp"])
+def test_tasks_with_safety_rows(tasked, solver, torque_limit):
+    """An obstacle on the tasks' own free motion with both constraints: every QP (the tasks' Hessian, not a multiple
+    of I) is solved by either solver, the applied torque meets every row but where the torque limit undid it
+    (qp_slack), rows bind at some samples, the torque limits hold inside the QP with torque_limit: qp, and
+    samples without rows apply the tasks' unconstrained optimum."""
+    from safeqp_cli.tasks import task_start
+
+    config, robot_model, _, obstacle_point = tasked
+    config = with_overrides(with_overrides(config, "solver", name=solver), "constraints", torque_limit=torque_limit)
+    trace = simulate(config, Scenario(Q0, GOAL, obstacle_point[None]), True, robot=robot_model)
+    assert trace.status == "completed" and np.all(trace.qp_status == QPStatus.SOLVED)
+    data = robot_model.create_data()
+    start = task_start(robot_model, data, np.array(Q0))
+    binding = 0
+    for k in range(0, trace.samples, 10):
+        optimum = _task_minimizer(config, robot_model, data, trace, k, start)
+        if trace.qp_rows[k] == 0:
+            np.testing.assert_allclose(trace.tau_qp[k], optimum, rtol=0, atol=0 if torque_limit == "clip" else ROW_TOL)
+        binding += int(np.abs(trace.tau_qp[k] - optimum).max() > INACTIVE_TOL)
+    assert binding > 0, "the rows must shape the torque at some samples"
+    assert (trace.qp_rows > 0).sum() > 100
+    # Within the limits the applied torque is the QP's, which meets every row (qp_slack: its largest violation).
+    within = np.abs(trace.tau_qp).max(axis=1) <= 320.0
+    assert np.all(trace.qp_slack[within] == 0)
+    if torque_limit == "qp":
+        assert np.abs(trace.tau_qp).max() <= 320.0 + ROW_TOL
+
+
+def test_tasks_in_the_acceleration_form(tasked):
+    """The acceleration QP with added tasks (objective H mapped to M H M, M (H o + c)) applies the torques of the
+    torque QP over the obstacle run."""
+    config, robot_model, _, obstacle_point = tasked
+    scenario = Scenario(Q0, GOAL, obstacle_point[None])
+    torque = simulate(config, scenario, True, robot=robot_model)
+    acc = simulate(with_overrides(config, "constraints", formulation="acceleration"), scenario, True, robot=robot_model)
+    assert (acc.qp_rows > 0).sum() > 100 and np.all(acc.qp_status == QPStatus.SOLVED)
+    np.testing.assert_allclose(acc.tau, torque.tau, rtol=0, atol=FORMULATION_TOL)
+
+
+def test_tasks_keep_the_obstacle_run_on_the_free_motion_until_contact(tasked):
+    """With added tasks too, the unconstrained obstacle run is bitwise the free motion until its first contact:
+    the scenario search places obstacles on free motions of the same config."""
+    config, robot_model, free, obstacle_point = tasked
+    run = simulate(config, Scenario(Q0, GOAL, obstacle_point[None]), False, robot=robot_model)
+    first = int(np.argmax(np.any(run.contact_distance[:, 0, :] < R_PHI, axis=1)))
+    assert 0 < first <= 500
+    for name in ("q", "dq", "tau", "tau_qp", "ee"):
+        np.testing.assert_array_equal(run[name][: first + 1], free[name][: first + 1], err_msg=name)

@@ -70,15 +70,19 @@ def _check_folder(folder: Path) -> None:
 
 
 def _load_robot(config: Config, source: str, stored: bool = False):
-    """The robot of ``config``; a bad URDF or robot key is reported with the config it came from.
+    """The robot of ``config``; a bad URDF, robot key or controller task that does not fit the robot is
+    reported with the config it came from.
 
     ``stored``: the config is the one a result file recorded, whose ``robot.urdf`` is the
     absolute path of the machine and checkout that made it.
     """
     from ..robot import load_robot
+    from ..tasks import build_tasks
 
     try:
-        return load_robot(config.robot)
+        robot = load_robot(config.robot)
+        build_tasks(config, robot)
+        return robot
     except RobotModelError as exc:
         hint = ""
         if stored and not Path(config.robot.urdf).is_file():
