@@ -20,6 +20,14 @@ controller:
   # wrist gives lambda_max(M^-1) up to 223 kg^-1 m^-2 over 500 random starts, so the paper's B = 7.5
   # would be unstable at dt = 2 ms; B = 2 keeps dt B lambda_max below 0.9.
   damping: 2.0                      # joint damping B [N m s/rad]
+  # The point task leaves the 7-joint arm a 4-D null space, in which it drifts up to 1-4 rad over a
+  # reach without a posture task (tests/test_tasks.py); this spring toward the start holds it.
+  tasks:
+    - type: posture
+      stiffness: 20.0                 # K_p toward the start configuration [N m/rad]
+      damping: 0.0                    # D_p: the joint damping B already damps every joint [N m s/rad]
+      weight: 1.0                     # [-]
+      nominal: null                   # null: the start configuration q0
 
 # The paper's scenario boxes scaled by 0.413, the ratio of the largest end-effector distance from
 # the world origin over 20000 random starts: 1.28 m for the Panda, 3.09 m for the paper's arm.

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
-from safeqp_cli import Config, Scenario, load_robot, simulate
-from safeqp_cli.config import OrientationTaskConfig, PostureTaskConfig, RobotConfig, TaskConfig, with_overrides
+from safeqp_cli import Config, Scenario, load_config, load_robot, simulate
+from safeqp_cli.config import OrientationTaskConfig, PostureTaskConfig, TaskConfig, with_overrides
 from safeqp_cli.qp import objective_qp, task_objective
 from safeqp_cli.robot import RobotModelError, compute_state
 from safeqp_cli.safety import ConstraintRows
@@ -192,29 +193,33 @@ def test_tasks_come_from_the_config_in_order(robot):
 
 @dataclass(frozen=True)
 class Reach:
-    """A reaching motion of a redundant arm: the robot, start q0 [rad], end-point goal [m] and the posture task.
+    """A reaching motion of a redundant arm: its config (robot and controller), start q0 [rad], end-point goal [m],
+    the posture task, and the null-space drift with the task / without it that the reach may reach at most.
 
-    Another robot is another entry of REACHES (its URDF and wire points in ``robot``, a reach within its workspace).
+    Another robot is another entry of REACHES (its config, a reach within its workspace).
     """
 
-    robot: RobotConfig
+    config: Config
     q0: tuple[float, ...]
     goal: tuple[float, float, float]
     posture: PostureTaskConfig
+    drift_ratio: float
 
 
-#: The paper's 6-DoF arm has a 3-D null space for its 3-D point task. The reach (0.72 m, started at a
-#: generic, unfolded pose) settles within the paper's success test with and without the posture task.
+PRESETS = Path(__file__).resolve().parent.parent / "configs"
+#: Each arm has a null space for the 3-D point task: 3-D for the 6-DoF arms, 4-D for the Panda. Every reach
+#: settles within the paper's success test with and without the posture task. Drift bounds over the measured
+#: ratios: the paper's arm 0.19 (0.069 rad against 0.373 rad; the default K_p = 20 N m/rad gives 0.33), the UR5
+#: 0.21 (scenario 1 of make robots' UR5 set), the Panda 0.34 (scenario 5 of its set, the preset's K_p = 20).
 REACHES = [
-    pytest.param(
-        Reach(RobotConfig(), (-1.663, 1.899, 2.308, -2.333, -0.207, -1.4), (-0.127, 0.556, 0.733),
-              PostureTaskConfig(stiffness=50.0)),
-        id="paper-6dof",
-    ),
+    pytest.param(Reach(Config(), (-1.663, 1.899, 2.308, -2.333, -0.207, -1.4), (-0.127, 0.556, 0.733),
+                       PostureTaskConfig(stiffness=50.0), 0.3), id="paper-6dof"),
+    pytest.param(Reach(load_config(PRESETS / "ur5.yaml"), (2.8944, -0.8302, 1.7221, 2.6996, 2.8762, -3.0074),
+                       (0.1304, -0.5444, 0.3701), PostureTaskConfig(stiffness=50.0), 0.3), id="ur5"),
+    pytest.param(Reach(load_config(PRESETS / "panda.yaml"), (-2.3289, 1.7116, 1.3379, -1.8677, -0.7764, 1.7203,
+                                                              -1.0837), (-0.7923, -0.2454, 0.261),
+                       PostureTaskConfig(stiffness=20.0), 0.45), id="panda-7dof"),
 ]
-#: Null-space drift with the posture task / without it, at most. Measured on the paper's arm: 0.19 (0.069 rad
-#: against 0.373 rad); the default K_p = 20 N m/rad gives 0.33.
-DRIFT_RATIO = 0.3
 
 
 def _null_space_drift(robot, trace, q0) -> np.ndarray:
@@ -232,16 +237,16 @@ def _null_space_drift(robot, trace, q0) -> np.ndarray:
 def test_posture_task_holds_the_null_space_of_a_reach(reach):
     """Over 5 s of a reach the end point meets the paper's success test (last 10 samples within 1 cm, at most
     1 cm/s toward the goal) with the posture task, and the arm's null-space drift from its start stays below
-    DRIFT_RATIO of the drift without it, which grows until the end (the null space is left to itself)."""
-    robot = load_robot(reach.robot)
-    base = Config(robot=reach.robot)
+    ``drift_ratio`` of the drift without it, which grows until the end (the null space is left to itself)."""
+    base = with_overrides(reach.config, "controller", tasks=[])
+    robot = load_robot(base.robot)
     scenario = Scenario(reach.q0, reach.goal)
     free = simulate(base, scenario, False, robot=robot)
     held = simulate(with_overrides(base, "controller", tasks=[reach.posture]), scenario, False, robot=robot)
     assert held.status == "completed" and held.goal_reached
     loose, kept = _null_space_drift(robot, free, np.array(reach.q0)), _null_space_drift(robot, held, np.array(reach.q0))
     assert loose.argmax() == len(loose) - 1, "without the task the drift should still grow at the end"
-    assert kept.max() <= DRIFT_RATIO * loose.max()
+    assert kept.max() <= reach.drift_ratio * loose.max()
     assert kept[-1] < kept.max()  # and the posture task is pulling it back
 
 
