@@ -4,7 +4,8 @@
 
 robot:
   urdf: ../urdf/myrobot.urdf        # relative to this file
-  points: [link01, link02, link03, link04, link05, link06, endeffector]  # wire points p1..p7
+  points: [link01, link02, link03, link04, link05, link06, endeffector]  # link end points p1..p7: link i is p_i -> p_i+1, both ends fixed in one body
+  radii: 0.0                        # capsule radius of each link [m]: one value per link, or one for all; 0: the paper's wire
   torque_limit: null                # tau_max [N m]: one value, one per joint, or null: the URDF's effort limits (320 each)
   gravity: [0.0, 0.0, -9.81]        # [m/s^2]
   friction:

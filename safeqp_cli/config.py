@@ -59,12 +59,18 @@ class Friction(_Section):
 
 
 class RobotConfig(_Section):
-    """The robot model and its wire points."""
+    """The robot model and its links: capsules around segments between frame origins (radius 0: the wire)."""
 
     urdf: Path = Field(DEFAULT_URDF, description="URDF file; relative paths resolve against the config file's folder")
     points: tuple[str, ...] = Field(
         DEFAULT_POINTS,
-        description="frames whose origins form the wire model p1..pN+1 (link i is p_i -> p_i+1)",
+        description="frames whose origins are the links' end points p1..pN+1 (link i is the segment p_i -> p_i+1, "
+        "both ends fixed in one body)",
+    )
+    radii: Union[float, tuple[float, ...]] = Field(
+        0.0,
+        description="capsule radius of each link [m]: one value per link (N), or one value for every link; "
+        "0 is the paper's wire",
     )
     torque_limit: Union[float, tuple[float, ...], None] = Field(
         None,
@@ -90,6 +96,24 @@ class RobotConfig(_Section):
         if len(v) < 2:
             raise ValueError("need at least two wire points (one link)")
         return v
+
+    @field_validator("radii")
+    @classmethod
+    def _radius_per_link(cls, v: float | tuple[float, ...], info: ValidationInfo) -> float | tuple[float, ...]:
+        # A field validator (points is declared first, so it is in info.data when valid): the error names robot.radii.
+        values = v if isinstance(v, tuple) else (v,)
+        if not all(math.isfinite(x) and x >= 0 for x in values):
+            raise ValueError("capsule radii must be finite and >= 0 [m]")
+        points = info.data.get("points")
+        if isinstance(v, tuple) and points is not None and len(v) != len(points) - 1:
+            raise ValueError(f"{len(v)} radii given, but robot.points makes {len(points) - 1} links: give one per link, "
+                             "or one value for every link")
+        return v
+
+    @property
+    def link_radii(self) -> tuple[float, ...]:
+        """The capsule radius of each of the N links [m]."""
+        return self.radii if isinstance(self.radii, tuple) else (float(self.radii),) * (len(self.points) - 1)
 
 
 class ControllerConfig(_Section):
@@ -348,7 +372,7 @@ class Config(_Section):
 #: (section, key) of the keys added after result files were first written whose default does what
 #: the files made before them did: left out of ``Config.to_yaml`` while at that default, so that a study
 #: that does not use the key writes the same config text, and so the same content hashes, as before it.
-OMITTED_AT_DEFAULT = (("scenarios", "obstacles"),)
+OMITTED_AT_DEFAULT = (("scenarios", "obstacles"), ("robot", "radii"))
 
 
 class ConfigError(ValueError):

@@ -3,11 +3,14 @@
 A human body part is a point o with a contact sphere of radius r_phi (paper
 Sec. III-A). A link is in contact when its closest point c is within r_phi; c is
 that link's contact point, so several links can touch one obstacle at once
-(paper Fig. 2). The human pushes back as a spring-damper (eq. 32):
+(paper Fig. 2). On a capsule link c is the surface point p + r u facing o (p the
+nearest axis point, u = (o - p) / |o - p|) and d = |o - p| - r its signed distance:
+contact when d < r_phi. The human pushes back as a spring-damper (eq. 32):
 
     F_h = (k_h (r_phi - d) + D_phi max(v, 0)) u_oc,    tau_e = sum J_{c,v}^T F_h   (eq. 33)
 
-with d = |c - o|, u_oc = (c - o) / d pointing from the obstacle to the robot, and
+with u_oc = -u pointing from the obstacle to the robot (for the wire u_oc = (c - o) / d), J_{c,v} the
+Jacobian of c held fixed in its link's body (J_v - r [u]x J_w, ``geometry.surface_jacobians``) and
 v = -u_oc^T J_{c,v} dq the speed of c toward the obstacle (damping only while approaching).
 """
 
@@ -18,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import HumanConfig
-from .geometry import ZERO_DISTANCE, nearest_on_links, point_jacobian
+from .geometry import has_direction, nearest_on_links, point_jacobian, surface_jacobians
 from .robot import RobotState
 
 
@@ -27,14 +30,15 @@ class Contacts:
     """Links within the contact radius of an obstacle, one entry per (obstacle, link) pair.
 
     Attributes:
-        distance_map: closest distance of every link to every obstacle, (K, L) [m].
-        s_map: parameter of those closest points, (K, L) [-].
+        distance_map: closest (signed surface) distance of every link to every obstacle, (K, L) [m].
+        s_map: parameter of those closest points on the links' axes, (K, L) [-].
         obstacle: obstacle index of each contact, (n,).
         link: link index of each contact, 0-based, (n,).
-        s: contact point parameter on its link, (n,) [-].
-        distance: d = |c - o|, (n,) [m].
-        normal: u_oc, unit vector from the obstacle to the contact point, (n, 3); zero when d = 0.
-        jacobian: J_{c,v}, world-aligned point Jacobian of c, (n, 3, nv) [m/rad].
+        s: contact point parameter on its link's axis, (n,) [-].
+        distance: d, |c - o| on a wire link, |o - p| - r on a capsule (< 0: o inside it), (n,) [m].
+        normal: u_oc, unit vector from the obstacle toward the robot, (n, 3); zero without a direction
+            (``geometry.has_direction``).
+        jacobian: J_{c,v}, world-aligned point Jacobian of c held fixed in its link's body, (n, 3, nv) [m/rad].
     """
 
     distance_map: np.ndarray
@@ -53,9 +57,9 @@ class Contacts:
 
 
 def find_contacts(state: RobotState, obstacles: np.ndarray, radius: float) -> Contacts:
-    """Contact points of ``state``'s wire model with each obstacle (K, 3) [m] within ``radius`` [m]."""
+    """Contact points of ``state``'s links with each obstacle (K, 3) [m] within ``radius`` [m]."""
     pts = state.points.tolist()
-    nearest = [nearest_on_links(pts, o) for o in np.asarray(obstacles, dtype=float).reshape(-1, 3).tolist()]
+    nearest = [nearest_on_links(pts, o, state.radii) for o in np.asarray(obstacles, dtype=float).reshape(-1, 3).tolist()]
     return contacts_from_nearest(state, nearest, radius)
 
 
@@ -78,9 +82,11 @@ def contacts_from_nearest(state: RobotState, nearest: list, radius: float) -> Co
     normal = np.zeros((len(found), 3))
     jacobian = np.empty((len(found), 3, len(state.dq)))
     for c, (_, link, (s_c, d_c, offset)) in enumerate(found):
-        if d_c > ZERO_DISTANCE:
-            normal[c] = -np.array(offset) / d_c  # offset = o - c; the normal points from o to c
+        if has_direction(d_c):
+            normal[c] = -np.array(offset) / d_c  # offset = o - c = d u; the normal -u points from o to the robot
         jacobian[c] = point_jacobian(state.point_jacobians, link, s_c)
+    if state.radii is not None:
+        jacobian = surface_jacobians(jacobian, link_idx, -normal, state.radii, state.angular_jacobians)
     return Contacts(distance_map, s_map, obs_idx, link_idx, s, distance, normal, jacobian)
 
 

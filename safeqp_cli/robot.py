@@ -1,9 +1,11 @@
-"""Robot model: Pinocchio model, wire points, point Jacobians and dynamics terms.
+"""Robot model: Pinocchio model, the links, point Jacobians and dynamics terms.
 
-The robot is a chain of wire points p_1..p_{N+1} (frame origins named in the
-config); link i is the segment p_i -> p_{i+1}. Every kinematic and dynamic
-quantity comes from Pinocchio. ``RobotModel`` is constant; the Pinocchio ``Data``
-workspace is passed in by the caller, as Pinocchio does.
+The robot is a chain of points p_1..p_{N+1} (frame origins named in the config,
+``robot.points``); link i is the capsule of radius r_i (``robot.radii``) around the
+segment p_i -> p_{i+1}, whose two ends must be fixed in one body (checked at load);
+radius 0 is the paper's wire. Every kinematic and dynamic quantity comes from
+Pinocchio. ``RobotModel`` is constant; the Pinocchio ``Data`` workspace is passed in
+by the caller, as Pinocchio does.
 """
 
 from __future__ import annotations
@@ -31,6 +33,10 @@ class RobotModel:
         point_frames: frame ids of the wire points p_1..p_{N+1}.
         point_names: their frame names.
         torque_limit: actuator limits tau_max [N m], (nv,): the config's, else the URDF's effort limits.
+        radii: capsule radius r_i of each link [m], (N,); 0 is a wire link.
+        capsules: whether any radius is > 0 (else every computation is the wire's, as without radii).
+        link_body_points: for each link, the index (i or i + 1) of the end point whose frame's body
+            carries the link: that frame's angular Jacobian is the link's, (N,) int.
         viscous: D_v per joint [N m s/rad].
         coulomb: D_s per joint [N m].
         lower_triangle: indices of the strictly lower triangle of an (nv, nv) matrix, or None
@@ -41,6 +47,9 @@ class RobotModel:
     point_frames: tuple[int, ...]
     point_names: tuple[str, ...]
     torque_limit: np.ndarray
+    radii: tuple[float, ...]
+    capsules: bool
+    link_body_points: np.ndarray
     viscous: np.ndarray
     coulomb: np.ndarray
     lower_triangle: tuple[np.ndarray, np.ndarray] | None
@@ -52,7 +61,7 @@ class RobotModel:
 
     @property
     def n_links(self) -> int:
-        """Number of wire links (points - 1)."""
+        """Number of links (points - 1)."""
         return len(self.point_frames) - 1
 
     def create_data(self) -> pin.Data:
@@ -96,6 +105,83 @@ def _torque_limits(cfg: RobotConfig, model: pin.Model, source: Path) -> np.ndarr
     return np.full(model.nv, float(cfg.torque_limit))
 
 
+#: A link's end moves by less than this [m] in the frame of the body carrying its other end, over every
+#: configuration of the check: it is fixed in that body. Frame positions are exact up to rounding (~1e-15 m
+#: on a robot of metres), and an end that is not fixed moves by the length of a lever times a joint's turn.
+RIGID_TOL = 1e-9
+#: A link shorter than this [m] has no axis direction: refused. Far above the rounding of frame positions,
+#: far below any real link.
+MIN_LINK_LENGTH = 1e-6
+#: The rigidity check poses q = neutral and this many configurations drawn uniformly within the joint limits
+#: (limits wider than a turn about neutral, or none, clipped to one turn) from a fixed seed: a point not fixed
+#: in a body moves there at every configuration but a set of measure zero.
+RIGID_CHECK_POSES = 8
+RIGID_CHECK_SEED = 0
+
+
+def _check_configurations(model: pin.Model) -> list[np.ndarray]:
+    """q = neutral and RIGID_CHECK_POSES seeded configurations within the joint limits.
+
+    A model with joints whose configuration is not one number per velocity (continuous joints, a free
+    flyer) has no limits to draw within: its configurations are neutral moved by a random tangent step.
+    """
+    rng = np.random.default_rng(RIGID_CHECK_SEED)
+    neutral = pin.neutral(model)
+    poses = [neutral]
+    if model.nq == model.nv:
+        lower = np.maximum(model.lowerPositionLimit, neutral - np.pi)
+        upper = np.minimum(model.upperPositionLimit, neutral + np.pi)
+        poses += [rng.uniform(lower, upper) for _ in range(RIGID_CHECK_POSES)]
+    else:
+        poses += [pin.integrate(model, neutral, rng.uniform(-np.pi, np.pi, model.nv)) for _ in range(RIGID_CHECK_POSES)]
+    return poses
+
+
+def _link_bodies(model: pin.Model, frames: list[int], names: tuple[str, ...], source: Path) -> np.ndarray:
+    """For each link p_i -> p_{i+1}, the end (i or i + 1) whose body carries it; refuses a link of zero length
+    or whose ends are not fixed in one body (``RobotModelError`` naming robot.points, the frames and why).
+
+    p_{i+1} is fixed in the body carrying p_i when its position in that body's frame is the same at every
+    configuration of ``_check_configurations`` (to RIGID_TOL), or p_i in the body carrying p_{i+1}. Where
+    both hold (a segment on a joint's axis is fixed in the bodies on either side: links 2 and 4 of the
+    paper's robot lie on the axes of joints 3 and 5), the body nearer the base carries the link (the
+    smaller joint index: Pinocchio numbers a parent before its children), in whichever order the points
+    are listed: a URDF link's geometry runs from its joint to its child joints' origins. The choice
+    matters to a capsule only: the two bodies differ by the spin about the axis, which moves the surface.
+    """
+    data = model.createData()
+    joints = [model.frames[f].parentJoint for f in frames]
+    relative, lengths = [], None
+    for q in _check_configurations(model):
+        pin.framesForwardKinematics(model, data, q)
+        world = [data.oMf[f].translation.copy() for f in frames]
+        if lengths is None:  # q = neutral
+            lengths = [float(np.linalg.norm(b - a)) for a, b in zip(world, world[1:])]
+        # Per link: p_{i+1} in the frame of p_i's body, and p_i in the frame of p_{i+1}'s body [m].
+        relative.append([(data.oMi[joints[i]].actInv(world[i + 1]), data.oMi[joints[i + 1]].actInv(world[i]))
+                         for i in range(len(frames) - 1)])
+    carriers = []
+    for i, length in enumerate(lengths):
+        link = f"link {i + 1} (frame '{names[i]}' -> frame '{names[i + 1]}' of {source})"
+        if length < MIN_LINK_LENGTH:
+            raise RobotModelError(f"robot.points: {link} has zero length ({length:.3g} m at q = neutral): a link "
+                                  f"needs two end points at least {MIN_LINK_LENGTH:g} m apart")
+        moves = [max(float(np.linalg.norm(pose[i][end] - relative[0][i][end])) for pose in relative) for end in (0, 1)]
+        # moves[0]: p_{i+1} in the body of p_i (end i carries it), moves[1]: p_i in the body of p_{i+1}.
+        fixed = [end for end, moved in zip((i, i + 1), moves) if moved <= RIGID_TOL]
+        if fixed:
+            carriers.append(min(fixed, key=lambda end: joints[end]))
+        else:
+            bodies = (model.names[joints[i]], model.names[joints[i + 1]])
+            raise RobotModelError(
+                f"robot.points: {link} is not fixed in one body: '{names[i + 1]}' moves by up to {moves[0]:.3g} m in "
+                f"the frame of the body of joint '{bodies[0]}' (carrying '{names[i]}'), and '{names[i]}' by up to "
+                f"{moves[1]:.3g} m in that of joint '{bodies[1]}', over {len(relative)} configurations within the "
+                f"joint limits; list the frames between them in robot.points"
+            )
+    return np.array(carriers, dtype=int)
+
+
 def load_robot(cfg: RobotConfig) -> RobotModel:
     """Build the Pinocchio model of ``cfg.urdf`` and check it against the config."""
     path = Path(cfg.urdf)
@@ -125,11 +211,15 @@ def load_robot(cfg: RobotConfig) -> RobotModel:
             raise RobotModelError(
                 f"robot.friction.{key}: {len(values)} values given, but {path} has {model.nv} joints"
             )
+    radii = tuple(float(r) for r in cfg.link_radii)
     return RobotModel(
         model=model,
         point_frames=tuple(frames),
         point_names=tuple(cfg.points),
         torque_limit=_torque_limits(cfg, model, path),
+        radii=radii,
+        capsules=any(r > 0 for r in radii),
+        link_body_points=_link_bodies(model, frames, tuple(cfg.points), path),
         viscous=np.array(cfg.friction.viscous, dtype=float),
         coulomb=np.array(cfg.friction.coulomb, dtype=float),
         lower_triangle=None if _fills_both_triangles(model) else np.tril_indices(model.nv, -1),
@@ -155,6 +245,11 @@ class RobotState:
         point_velocities: d p_i/dt in world [m/s], (P, 3).
         ee_angular_jacobian: rows 3..5 of the end point's LOCAL_WORLD_ALIGNED Jacobian
             [1], (3, nv); used only by the paper-code spring option.
+        radii: the capsule radius of each link [m] (``RobotModel.radii``), None when every link has
+            radius 0: the geometry is then the wire's, computed exactly as without radii.
+        angular_jacobians: J_w of each link's body, rows 3..5 of the LOCAL_WORLD_ALIGNED frame Jacobian
+            of its ``RobotModel.link_body_points`` end: omega = J_w dq in world axes [1], (N, 3, nv);
+            None when ``radii`` is None (a wire link's points do not need it).
     """
 
     q: np.ndarray
@@ -168,6 +263,8 @@ class RobotState:
     point_jacobians: np.ndarray
     point_velocities: np.ndarray
     ee_angular_jacobian: np.ndarray
+    radii: tuple[float, ...] | None = None
+    angular_jacobians: np.ndarray | None = None
 
     @property
     def gamma(self) -> np.ndarray:
@@ -196,57 +293,54 @@ def _symmetric(a: np.ndarray, lower: tuple[np.ndarray, np.ndarray] | None) -> np
     return out
 
 
-def compute_state(
-    robot: RobotModel, data: pin.Data, q: np.ndarray, dq: np.ndarray, wire: bool = True
-) -> RobotState:
-    """Evaluate every quantity of ``RobotState`` at (q, dq) with Pinocchio.
+def _point_terms(robot: RobotModel, data: pin.Data, dq: np.ndarray, wire: bool = True) -> tuple:
+    """The link end points' fields of ``RobotState`` (all points, or the end point alone without ``wire``),
+    in field order (points .. angular_jacobians), from joint Jacobians already computed in ``data``.
 
-    One ``computeAllTerms`` pass fills M, nle, g and the joint Jacobians; frame
-    Jacobians are read from it in the LOCAL_WORLD_ALIGNED frame (velocity of the
-    frame origin, world axes), never WORLD (velocity of the point at the world origin).
-    With ``wire=False`` only the end point is evaluated.
+    Frame Jacobians are read in the LOCAL_WORLD_ALIGNED frame (velocity of the frame origin, world axes),
+    never WORLD (velocity of the point at the world origin). The links' angular Jacobians are read only
+    when some link has a radius: a wire link needs none.
     """
     model = robot.model
-    pin.computeAllTerms(model, data, q, dq)
     frames = robot.point_frames if wire else robot.point_frames[-1:]
     # updateFramePlacement refreshes oMf of just the frames used, and returns it.
     points = np.array([pin.updateFramePlacement(model, data, f).translation for f in frames])
     jac6 = np.array([pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED) for f in frames])
     jacobians = jac6[:, :3]
+    if robot.capsules and wire:
+        return points, jacobians, jacobians @ dq, jac6[-1, 3:], robot.radii, jac6[robot.link_body_points, 3:]
+    return points, jacobians, jacobians @ dq, jac6[-1, 3:], None, None
+
+
+def compute_state(
+    robot: RobotModel, data: pin.Data, q: np.ndarray, dq: np.ndarray, wire: bool = True
+) -> RobotState:
+    """Evaluate every quantity of ``RobotState`` at (q, dq) with Pinocchio.
+
+    One ``computeAllTerms`` pass fills M, nle, g and the joint Jacobians; the points' frame
+    Jacobians are read from it (``_point_terms``: LOCAL_WORLD_ALIGNED).
+    With ``wire=False`` only the end point is evaluated.
+    """
+    model = robot.model
+    pin.computeAllTerms(model, data, q, dq)
     lower = robot.lower_triangle
-    return RobotState(
-        q=q,
-        dq=dq,
-        mass_matrix=_symmetric(data.M, lower),
-        mass_matrix_inv=_symmetric(pin.computeMinverse(model, data, q), lower),
-        nonlinear=data.nle.copy(),
-        gravity=data.g.copy(),
-        friction=robot.friction(dq),
-        points=points,
-        point_jacobians=jacobians,
-        point_velocities=jacobians @ dq,
-        ee_angular_jacobian=jac6[-1, 3:],
-    )
+    # Positional: the per-step constructor call, cheaper than keywords.
+    return RobotState(q, dq, _symmetric(data.M, lower), _symmetric(pin.computeMinverse(model, data, q), lower),
+                      data.nle.copy(), data.g.copy(), robot.friction(dq), *_point_terms(robot, data, dq, wire))
 
 
 def pose_state(robot: RobotModel, data: pin.Data, q: np.ndarray, dq: np.ndarray) -> RobotState:
-    """The wire points, their Jacobians and velocities and M^-1 at (q, dq): what rows built at a
+    """The link end points, their Jacobians and velocities and M^-1 at (q, dq): what rows built at a
     predicted pose read. M, C dq + g, g and friction are NaN (not computed: a third of the cost).
 
-    Jacobians: rows 0..2 of the LOCAL_WORLD_ALIGNED frame Jacobians, as ``compute_state``.
+    Jacobians: the LOCAL_WORLD_ALIGNED frame Jacobians, as ``compute_state``.
     """
     model = robot.model
     pin.computeJointJacobians(model, data, q)
-    points = np.array([pin.updateFramePlacement(model, data, f).translation for f in robot.point_frames])
-    jac6 = np.array([pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED) for f in robot.point_frames])
-    jacobians = jac6[:, :3]
     unknown = np.full(model.nv, np.nan)
-    return RobotState(
-        q=q, dq=dq, mass_matrix=np.full((model.nv, model.nv), np.nan),
-        mass_matrix_inv=_symmetric(pin.computeMinverse(model, data, q), robot.lower_triangle),
-        nonlinear=unknown, gravity=unknown, friction=unknown, points=points, point_jacobians=jacobians,
-        point_velocities=jacobians @ dq, ee_angular_jacobian=jac6[-1, 3:],
-    )
+    return RobotState(q, dq, np.full((model.nv, model.nv), np.nan),
+                      _symmetric(pin.computeMinverse(model, data, q), robot.lower_triangle),
+                      unknown, unknown, unknown, *_point_terms(robot, data, dq))
 
 
 def end_point_terms(robot: RobotModel, data: pin.Data, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -24,6 +24,63 @@ def frictionless_robot():
     return load_robot(RobotConfig(friction=Friction(viscous=(0.0,) * 6, coulomb=(0.0,) * 6)))
 
 
+#: Robots of the capsule tests, by name: a RobotConfig whose links have radii > 0 (another robot is one more
+#: entry). The paper's robot with the radii of its URDF's link cylinders (0.05 m) around 0.01 m, and a wire
+#: link at the tip, so that a robot mixing capsules and wire links is covered.
+CAPSULE_ROBOTS = {"paper": RobotConfig(radii=(0.06, 0.05, 0.05, 0.04, 0.04, 0.0))}
+
+
+@pytest.fixture(scope="session", params=sorted(CAPSULE_ROBOTS))
+def capsule_robot(request):
+    """Each robot of CAPSULE_ROBOTS, loaded once."""
+    return load_robot(CAPSULE_ROBOTS[request.param])
+
+
+@pytest.fixture
+def capsule_state(capsule_robot, rng):
+    """Sampler of states of ``capsule_robot`` drawn from ``rng``.
+
+    ``capsule_state(speed=1.0)`` returns its ``compute_state`` at q uniform within the joint limits
+    (clipped to [-pi, pi]) and dq normal with standard deviation ``speed`` [rad/s].
+    """
+    from safeqp_cli.robot import compute_state
+
+    model, data = capsule_robot.model, capsule_robot.create_data()
+    lower = np.maximum(model.lowerPositionLimit, -np.pi)
+    upper = np.minimum(model.upperPositionLimit, np.pi)
+
+    def sample(speed: float = 1.0):
+        return compute_state(capsule_robot, data, rng.uniform(lower, upper), rng.normal(0.0, speed, model.nv))
+
+    return sample
+
+
+@pytest.fixture(scope="session")
+def body_point_jacobian_fd():
+    """``body_point_jacobian_fd(robot, q, link, point)``: the Jacobian [m/rad], (3, nv), of ``point`` (world [m]
+    at q) held fixed in the body that carries ``link`` (0-based; ``RobotModel.link_body_points``), by central
+    differences of its world position in q (step 1e-6 rad: O(h^2) truncation plus ~1e-16/h rounding, ~1e-9 m/rad)."""
+    import pinocchio as pin
+
+    step = 1e-6
+
+    def jacobian(robot, q, link, point):
+        model, data = robot.model, robot.create_data()
+        joint = model.frames[robot.point_frames[robot.link_body_points[link]]].parentJoint
+        pin.forwardKinematics(model, data, q)
+        local = data.oMi[joint].actInv(np.asarray(point, dtype=float))
+        columns = []
+        for e in np.eye(model.nv):
+            ends = []
+            for sign in (1.0, -1.0):
+                pin.forwardKinematics(model, data, pin.integrate(model, q, sign * step * e))
+                ends.append(data.oMi[joint].act(local))
+            columns.append((ends[0] - ends[1]) / (2 * step))
+        return np.column_stack(columns)
+
+    return jacobian
+
+
 @pytest.fixture
 def data(robot):
     """A fresh Pinocchio workspace of the paper robot."""
@@ -55,12 +112,14 @@ def random_wire_point(rng):
     """Sampler of a random interior point of a random link (2..L) of a state's wire.
 
     ``random_wire_point(state)`` returns (link 0-based, point [m] (3,), unit direction (3,)):
-    an obstacle at ``point + r * direction`` is at distance about r from that link.
+    an obstacle at ``point + r * direction`` is at distance about r from that link's axis.
+    ``random_wire_point(state, capsule=True)`` draws among the links 2..L of radius > 0 only.
     """
     from safeqp_cli.geometry import points_at
 
-    def sample(state) -> tuple[int, np.ndarray, np.ndarray]:
-        link = int(rng.integers(1, len(state.points) - 1))
+    def sample(state, capsule: bool = False) -> tuple[int, np.ndarray, np.ndarray]:
+        links = [i for i in range(1, len(state.points) - 1) if not capsule or state.radii[i] > 0]
+        link = int(links[rng.integers(0, len(links))])
         point = points_at(state.points[link : link + 2], np.array([rng.uniform(0.1, 0.9)]))[0]
         direction = rng.normal(size=3)
         return link, point, direction / np.linalg.norm(direction)
@@ -173,18 +232,19 @@ def assert_same_datasets():
 def safety_context(robot, data):
     """Builder of ``safety.SafetyContext`` objects of the paper robot, with a predictor.
 
-    ``safety_context(state, obstacles, config=Config(), tau_ref=None)`` measures ``state`` against
+    ``safety_context(state, obstacles, config=Config(), tau_ref=None, model=None)`` measures ``state`` against
     ``obstacles`` (K, 3) [m]; the pose at the end of the step is predicted under the torque ``tau_ref``
-    [N m] (gravity compensation g(q) by default).
+    [N m] (gravity compensation g(q) by default) with the robot ``model`` (the paper's by default).
     """
     from functools import partial
 
     from safeqp_cli.safety import measure_step, predict_pose
 
-    def build(state, obstacles, config=None, tau_ref=None):
+    def build(state, obstacles, config=None, tau_ref=None, model=None):
         config = config or Config()
         tau = state.gravity if tau_ref is None else np.asarray(tau_ref, dtype=float)
-        return measure_step(state, np.asarray(obstacles, dtype=float).reshape(-1, 3), config,
-                            partial(predict_pose, robot, data, tau=tau))
+        predictor = partial(predict_pose, robot, data, tau=tau) if model is None else \
+            partial(predict_pose, model, model.create_data(), tau=tau)
+        return measure_step(state, np.asarray(obstacles, dtype=float).reshape(-1, 3), config, predictor)
 
     return build

@@ -118,3 +118,27 @@ def test_shipped_configs_load():
         assert dumped == {**paper, section: {k: v for k, v in paper[section].items() if k != key}}
     scenario50 = configs["reproduction/scenario50.yaml"].scenarios.explicit
     assert [tuple(s.obstacles[0]) for s in scenario50] == [(0.0, 0.0, 0.6), (0.0, 0.0, 0.605), (0.0, 0.0, 0.4)]
+
+
+@pytest.mark.parametrize(("radii", "message"), [
+    (-0.01, ">= 0"), ((0.05,) * 5 + (-0.01,), ">= 0"), ((0.05, 0.05), "2 radii given, but robot.points makes 6 links"),
+    (math.nan, "finite"), (True, "true/false"),
+])
+def test_bad_radii_are_rejected(radii, message):
+    """robot.radii: finite, >= 0 [m], one value or one per link; the error names the key."""
+    from safeqp_cli.config import with_overrides
+
+    with pytest.raises(ConfigError, match=r"robot\.radii.*" + message):
+        with_overrides(Config(), "robot", radii=radii)
+
+
+def test_radii_one_value_or_one_per_link():
+    """One value is every link's radius; a list is one per link (N = points - 1); the default 0 is the wire, and
+    is left out of the stored config text (OMITTED_AT_DEFAULT), so files of studies without radii do not change."""
+    from safeqp_cli.config import RobotConfig, with_overrides
+
+    assert RobotConfig().link_radii == (0.0,) * 6
+    assert RobotConfig(radii=0.05).link_radii == (0.05,) * 6
+    assert RobotConfig(points=("link01", "link02", "link03"), radii=(0.1, 0.2)).link_radii == (0.1, 0.2)
+    assert "radii" not in Config().to_yaml()
+    assert "radii: 0.05" in with_overrides(Config(), "robot", radii=0.05).to_yaml()

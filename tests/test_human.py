@@ -134,3 +134,53 @@ def test_contacts_from_nearest_is_find_contacts(robot, data, rng, random_state):
                 a, b = getattr(contacts, name), getattr(expected, name)
                 assert a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes(), name
     assert seen == {True, False}
+
+
+# ----------------------------------------------------------------------------- capsule links
+CAPSULE_FD_TOL = 1e-7  # central differences of body-fixed points (conftest.body_point_jacobian_fd) [m/rad]
+
+
+def test_capsule_contact_is_on_the_surface_and_pushes_along_u(capsule_robot, capsule_state, rng, random_wire_point,
+                                                              body_point_jacobian_fd):
+    """An obstacle r + 0.4 r_phi from a capsule link's axis, off its middle: a contact at d = 0.4 r_phi (the
+    surface distance), normal -u, Jacobian that of the surface point held in the link's body (finite
+    differences); the human's force lies along the normal and its torque J_c^T F_h equals J_v^T F_h of the
+    axis point, since ([u]x J_w)^T F_h = J_w^T (F_h x u) = 0 for F_h parallel to u."""
+    for _ in range(4):
+        state = capsule_state(speed=1.0)
+        link, point, direction = random_wire_point(state, capsule=True)
+        r = state.radii[link]
+        obstacle = point + (r + 0.4 * R_PHI) * direction
+        contacts = find_contacts(state, obstacle[None], R_PHI)
+        (c,) = np.flatnonzero(contacts.link == link)
+        axis = points_at(state.points[link : link + 2], contacts.s[c : c + 1])[0]
+        u = (obstacle - axis) / np.linalg.norm(obstacle - axis)
+        assert contacts.distance[c] == pytest.approx(np.linalg.norm(obstacle - axis) - r, abs=GEOM_TOL)
+        np.testing.assert_allclose(contacts.normal[c], -u, rtol=0, atol=GEOM_TOL)
+        fd = body_point_jacobian_fd(capsule_robot, state.q, link, axis + r * u)
+        np.testing.assert_allclose(contacts.jacobian[c], fd, rtol=0, atol=CAPSULE_FD_TOL)
+
+        tau_e, forces = human_reaction(state, contacts, HUMAN)
+        assert np.linalg.norm(np.cross(forces[c], u)) <= SUM_TOL * np.linalg.norm(forces[c])
+        axis_jacobian = point_jacobian(state.point_jacobians, link, contacts.s[c])
+        np.testing.assert_allclose(tau_e, np.einsum("nij,ni->j", contacts.jacobian, forces), rtol=0, atol=SUM_TOL * 1e2)
+        np.testing.assert_allclose(contacts.jacobian[c].T @ forces[c], axis_jacobian.T @ forces[c], rtol=0,
+                                   atol=SUM_TOL * 1e2)
+
+
+def test_an_obstacle_inside_a_capsule_is_a_deeper_contact(capsule_robot, capsule_state, rng, random_wire_point):
+    """Inside a capsule (0.5 r from the axis, off an interior point) the distance is negative, -0.5 r, the
+    normal still points from the obstacle toward the axis, and the spring force is k_h (r_phi - d) > k_h r_phi."""
+    for _ in range(3):
+        state = capsule_state(speed=0.0)
+        link, point, direction = random_wire_point(state, capsule=True)
+        r = state.radii[link]
+        edge = state.points[link + 1] - state.points[link]
+        direction -= (direction @ edge) / (edge @ edge) * edge  # square to the axis: p stays the nearest axis point
+        direction /= np.linalg.norm(direction)
+        contacts = find_contacts(state, (point + 0.5 * r * direction)[None], R_PHI)
+        (c,) = np.flatnonzero(contacts.link == link)
+        assert contacts.distance[c] == pytest.approx(-0.5 * r, abs=GEOM_TOL)
+        np.testing.assert_allclose(contacts.normal[c], -direction, rtol=0, atol=GEOM_TOL)
+        _, forces = human_reaction(state, contacts, HUMAN)
+        assert np.linalg.norm(forces[c]) == pytest.approx(K_H * (R_PHI + 0.5 * r), rel=1e-12)

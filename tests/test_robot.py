@@ -255,3 +255,65 @@ def test_torque_limits_come_from_the_urdf_unless_the_config_gives_them(tmp_path)
     with pytest.raises(RobotModelError, match="no positive effort limit for joint.*joint01"):
         load_robot(RobotConfig(urdf=tmp_path / "r.urdf"))
     assert load_robot(RobotConfig(urdf=tmp_path / "r.urdf", torque_limit=50.0)).torque_limit.tolist() == [50.0] * 6
+
+
+# ----------------------------------------------------------------------------- links and capsules
+
+
+def test_each_link_of_the_paper_robot_is_fixed_in_its_own_body(robot):
+    """Every link p_i -> p_i+1 passes the one-body check (a child joint's origin is fixed in its parent's
+    body) and is carried by p_i's body; radii default to 0 (the wire) and need no angular Jacobians."""
+    assert robot.link_body_points.tolist() == [0, 1, 2, 3, 4, 5]
+    assert robot.radii == (0.0,) * 6 and not robot.capsules
+    state = compute_state(robot, robot.create_data(), np.zeros(6), np.zeros(6))
+    assert state.radii is None and state.angular_jacobians is None
+    assert load_robot(RobotConfig(radii=0.05)).radii == (0.05,) * 6
+
+
+def test_a_link_across_two_bodies_is_refused():
+    """link01 -> link03 spans joint 2: neither end is fixed in the other's body. The error names the key,
+    both frames and the reason."""
+    with pytest.raises(RobotModelError, match=r"robot\.points: link 1 \(frame 'link01' -> frame 'link03'.*"
+                                              r"is not fixed in one body.*joint01.*joint03"):
+        load_robot(RobotConfig(points=("link01", "link03")))
+
+
+def test_a_zero_length_link_is_refused():
+    """Pinocchio's frame of joint 2 and the body frame link02 share their origin: a link between them has
+    no length; so has a frame listed twice."""
+    for points, link in ((("link01", "joint02", "link02"), "link 2 (frame 'joint02' -> frame 'link02'"),
+                         (("link01", "link01"), "link 1 (frame 'link01' -> frame 'link01'")):
+        with pytest.raises(RobotModelError, match=r"robot\.points: " + link.replace("(", r"\(") + ".*zero length"):
+            load_robot(RobotConfig(points=points))
+
+
+def test_links_listed_tip_to_base_are_carried_by_the_same_bodies(robot):
+    """A segment on a joint's axis (links 2 and 4 lie on the axes of joints 3 and 5) is fixed in the bodies on
+    both sides; the one nearer the base carries it, so the points listed from the tip down give each link the
+    body it has listed from the base up (a URDF link's geometry runs from its joint to its children's)."""
+    def carriers(model):
+        return [model.model.frames[model.point_frames[p]].parentJoint for p in model.link_body_points]
+
+    reverse = load_robot(RobotConfig(points=tuple(reversed(robot.point_names))))
+    assert carriers(robot) == [1, 2, 3, 4, 5, 6]
+    assert carriers(reverse) == [6, 5, 4, 3, 2, 1]
+
+
+def test_capsule_angular_jacobians_finite_differences(capsule_robot, capsule_state):
+    """RobotState.angular_jacobians[i] dq is the angular velocity of the body carrying link i (central
+    differences of its frame's orientation), in world axes; pose_state gives compute_state's."""
+    model, data = capsule_robot.model, capsule_robot.create_data()
+    for _ in range(3):
+        state = capsule_state()
+        assert state.radii == capsule_robot.radii
+        for link in range(capsule_robot.n_links):
+            frame = capsule_robot.point_frames[capsule_robot.link_body_points[link]]
+            rotations = []
+            for sign in (1.0, -1.0):
+                pin.framesForwardKinematics(model, data, state.q + sign * FD_H * state.dq)
+                rotations.append(data.oMf[frame].rotation.copy())
+            omega = pin.log3(rotations[0] @ rotations[1].T) / (2 * FD_H)
+            np.testing.assert_allclose(state.angular_jacobians[link] @ state.dq, omega, rtol=0, atol=FD_TOL)
+        pose = pose_state(capsule_robot, data, state.q, state.dq)
+        assert pose.radii == state.radii
+        np.testing.assert_allclose(pose.angular_jacobians, state.angular_jacobians, rtol=0, atol=1e-12)

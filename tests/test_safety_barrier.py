@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -22,11 +23,12 @@ CONDITION_TOL = 1e-8
 
 
 def _margins(robot, state, obstacle, limits=LIMITS, margin=0.0):
-    """h of every link's nearest point at ``state``, and its (J_p, v_lim) [m/s]."""
-    s, d = closest_points(state.points, obstacle)
+    """h of every link's nearest point at ``state`` (on its capsule: d the surface distance), and its (J_p, v_lim) [m/s]."""
+    s, d = closest_points(state.points, obstacle, state.radii)
     out = []
     for link in range(robot.n_links):
-        u = (obstacle - points_at(state.points, s)[link]) / d[link]
+        gap = obstacle - points_at(state.points, s)[link]
+        u = gap / np.linalg.norm(gap)
         j = u @ point_jacobian(state.point_jacobians, link, s[link])
         limit = math.sqrt(2.0 * (1 - margin) * energy_limit(d[link], limits) * (j @ state.mass_matrix_inv @ j))
         out.append((limit - max(j @ state.dq, 0.0), j, limit))
@@ -89,3 +91,18 @@ def test_braking_cap(robot):
         expected = min(free.speed_limit(d, inv_mass), math.sqrt(v_c**2 + 2.0 * 1.0 * (d - 0.1)))
         assert capped.speed_limit(d, inv_mass) == pytest.approx(expected, rel=1e-14)
     assert capped.speed_limit(3.0, inv_mass) < free.speed_limit(3.0, inv_mass)
+
+
+def test_capsule_margins_use_the_surface_distance(capsule_robot, capsule_state, rng, safety_context):
+    """On capsule links h = v_lim(d) - max(v, 0) with d = |o - p| - r, the surface distance, and J_p = u^T J_v
+    of the axis point: the barrier's smallest margin is the recomputed one, and its rows' bounds differ from
+    those of the same state taken as the wire (the radius dropped, at both poses)."""
+    barrier = SpeedBarrier(SpeedBarrierConfig(), LIMITS)
+    for _ in range(6):
+        state = capsule_state(speed=1.5)
+        obstacle = state.points[2] + rng.uniform(0.3, 0.8) * rng.normal(size=3) / math.sqrt(3)
+        rows, values = barrier.compute(safety_context(state, obstacle, model=capsule_robot))
+        margins = [h for h, _, _ in _margins(capsule_robot, state, obstacle)]
+        np.testing.assert_allclose(values["barrier_margin"], [min(margins)], rtol=1e-12)
+        wire, _ = barrier.compute(safety_context(dataclasses.replace(state, radii=None, angular_jacobians=None), obstacle))
+        assert rows.count == wire.count and not np.allclose(rows.b, wire.b, rtol=1e-6, atol=0)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from safeqp_cli.config import ContactForceConfig
-from safeqp_cli.geometry import points_at
+from safeqp_cli.geometry import point_jacobian, points_at
 from safeqp_cli.human import find_contacts
 from safeqp_cli.robot import compute_state
 from safeqp_cli.safety import contact_force_rows
@@ -256,3 +256,32 @@ def test_normal_guard_bounds_the_force_in_every_direction(robot, data, rng, safe
             force = np.linalg.pinv(context.contacts.jacobian[0].T) @ tau
             assert np.linalg.norm(force) <= F_SAFE * (1 + 1e-6)
     assert kinds == {1, 6}
+
+
+# ----------------------------------------------------------------------------- capsule links
+CAPSULE_FD_TOL = 1e-7  # central differences of body-fixed points (conftest.body_point_jacobian_fd) [m/rad]
+
+
+def test_capsule_force_row_is_that_of_the_surface_point(capsule_robot, capsule_state, rng, random_wire_point,
+                                                       body_point_jacobian_fd):
+    """On a capsule the row is u_cphi^T pinv(J_c^T) with J_c = J_v - r [u]x J_w the surface point's Jacobian:
+    applied to tau = J^T F, J the finite-difference Jacobian of the body-fixed surface point, it gives u_cphi^T F
+    for every F in J's range; the axis point's J_v gives another row (the offset counts)."""
+    for _ in range(5):
+        state = capsule_state()
+        link, point, direction = random_wire_point(state, capsule=True)
+        r = state.radii[link]
+        contacts = find_contacts(state, (point + (r + 0.5 * R_PHI) * direction)[None], R_PHI)
+        rows, diag = contact_force_rows(state, contacts, np.zeros(capsule_robot.nv), F_SAFE)
+        (c,) = np.flatnonzero(contacts.link == link)
+        axis = points_at(state.points[link : link + 2], contacts.s[c : c + 1])[0]
+        u_cphi = -contacts.normal[c]
+        fd = body_point_jacobian_fd(capsule_robot, state.q, link, axis + r * u_cphi)
+        for _ in range(3):
+            force = fd @ rng.normal(0.0, 50.0, capsule_robot.nv)
+            # fd's error (CAPSULE_FD_TOL per entry) moves fd^T F by up to 3 CAPSULE_FD_TOL |F|_max per joint, which
+            # the row turns into at most |row|_1 times that; plus the projector's rounding (FORCE_TOL).
+            tol = 3 * CAPSULE_FD_TOL * np.abs(force).max() * np.abs(rows.A[c]).sum() + FORCE_TOL * (1 + np.abs(force).max())
+            np.testing.assert_allclose(rows.A[c] @ (fd.T @ force), u_cphi @ force, rtol=0, atol=tol)
+        axis_row = u_cphi @ np.linalg.pinv(point_jacobian(state.point_jacobians, link, contacts.s[c]).T)
+        assert not np.allclose(rows.A[c], axis_row, rtol=1e-6, atol=0)

@@ -375,3 +375,60 @@ def test_predict_alone_is_the_papers_link_at_the_predicted_pose(robot, data, rng
         # The same row; one (1, n) and one (6, n) product round differently.
         np.testing.assert_allclose(rows.A[0], all_links.A[link], rtol=1e-12, atol=1e-18)
         np.testing.assert_allclose(rows.b[0], all_links.b[link], rtol=1e-12, atol=1e-12)
+
+
+# ----------------------------------------------------------------------------- capsule links
+CAPSULE_FD_TOL = 1e-7  # central differences of body-fixed points (conftest.body_point_jacobian_fd) [m/rad]
+SUM_ORDER_TOL = 1e-12  # the same products summed in another order (einsum, @): rounding only [m/rad]
+
+
+def test_capsule_row_uses_the_surface_distance_and_the_axis_jacobian(capsule_robot, capsule_state, rng,
+                                                                     random_wire_point, body_point_jacobian_fd):
+    """On capsule links the approaching point is the surface point c = p + r u: its distance is |o - p| - r and
+    E_lim(d) takes it, while J_ap = u^T J_v(p) bitwise (= u^T J_c of the body-fixed surface point, finite
+    differences), so m_ap, v_ap and E_imp are the axis point's."""
+    checked = 0
+    while checked < 6:
+        state = capsule_state(speed=1.5)
+        link, point, direction = random_wire_point(state)
+        obstacle = point + rng.uniform(0.1, 0.5) * direction
+        rows, diag = impact_energy_rows(state, obstacle[None], np.zeros(capsule_robot.nv), DT, LIMITS)
+        if not rows.count:
+            continue
+        found = approaching_point(state.points, state.point_velocities, obstacle, state.radii)
+        r = state.radii[found.link]
+        gap = obstacle - points_at(state.points[found.link : found.link + 2], np.array([found.s]))[0]
+        u = gap / np.linalg.norm(gap)
+        assert diag.distance[0] == found.distance == pytest.approx(np.linalg.norm(gap) - r, abs=1e-12)
+        assert diag.limit[0] == energy_limit(found.distance, LIMITS)
+        j_ap = found.direction @ point_jacobian(state.point_jacobians, found.link, found.s)
+        assert diag.row_jacobian[0].tobytes() == j_ap.tobytes()
+        fd = body_point_jacobian_fd(capsule_robot, state.q, found.link, obstacle - gap + r * u)
+        np.testing.assert_allclose(diag.row_jacobian[0], u @ fd, rtol=0, atol=CAPSULE_FD_TOL)
+        checked += 1
+
+
+def test_capsule_points_of_the_variants_are_the_surface_points(capsule_robot, capsule_state, rng, random_wire_point,
+                                                               safety_context, body_point_jacobian_fd):
+    """The per-link points of the variants (LinkPoints) on capsules: their Jacobians, which the guard reads, are
+    those of the surface points held in their bodies (finite differences), their speed terms u^T J_v of the axis
+    points, and their distances |o - p| - r."""
+    impact = ImpactEnergy(ImpactEnergyConfig(per_link=True, predict=True), LIMITS)
+    for _ in range(3):
+        state = capsule_state(speed=1.5)
+        link, point, direction = random_wire_point(state)
+        context = safety_context(state, point + 0.2 * direction, model=capsule_robot)
+        pose, points = impact.points(context)
+        assert points.count == capsule_robot.n_links
+        jacobians = points.jacobians(pose)
+        j, _ = points.speed_terms(pose)
+        for n in range(points.count):
+            i, s = int(points.link[n]), points.s[n]
+            axis = points_at(pose.points[i : i + 2], np.array([s]))[0]
+            gap = context.obstacles[0] - axis
+            assert points.distance[n] == pytest.approx(np.linalg.norm(gap) - pose.radii[i], abs=1e-12)
+            surface = axis + pose.radii[i] * points.direction[n]
+            np.testing.assert_allclose(jacobians[n], body_point_jacobian_fd(capsule_robot, pose.q, i, surface),
+                                       rtol=0, atol=CAPSULE_FD_TOL)
+            np.testing.assert_allclose(j[n], points.direction[n] @ points.axis_jacobians(pose)[n], rtol=0,
+                                       atol=SUM_ORDER_TOL)

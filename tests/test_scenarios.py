@@ -400,9 +400,10 @@ def test_one_obstacle_search_and_file_are_as_before_the_option(mixed_search, rob
     for name, want in main_arrays.items():
         assert (got[name].dtype, got[name].shape) == (want.dtype, want.shape), name
         assert got[name].tobytes() == want.tobytes(), name
-    # main's Config.to_yaml: the dump of every key, which had no scenarios.obstacles.
+    # main's Config.to_yaml: the dump of every key, which had no scenarios.obstacles and no robot.radii.
     dump = config.model_dump(mode="json")
     dump["scenarios"].pop("obstacles")
+    dump["robot"].pop("radii")
     main_text = yaml.safe_dump(dump, sort_keys=False)
     assert config.to_yaml() == main_text
     digest = write_scenarios(tmp_path / "s.h5", sset, config)

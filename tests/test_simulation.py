@@ -475,3 +475,57 @@ def test_a_second_pass_predicts_under_the_first_pass_torque(robot_model, obstacl
     again = predict_again(step, constraints, cfg, partial(predict_pose, robot_model, data, tau=other))
     direct = safety_step(state, obstacle[None], cfg, constraints, partial(predict_pose, robot_model, data, tau=other))
     assert again.rows.A.tobytes() == direct.rows.A.tobytes() and again.rows.b.tobytes() == direct.rows.b.tobytes()
+
+
+# ----------------------------------------------------------------------------- capsule links
+#: The constraint variants whose radius-0 traces are compared: the paper's, the combination that holds the limits
+#: (per-link predicted rows, the guard, pre-contact and predicted force rows, torque limits in the QP), the speed
+#: barrier, the kinetic-energy guard and the acceleration form.
+VARIANT_CONFIGS = (None, "configs/safest.yaml", "configs/ablation/speed_barrier.yaml", "configs/ablation/guard.yaml",
+                   "configs/ablation/acceleration.yaml")
+CAPSULE_RADIUS = 0.05  # [m], every link
+DISTANCE_TOL = 1e-12  # |o - p| - r against the wire's |o - p| minus r: rounding of distances of ~1 m [m]
+
+
+@pytest.mark.parametrize("variant", VARIANT_CONFIGS, ids=lambda v: "paper" if v is None else v.split("/")[-1][:-5])
+def test_zero_radii_through_the_capsule_arithmetic_are_the_wires_traces(robot_model, wire_scenarios, variant):
+    """A robot whose every radius is 0 but which takes the capsule code path (surface points, surface
+    Jacobians, angular Jacobians) records bitwise the wire's traces, in both arms of every variant: radius 0
+    gives exactly today's rows and traces."""
+    import dataclasses
+    from pathlib import Path
+
+    from safeqp_cli import load_config
+
+    base = Config() if variant is None else load_config(Path(__file__).resolve().parent.parent / variant)
+    config = with_overrides(base, "simulation", duration=0.3)
+    scenarios = [Scenario(s["q0"], s["goal"], np.array(s["obstacles"]).reshape(-1, 3)) for s in wire_scenarios]
+    forced = dataclasses.replace(robot_model, capsules=True)
+    for arm in (False, True):
+        wire = simulate_many(config, scenarios, arm, robot_model)
+        capsule = simulate_many(config, scenarios, arm, forced)
+        for a, b in zip(wire, capsule):
+            assert a.arrays.keys() == b.arrays.keys()
+            for name in a.arrays:
+                assert a.arrays[name].tobytes() == b.arrays[name].tobytes(), name
+
+
+def test_capsules_meet_the_obstacle_sooner_by_their_radius(obstacle, unconstrained_run):
+    """Without constraints and before any contact the motion does not depend on the links' geometry: capsules of
+    radius r record the wire's approaching point (link, s, speed, energy) at the distance d - r, and touch the
+    obstacle first at an earlier sample."""
+    capsules = with_overrides(Config(), "robot", radii=CAPSULE_RADIUS)
+    wire, capsule = unconstrained_run, simulate(capsules, Scenario(Q0, GOAL, obstacle[None]), False)
+
+    def first_contact(trace):
+        return int(np.flatnonzero(np.isfinite(trace.contact_distance).any(axis=(1, 2)))[0])
+
+    touch = first_contact(capsule)
+    assert 0 < touch < first_contact(wire)
+    before = slice(0, touch)
+    for name in ("approach_link", "approach_s"):
+        assert capsule[name][before].tobytes() == wire[name][before].tobytes(), name
+    np.testing.assert_allclose(capsule.approach_distance[before], wire.approach_distance[before] - CAPSULE_RADIUS,
+                               rtol=0, atol=DISTANCE_TOL)
+    np.testing.assert_allclose(capsule.approach_energy[before], wire.approach_energy[before], rtol=1e-9, atol=1e-12)
+    assert np.nanmax(capsule.contact_distance[touch]) < R_PHI

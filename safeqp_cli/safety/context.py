@@ -40,7 +40,7 @@ class SafetyContext:
     Attributes:
         state: robot state at step k.
         obstacles: obstacle centres in world, (K, 3) [m].
-        nearest: per-link nearest points and approaching points of the wire (``geometry.wire_nearest``).
+        nearest: per-link nearest points and approaching points of the links (``geometry.wire_nearest``).
         contacts: links within the contact radius (``human.Contacts``), None without contact.
         tau_external: tau_e, joint torque of the human's contact forces [N m], (nv,).
         dt: time step [s].
@@ -107,4 +107,4 @@ def predict_pose(robot: RobotModel, data, context: SafetyContext, tau: np.ndarra
     predicted = pose_state(robot, data, q_next, state.dq + dt * ddq)
     # The rows at that pose need its nearest points only: which parts approach depends on the torque.
     return PredictedPose(predicted, wire_nearest(predicted.points, predicted.point_velocities, context.obstacles,
-                                                 approach=False))
+                                                 approach=False, radii=predicted.radii))

@@ -16,6 +16,10 @@ and the row keeps the next-step speed within the energy limit, v_ap,k+1 <= sqrt(
 sqrt(2 E_lim / m_ap) is evaluated as sqrt(2 E_lim J_ap M^-1 J_ap^T), so an infinite
 effective mass gives 0 instead of a division by zero.
 
+On a capsule link p_a is the surface point p + r u facing o (p on the axis) and d = |o - p| - r. Its
+Jacobian held in the link's body is J_v - r [u]x J_w, and u^T [u]x = 0, so J_ap = u^T J_v(p) exactly:
+J_ap, m_ap, v_ap and E_imp are the axis point's; only E_lim(d) sees the radius, through d.
+
 ``ImpactEnergy`` is that constraint with the paper's proposed fixes as options: a row per
 link, the limit evaluated where the point will be at the end of the step, a relative
 margin, and a guard for the effective-mass singularity at small |J_ap|.
@@ -29,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import ImpactEnergyConfig, LimitsConfig
-from ..geometry import ZERO_DISTANCE, Approach, approaching_point, point_jacobian
+from ..geometry import Approach, approaching_point, has_direction, point_jacobian, surface_jacobians
 from ..robot import RobotState
 from ..trace import FieldSpec
 from .context import SafetyContext
@@ -54,7 +58,7 @@ class ImpactDiagnostics:
     Attributes:
         energy: E_imp [J].
         limit: E_lim(d) [J].
-        distance: |o - p_a| [m].
+        distance: d, |o - p_a| (a capsule's signed surface distance) [m].
         velocity: v_ap, speed of p_a toward o [m/s].
         mass: m_ap [kg] (inf when J_ap M^-1 J_ap^T = 0).
         jacobian_norm: |J_ap| [m/rad].
@@ -141,7 +145,8 @@ def _paper_rows(context: SafetyContext, margin: float) -> tuple[list, list]:
 @dataclass(frozen=True)
 class LinkPoints:
     """Points on links where rows are built, one entry each: the ``obstacle`` index, ``link``
-    (0-based), ``s``, ``distance`` [m] to the obstacle and unit ``direction`` toward it (world, (n, 3))."""
+    (0-based), ``s`` on its axis, signed surface ``distance`` [m] to the obstacle and unit ``direction``
+    u toward it (world, (n, 3)); on a capsule the point is the surface point p(s) + r u."""
 
     obstacle: np.ndarray
     link: np.ndarray
@@ -151,7 +156,7 @@ class LinkPoints:
 
     @staticmethod
     def of(found: list) -> LinkPoints:
-        """From (obstacle, link, s, distance, o - p) tuples, distances > 0."""
+        """From (obstacle, link, s, d, o - c) tuples (``geometry`` nearest points) with a direction, |d| > 0."""
         if not found:
             return LinkPoints(*(np.zeros(0, dtype=int),) * 2, *(np.zeros(0),) * 2, np.zeros((0, 3)))
         k, link, s, d, offset = zip(*found)
@@ -167,21 +172,30 @@ class LinkPoints:
         return LinkPoints(self.obstacle[index], self.link[index], self.s[index], self.distance[index],
                           self.direction[index])
 
-    def jacobians(self, state: RobotState) -> np.ndarray:
-        """Point Jacobians J_i + s (J_i+1 - J_i) at ``state``, (n, 3, nv) [m/rad]."""
+    def axis_jacobians(self, state: RobotState) -> np.ndarray:
+        """Jacobians J_i + s (J_i+1 - J_i) of the axis points p(s) at ``state``, (n, 3, nv) [m/rad]."""
         jac = state.point_jacobians
         return jac[self.link] + self.s[:, None, None] * (jac[self.link + 1] - jac[self.link])
 
+    def jacobians(self, state: RobotState) -> np.ndarray:
+        """Jacobians of the points held fixed in their links' bodies at ``state``, (n, 3, nv) [m/rad]:
+        the axis points' on the wire, J_v - r [u]x J_w on a capsule (``geometry.surface_jacobians``)."""
+        return surface_jacobians(self.axis_jacobians(state), self.link, self.direction, state.radii,
+                                 state.angular_jacobians)
+
     def speed_terms(self, state: RobotState) -> tuple[np.ndarray, np.ndarray]:
-        """(J_p = u^T J (n, nv) [m/rad], J_p M^-1 J_p^T (n,) [1/kg]) at ``state``."""
-        j = np.einsum("ni,nij->nj", self.direction, self.jacobians(state))
+        """(J_p = u^T J (n, nv) [m/rad], J_p M^-1 J_p^T (n,) [1/kg]) at ``state``.
+
+        J is the axis point's Jacobian: u^T [u]x J_w = 0, so a capsule's surface point has the same J_p.
+        """
+        j = np.einsum("ni,nij->nj", self.direction, self.axis_jacobians(state))
         return j, np.einsum("ni,ni->n", j @ state.mass_matrix_inv, j)
 
 
 def nearest_points(nearest_links: list) -> LinkPoints:
-    """Every link's nearest point to each obstacle (``geometry.WireNearest.links``), distance > 0."""
+    """Every link's nearest point to each obstacle (``geometry.WireNearest.links``) that has a direction."""
     return LinkPoints.of([(k, link, s, d, offset) for k, row in enumerate(nearest_links)
-                          for link, (s, d, offset) in enumerate(row) if d > ZERO_DISTANCE])
+                          for link, (s, d, offset) in enumerate(row) if has_direction(d)])
 
 
 def link_points(context: SafetyContext, predict: bool) -> tuple[RobotState, LinkPoints]:
@@ -310,7 +324,7 @@ def impact_energy_rows(
         Rows ``A x <= b`` and per-obstacle diagnostics.
     """
     obstacles = np.atleast_2d(np.asarray(obstacles, dtype=float))
-    approaches = [approaching_point(state.points, state.point_velocities, o) for o in obstacles]
+    approaches = [approaching_point(state.points, state.point_velocities, o, state.radii) for o in obstacles]
     return impact_rows_at(state, approaches, tau_external, dt, limits, formulation)
 
 

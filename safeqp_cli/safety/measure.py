@@ -33,7 +33,7 @@ def measure_step(
     constraints that ask for it (``SafetyContext.predicted``).
     """
     nv, radius = len(state.dq), config.human.radius
-    nearest = wire_nearest(state.points, state.point_velocities, obstacles)
+    nearest = wire_nearest(state.points, state.point_velocities, obstacles, radii=state.radii)
     contacts = None
     if any_contact(nearest.links, radius):
         contacts = contacts_from_nearest(state, nearest.links, radius)
