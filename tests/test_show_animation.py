@@ -139,3 +139,36 @@ def test_mp4_is_written_with_ffmpeg(tmp_path, robot):
                              speed=0.1, video="mp4", dpi=TEST_DPI)
     assert frames == _expected_frames(synthetic_trace(1).arrays["t"], 5, 0.1)
     assert path.read_bytes()[4:8] == b"ftyp"  # an ISO media (MP4) file
+
+
+def test_capsule_links_are_drawn_to_scale_and_their_points_on_the_surface(capsule_robot):
+    """A link of radius r > 0 is drawn as a line 2 r wide (points_per_metre of the view) around the wire, a wire
+    link is not; the approaching point and the contact arrows' starts lie on the surfaces, r from the axis toward
+    the obstacle."""
+    from safeqp_cli.geometry import nearest_on_segment
+    from safeqp_cli.show.animation import _figure, points_per_metre
+
+    trace = synthetic_trace(1)
+    a, data = trace.arrays, capsule_robot.create_data()
+    samples = np.array([0, CONTACTS[0][2]])
+    poses = arm_poses(capsule_robot, trace, OBSTACLES, samples)
+    for f, k in enumerate(samples):
+        points = wire_points(capsule_robot, data, a["q"][k])
+        for o in np.flatnonzero(np.isfinite(a["approach_link"][k])):
+            i, s = int(a["approach_link"][k, o]) - 1, a["approach_s"][k, o]
+            axis = points[i] + s * (points[i + 1] - points[i])
+            toward = (OBSTACLES[o] - axis) / np.linalg.norm(OBSTACLES[o] - axis)
+            np.testing.assert_allclose(poses.approach[f, o], axis + capsule_robot.radii[i] * toward, rtol=0,
+                                       atol=POSITION_ATOL)
+    (start,), _ = poses.contacts[1]
+    link = CONTACTS[0][1]
+    axis_distance = nearest_on_segment(points[link].tolist(), points[link + 1].tolist(), start.tolist(), 0.0, 1.0)[1]
+    assert axis_distance == pytest.approx(capsule_robot.radii[link], abs=POSITION_ATOL)
+    fig, views = _figure({"with": trace}, {"with": poses}, synthetic_scenario(), CONFIG, TEST_DPI, capsule_robot.radii)
+    views[0].update(0)
+    drawn = dict(views[0].wire.capsules)
+    scale = points_per_metre(views[0].ax)
+    assert set(drawn) == {i for i, r in enumerate(capsule_robot.radii) if r > 0}
+    for i, line in drawn.items():
+        assert line.get_linewidth() == pytest.approx(2 * capsule_robot.radii[i] * scale, rel=1e-12)
+        np.testing.assert_array_equal(np.array(line.get_data_3d()).T, poses.points[0][i : i + 2])

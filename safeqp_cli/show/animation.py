@@ -6,12 +6,15 @@ MP4 (FFMpegWriter, needs ffmpeg). Frame f shows the simulation time t_f = f spee
 the recorded sample nearest to it: ``frame_times`` and ``frame_samples``.
 
 What a frame draws, all in world coordinates [m]: the wire p_1..p_{N+1} (``robot.wire_points`` of
-the stored q; link i is p_i -> p_{i+1}) with its joints, each obstacle with a sphere of the contact
-radius r_phi (to scale), the goal, the stored end-effector path up to the frame, the approaching
-point (on link ``approach_link`` at ``approach_s``, ``geometry.points_at``) coloured by
-E_imp / E_lim, and the contact force of each link in contact as an arrow from the link's point
-closest to the obstacle (``geometry.closest_points``) toward it, of length proportional to F.
-The robot model serves the forward kinematics only; every other number is the stored one.
+the stored q; link i is p_i -> p_{i+1}) with its joints, each link of radius r > 0 around it as a
+translucent line 2 r wide with round ends (the outline of its capsule, to scale along the view's most
+screen-parallel world axis), each obstacle with a sphere of the contact radius r_phi (to scale), the
+goal, the stored end-effector path up to the frame, the approaching point (on link ``approach_link`` at
+``approach_s``, ``geometry.points_at``, moved by r toward the obstacle onto a capsule's surface) coloured
+by E_imp / E_lim, and the contact force of each link in contact as an arrow from the link's point
+closest to the obstacle (``geometry.closest_points``, on the surface likewise) toward it, of length
+proportional to F. The robot model serves the forward kinematics and the radii only; every other
+number is the stored one.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ from matplotlib.colors import LinearSegmentedColormap, Normalize
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.ticker import MaxNLocator
+from mpl_toolkits.mplot3d import proj3d
 
 from ..analysis.samples import recorded
 from ..analysis.tables import ARM_TITLES, arms_present
@@ -126,17 +130,28 @@ def arm_poses(robot: RobotModel, trace: Trace, obstacles: np.ndarray, samples: n
     for f, k in enumerate(samples):
         for j in np.nonzero(np.isfinite(a["approach_link"][k]))[0]:
             link = int(a["approach_link"][k, j]) - 1
-            approach[f, j] = points_at(points[f, link:link + 2], a["approach_s"][k, j : j + 1])[0]
+            axis = points_at(points[f, link:link + 2], a["approach_s"][k, j : j + 1])[0]
+            approach[f, j] = _facing(axis, obstacles[j], robot.radii[link])[0]
         starts, forces = [], []
         for j, link in zip(*np.nonzero(np.isfinite(a["contact_force"][k]))):
-            start = points_at(points[f], closest_points(points[f], obstacles[j])[0])[link]
-            gap = obstacles[j] - start
-            norm = np.linalg.norm(gap)
-            if norm > ZERO_DISTANCE:  # a point at the obstacle's centre has no direction toward it
+            start, toward = _facing(points_at(points[f], closest_points(points[f], obstacles[j])[0])[link], obstacles[j],
+                                    robot.radii[link])
+            if toward is not None:  # a point at the obstacle's centre has no direction toward it
                 starts.append(start)
-                forces.append(gap / norm * a["contact_force"][k, j, link])
+                forces.append(toward * a["contact_force"][k, j, link])
         contacts.append((np.reshape(starts, (-1, 3)), np.reshape(forces, (-1, 3))))
     return Poses(samples, points, approach, ratio, contacts)
+
+
+def _facing(axis_point: np.ndarray, obstacle: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray | None]:
+    """The surface point p + r u of a link of ``radius`` [m] facing ``obstacle`` from its axis point p, and the
+    unit u = (o - p) / |o - p| (None when p is at the obstacle's centre: p itself is then returned)."""
+    gap = obstacle - axis_point
+    norm = np.linalg.norm(gap)
+    if not norm > ZERO_DISTANCE:
+        return axis_point, None
+    toward = gap / norm
+    return (axis_point + radius * toward if radius > 0 else axis_point), toward
 
 
 def arrow_scale(traces: Mapping[str, Trace], force_safe: float, side: float) -> float:
@@ -147,18 +162,37 @@ def arrow_scale(traces: Mapping[str, Trace], force_safe: float, side: float) -> 
     return side * min(ARROW_AT_SAFE / force_safe, MAX_ARROW / largest if largest > 0 else math.inf)
 
 
+#: Line width of the wire [pt], and the opacity of the capsules drawn around it.
+WIRE_WIDTH = 2.5
+CAPSULE_ALPHA = 0.3
+
+
+def points_per_metre(ax) -> float:
+    """Display length [pt] of 1 m along the world axis that the view of ``ax`` (limits and view angles
+    set) shows least foreshortened: the scale of a capsule's width. The other axes appear shorter (by up
+    to 1 - cos of the elevation for z), so a capsule across the view is drawn a little too wide."""
+    centre = np.array([np.mean(lim) for lim in (ax.get_xlim3d(), ax.get_ylim3d(), ax.get_zlim3d())])
+    half = float(np.diff(ax.get_xlim3d())[0]) / 2
+    ends = np.vstack([centre, centre + half * np.eye(3)])
+    x, y, _ = proj3d.proj_transform(*ends.T, ax.get_proj())
+    pixels = ax.transData.transform(np.column_stack([x, y]))
+    longest = float(np.linalg.norm(pixels[1:] - pixels[0], axis=1).max())
+    return longest / half * 72.0 / ax.figure.dpi
+
+
 class _Wire:
-    """The robot drawn as its wire: a polyline through the wire points with a marker at each.
+    """The robot drawn as its wire: a polyline through the link end points with a marker at each, and
+    around each link of radius r > 0 a translucent line of width 2 r (``scale`` [pt/m]) with round ends."""
 
-    Drawing a link as a capsule (its radius around p_i -> p_{i+1}) would replace this class: it
-    receives the same world points per frame.
-    """
-
-    def __init__(self, ax, color: str):
-        (self.line,) = ax.plot([], [], [], color=color, lw=2.5, marker="o", ms=4, mfc="white", zorder=3)
+    def __init__(self, ax, color: str, radii: tuple[float, ...] = (), scale: float = 0.0):
+        (self.line,) = ax.plot([], [], [], color=color, lw=WIRE_WIDTH, marker="o", ms=4, mfc="white", zorder=3)
+        self.capsules = [(i, ax.plot([], [], [], color=color, lw=2.0 * r * scale, alpha=CAPSULE_ALPHA,
+                                     solid_capstyle="round", zorder=2)[0]) for i, r in enumerate(radii) if r > 0]
 
     def update(self, points: np.ndarray) -> None:
         self.line.set_data_3d(points[:, 0], points[:, 1], points[:, 2])
+        for i, line in self.capsules:
+            line.set_data_3d(points[i:i + 2, 0], points[i:i + 2, 1], points[i:i + 2, 2])
 
 
 def _sphere(ax, centre: np.ndarray, radius: float) -> None:
@@ -170,9 +204,10 @@ def _sphere(ax, centre: np.ndarray, radius: float) -> None:
 class _ArmView:
     """One arm's 3D axes and the artists that each frame updates (none is re-created but the arrows)."""
 
-    def __init__(self, ax, arm: str, trace: Trace, poses: Poses, scenario: Scenario, config: Config, scale: float):
+    def __init__(self, ax, arm: str, trace: Trace, poses: Poses, scenario: Scenario, config: Config, scale: float,
+                 radii: tuple[float, ...] = ()):
         self.ax, self.arm, self.trace, self.poses, self.scale = ax, arm, trace, poses, scale
-        self.wire = _Wire(ax, "0.25")
+        self.wire = _Wire(ax, "0.25", radii, points_per_metre(ax) if any(r > 0 for r in radii) else 0.0)
         (self.path,) = ax.plot([], [], [], color="tab:purple", lw=1.0, alpha=0.4)
         for o in scenario.obstacles:
             ax.plot(*o[:, None], ls="none", marker="o", ms=5, color="tab:red", zorder=6)  # inside the approach ring
@@ -203,12 +238,13 @@ class _ArmView:
         self.stamp.set_text(f"{ARM_TITLES[self.arm]}\nt = {self.trace.arrays['t'][k]:.3f} s, sample {k}{end}")
 
 
-def _limits(poses: list[Poses], scenario: Scenario, traces: list[Trace]) -> tuple[np.ndarray, float]:
-    """Centre (3,) and half-width [m] of the one cube holding every point any frame draws."""
+def _limits(poses: list[Poses], scenario: Scenario, traces: list[Trace], radius: float = 0.0) -> tuple[np.ndarray, float]:
+    """Centre (3,) and half-width [m] of the one cube holding every point any frame draws, and the capsules
+    of the largest link ``radius`` [m] around the link end points."""
     ee = [tr.arrays["ee"][recorded(tr)] for tr in traces]
     pts = np.vstack([p.points.reshape(-1, 3) for p in poses] + ee + [scenario.obstacles, scenario.goal[None]])
     lo, hi = pts.min(axis=0), pts.max(axis=0)
-    return (lo + hi) / 2, (1 + VIEW_MARGIN) * float((hi - lo).max()) / 2
+    return (lo + hi) / 2, (1 + VIEW_MARGIN) * (float((hi - lo).max()) / 2 + radius)
 
 
 def mp4_available() -> bool:
@@ -254,7 +290,7 @@ def write_animation(traces: Mapping[str, Trace], scenario: Scenario, config: Con
     times = frame_times(recorded_duration(arms), fps, speed)
     poses = {arm: arm_poses(robot, tr, scenario.obstacles, frame_samples(tr.arrays["t"], times))
              for arm, tr in arms.items()}
-    fig, views = _figure(arms, poses, scenario, config, dpi)
+    fig, views = _figure(arms, poses, scenario, config, dpi, robot.radii)
     with writer.saving(fig, str(path), dpi):
         for f in range(len(times)):
             for view in views:
@@ -266,11 +302,12 @@ def write_animation(traces: Mapping[str, Trace], scenario: Scenario, config: Con
 
 
 def _figure(arms: Mapping[str, Trace], poses: Mapping[str, Poses], scenario: Scenario, config: Config,
-            dpi: float) -> tuple[Figure, list[_ArmView]]:
-    """The figure of the animation, one 3D view per arm with the same limits, and the views' artists."""
+            dpi: float, radii: tuple[float, ...] = ()) -> tuple[Figure, list[_ArmView]]:
+    """The figure of the animation, one 3D view per arm with the same limits, and the views' artists;
+    ``radii`` [m] are the links' (the wire's when all are 0)."""
     fig = Figure(figsize=(VIEW_SIZE * len(arms) + COLORBAR_SPACE, VIEW_SIZE + 0.6), dpi=dpi)
     FigureCanvasAgg(fig)
-    centre, half = _limits(list(poses.values()), scenario, list(arms.values()))
+    centre, half = _limits(list(poses.values()), scenario, list(arms.values()), max(radii, default=0.0))
     scale = arrow_scale(arms, config.limits.force_safe, 2 * half)
     width = (1.0 - COLORBAR_SPACE / fig.get_figwidth()) / len(arms)
     views = []
@@ -282,12 +319,14 @@ def _figure(arms: Mapping[str, Trace], poses: Mapping[str, Poses], scenario: Sce
         ax.set_box_aspect((1, 1, 1))
         ax.set(xlabel="x [m]", ylabel="y [m]", zlabel="z [m]")
         ax.tick_params(labelsize=7, pad=0)
-        views.append(_ArmView(ax, arm, tr, poses[arm], scenario, config, scale))
+        views.append(_ArmView(ax, arm, tr, poses[arm], scenario, config, scale, radii))
     cax = fig.add_axes((1.0 - 0.9 / fig.get_figwidth(), 0.2, 0.15 / fig.get_figwidth(), 0.6))
     fig.colorbar(ScalarMappable(RATIO_NORM, RATIO_CMAP), cax=cax, extend="max").set_label(
         "$E_\\mathrm{imp} / E_\\mathrm{lim}$ at the approaching point", fontsize=8)
     f_safe = config.limits.force_safe
-    keys = [Line2D([], [], color="0.25", lw=2.5, marker="o", mfc="white", label="robot wire"),
+    keys = [Line2D([], [], color="0.25", lw=WIRE_WIDTH, marker="o", mfc="white", label="robot wire"),
+            *([Line2D([], [], color="0.25", lw=8, alpha=CAPSULE_ALPHA, solid_capstyle="round",
+                      label="capsule links (radius to scale)")] if any(r > 0 for r in radii) else []),
             Line2D([], [], ls="none", marker="o", color="tab:red",
                    label=f"obstacle, $r_\\phi$ = {config.human.radius:g} m"),
             Line2D([], [], ls="none", marker="o", ms=8, mec="black", mfc="gold", label="approaching point"),
