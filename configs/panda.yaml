@@ -4,9 +4,10 @@
 
 robot:
   urdf: package://example-robot-data/robots/panda_description/urdf/panda.urdf
-  # wire points: shoulder (joints 1-2), elbow (joints 3, 4), forearm end (joint 5), wrist (joints 6, 7),
+  # wire points: shoulder (joints 1-2), elbow (joints 3, 4), forearm end (joints 5-6, as panda_link6: the
+  # wrist offset to joint 7 is fixed in its body, not in panda_link5's), wrist (joint 7),
   # the hand's tool centre point; each segment is fixed in one body
-  points: [panda_link1, panda_link3, panda_link4, panda_link5, panda_link7, panda_hand_tcp]
+  points: [panda_link1, panda_link3, panda_link4, panda_link6, panda_link7, panda_hand_tcp]
   torque_limit: null                # the URDF's effort limits: 87 N m (joints 1-4), 12 N m (joints 5-7)
   locked_joints:                    # the fingers, closed [m]: out of the model, their mass on the hand
     panda_finger_joint1: 0.0

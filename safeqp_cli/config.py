@@ -61,7 +61,7 @@ class Friction(_Section):
 
 
 class RobotConfig(_Section):
-    """The robot model and its wire points."""
+    """The robot model and its links: capsules around segments between frame origins (radius 0: the wire)."""
 
     urdf: Union[Path, str] = Field(
         DEFAULT_URDF,
@@ -70,7 +70,13 @@ class RobotConfig(_Section):
     )
     points: tuple[str, ...] = Field(
         DEFAULT_POINTS,
-        description="frames whose origins form the wire model p1..pN+1 (link i is p_i -> p_i+1)",
+        description="frames whose origins are the links' end points p1..pN+1 (link i is the segment p_i -> p_i+1, "
+        "both ends fixed in one body)",
+    )
+    radii: Union[float, tuple[float, ...]] = Field(
+        0.0,
+        description="capsule radius of each link [m]: one value per link (N), or one value for every link; "
+        "0 is the paper's wire",
     )
     torque_limit: Union[float, tuple[float, ...], None] = Field(
         None,
@@ -108,6 +114,24 @@ class RobotConfig(_Section):
         if len(v) < 2:
             raise ValueError("need at least two wire points (one link)")
         return v
+
+    @field_validator("radii")
+    @classmethod
+    def _radius_per_link(cls, v: float | tuple[float, ...], info: ValidationInfo) -> float | tuple[float, ...]:
+        # A field validator (points is declared first, so it is in info.data when valid): the error names robot.radii.
+        values = v if isinstance(v, tuple) else (v,)
+        if not all(math.isfinite(x) and x >= 0 for x in values):
+            raise ValueError("capsule radii must be finite and >= 0 [m]")
+        points = info.data.get("points")
+        if isinstance(v, tuple) and points is not None and len(v) != len(points) - 1:
+            raise ValueError(f"{len(v)} radii given, but robot.points makes {len(points) - 1} links: give one per link, "
+                             "or one value for every link")
+        return v
+
+    @property
+    def link_radii(self) -> tuple[float, ...]:
+        """The capsule radius of each of the N links [m]."""
+        return self.radii if isinstance(self.radii, tuple) else (float(self.radii),) * (len(self.points) - 1)
 
 
 class _Options(BaseModel):
@@ -417,7 +441,8 @@ class Config(_Section):
 #: (section, key) of the keys added after result files were first written whose default does what
 #: the files made before them did (one obstacle; no task but the paper's end point): left out of ``Config.to_yaml`` while at that default, so that a study
 #: that does not use the key writes the same config text, and so the same content hashes, as before it.
-OMITTED_AT_DEFAULT = (("scenarios", "obstacles"), ("robot", "locked_joints"), ("controller", "tasks"))
+OMITTED_AT_DEFAULT = (("scenarios", "obstacles"), ("robot", "locked_joints"), ("controller", "tasks"),
+                      ("robot", "radii"))
 
 
 class ConfigError(ValueError):

@@ -115,17 +115,13 @@ def draw_goal(rng: np.random.Generator, sc) -> np.ndarray:
 def start_bounds(robot, joint_range: float) -> tuple[np.ndarray, np.ndarray]:
     """(lower, upper) of the start draws per joint [rad, or m for a prismatic joint], (nv,) each.
 
-    The URDF's position limits, cut to +-``joint_range`` (the limits alone where they lie entirely
-    beyond it); a joint without usable limits (not
-    finite, or lower >= upper, as Pinocchio reads a revolute joint without <limit>) takes
-    +-``joint_range``. The paper robot's limits (+-1000) are wider than +-pi, so its draws are the paper's.
+    ``robot.joint_intervals`` about 0: the URDF's position limits cut to +-``joint_range`` (the limits
+    alone where they lie entirely beyond it), +-``joint_range`` for a joint without usable limits. The
+    paper robot's limits (+-1000) are wider than +-pi, so its draws are the paper's.
     """
-    lower, upper = np.array(robot.model.lowerPositionLimit, float), np.array(robot.model.upperPositionLimit, float)
-    usable = np.isfinite(lower) & np.isfinite(upper) & (lower < upper)
-    lo = np.where(usable, np.maximum(lower, -joint_range), -joint_range)
-    hi = np.where(usable, np.minimum(upper, joint_range), joint_range)
-    empty = lo >= hi  # limits entirely beyond +-joint_range: the limits themselves bound the draw
-    return np.where(empty, lower, lo), np.where(empty, upper, hi)
+    from .robot import joint_intervals
+
+    return joint_intervals(robot.model, joint_range)
 
 
 def draw_start(rng: np.random.Generator, sc, robot, data, goal: np.ndarray) -> np.ndarray:
