@@ -8,6 +8,9 @@ robot:
   # wrist offset to joint 7 is fixed in its body, not in panda_link5's), wrist (joint 7),
   # the hand's tool centre point; each segment is fixed in one body
   points: [panda_link1, panda_link3, panda_link4, panda_link6, panda_link7, panda_hand_tcp]
+  # capsule radii [m] covering the URDF's collision meshes (safeqp_cli.collision.covering_radii: each mesh
+  # vertex goes to the nearest link fixed in its body), rounded up to the mm
+  radii: [0.130, 0.112, 0.117, 0.084, 0.104]
   torque_limit: null                # the URDF's effort limits: 87 N m (joints 1-4), 12 N m (joints 5-7)
   locked_joints:                    # the fingers, closed [m]: out of the model, their mass on the hand
     panda_finger_joint1: 0.0

@@ -6,6 +6,10 @@ robot:
   urdf: package://example-robot-data/robots/ur_description/urdf/ur5_robot.urdf
   # wire points: the joint origins (each fixed in the body before it) and the flange (ee_link)
   points: [shoulder_link, upper_arm_link, forearm_link, wrist_1_link, wrist_2_link, wrist_3_link, ee_link]
+  # capsule radii [m] covering the URDF's collision meshes (safeqp_cli.collision.covering_radii: each mesh
+  # vertex goes to the nearest link fixed in its body), rounded up to the mm; the upper arm's 0.183 m holds
+  # its tube, 0.12 m off the wire that joins the joint origins
+  radii: [0.088, 0.183, 0.081, 0.064, 0.064, 0.044]
   torque_limit: null                # the URDF's effort limits: 150 N m (joints 1-3), 28 N m (joints 4-6)
   friction:                         # no published joint friction: none [N m s/rad], [N m]
     viscous: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]

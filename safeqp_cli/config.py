@@ -377,7 +377,8 @@ class ScenariosConfig(_Section):
     obstacles: int = Field(
         1,
         ge=1,
-        description="obstacles K per generated scenario, each a point of the free motion's wire, drawn in turn from "
+        description="obstacles K per generated scenario, each a point of the free motion's wire (of a capsule link's "
+        "surface, in a direction uniform about its axis drawn after the placements), drawn in turn from "
         "the try's stream: the first at a sample uniform among the simulated ones, a link uniform in obstacle_links "
         "and s uniform in [0, 1); each further one at a sample uniform among those not used by the earlier ones, a "
         "link uniform among the links of obstacle_links not used by them (any of the range once all are used) and s "

@@ -186,7 +186,7 @@ def joint_intervals(model: pin.Model, half_width: float, centre: np.ndarray | fl
     return np.where(empty, lower, lo), np.where(empty, upper, hi)
 
 
-def _check_configurations(model: pin.Model) -> list[np.ndarray]:
+def check_configurations(model: pin.Model) -> list[np.ndarray]:
     """q = neutral and RIGID_CHECK_POSES seeded configurations within the joint limits.
 
     A model with joints whose configuration is not one number per velocity (continuous joints, a free
@@ -208,7 +208,7 @@ def _link_bodies(model: pin.Model, frames: list[int], names: tuple[str, ...], so
     or whose ends are not fixed in one body (``RobotModelError`` naming robot.points, the frames and why).
 
     p_{i+1} is fixed in the body carrying p_i when its position in that body's frame is the same at every
-    configuration of ``_check_configurations`` (to RIGID_TOL), or p_i in the body carrying p_{i+1}. Where
+    configuration of ``check_configurations`` (to RIGID_TOL), or p_i in the body carrying p_{i+1}. Where
     both hold (a segment on a joint's axis is fixed in the bodies on either side: links 2 and 4 of the
     paper's robot lie on the axes of joints 3 and 5), the body nearer the base carries the link (the
     smaller joint index: Pinocchio numbers a parent before its children), in whichever order the points
@@ -218,7 +218,7 @@ def _link_bodies(model: pin.Model, frames: list[int], names: tuple[str, ...], so
     data = model.createData()
     joints = [model.frames[f].parentJoint for f in frames]
     relative, lengths = [], None
-    for q in _check_configurations(model):
+    for q in check_configurations(model):
         pin.framesForwardKinematics(model, data, q)
         world = [data.oMf[f].translation.copy() for f in frames]
         if lengths is None:  # q = neutral

@@ -174,6 +174,20 @@ def draw_placements(rng: np.random.Generator, sc, samples: int) -> list[tuple[in
     return placements
 
 
+def surface_direction(rng: np.random.Generator, edge: np.ndarray) -> np.ndarray:
+    """A unit vector perpendicular to ``edge``, uniform in angle about it, drawn from ``rng`` (one draw).
+
+    A capsule link's obstacle sits at its axis point plus radius times this vector: on the surface, where
+    the free motion touches it. A wire link (radius 0) draws nothing, so its searches are those of before.
+    """
+    axis = edge / np.linalg.norm(edge)
+    helper = np.eye(3)[int(np.argmin(np.abs(axis)))]  # the world axis least aligned with the link
+    first = np.cross(axis, helper)
+    first /= np.linalg.norm(first)
+    angle = 2.0 * np.pi * rng.random()
+    return np.cos(angle) * first + np.sin(angle) * np.cross(axis, first)
+
+
 def evaluate_try(config, robot, context, index: int) -> TryResult:
     """One try: draw goal and start, simulate free motion, test success, place the obstacles.
 
@@ -205,8 +219,10 @@ def evaluate_tries(config, robot, context, indices: range) -> list[TryResult]:
         obstacles = []
         for sample, link, s in placements:
             points = wire_points(robot, data, free.q[sample])
-            # A point of the wire is at distance 0 < r_phi, so the free motion touches it at `sample`.
-            obstacles.append(points[link - 1] + s * (points[link] - points[link - 1]))
+            # A point of the link's surface is at distance 0 < r_phi, so the free motion touches it at `sample`.
+            axis = points[link - 1] + s * (points[link] - points[link - 1])
+            obstacles.append(axis + robot.radii[link - 1] * surface_direction(rng, points[link] - points[link - 1])
+                             if robot.radii[link - 1] > 0 else axis)
         scenario = Scenario(free_scenario.q0, free_scenario.goal, np.array(obstacles))
         samples, links, positions = zip(*placements)
         times = tuple(sample * config.simulation.dt for sample in samples)

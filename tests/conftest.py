@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
-from safeqp_cli import Config, load_robot
+from safeqp_cli import Config, load_config, load_robot
 from safeqp_cli.config import Friction, RobotConfig
 
 #: Seed of every random test: failures are reproducible.
@@ -26,8 +28,10 @@ def frictionless_robot():
 
 #: Robots of the capsule tests, by name: a RobotConfig whose links have radii > 0 (another robot is one more
 #: entry). The paper's robot with the radii of its URDF's link cylinders (0.05 m) around 0.01 m, and a wire
-#: link at the tip, so that a robot mixing capsules and wire links is covered.
-CAPSULE_ROBOTS = {"paper": RobotConfig(radii=(0.06, 0.05, 0.05, 0.04, 0.04, 0.0))}
+#: link at the tip, so that a robot mixing capsules and wire links is covered; and the UR5 preset (configs/ur5.yaml),
+#: whose radii cover its collision meshes.
+CAPSULE_ROBOTS = {"paper": RobotConfig(radii=(0.06, 0.05, 0.05, 0.04, 0.04, 0.0)),
+                  "ur5": load_config(Path(__file__).resolve().parent.parent / "configs" / "ur5.yaml").robot}
 
 
 @pytest.fixture(scope="session", params=sorted(CAPSULE_ROBOTS))

@@ -369,3 +369,15 @@ def test_capsule_angular_jacobians_finite_differences(capsule_robot, capsule_sta
         pose = pose_state(capsule_robot, data, state.q, state.dq)
         assert pose.radii == state.radii
         np.testing.assert_allclose(pose.angular_jacobians, state.angular_jacobians, rtol=0, atol=1e-12)
+
+
+def test_a_ur5_link_across_two_bodies_is_refused():
+    """On the UR5 preset: shoulder_link -> forearm_link spans the shoulder-lift joint, which moves the forearm's
+    origin in the shoulder's body and the shoulder's in the forearm's."""
+    from safeqp_cli import load_config
+
+    config = load_config(Path(__file__).resolve().parent.parent / "configs" / "ur5.yaml")
+    points = ("shoulder_link", "forearm_link", "wrist_1_link")
+    with pytest.raises(RobotModelError, match=r"robot\.points: link 1 \(frame 'shoulder_link' -> frame 'forearm_link'"
+                                              r".*is not fixed in one body"):
+        load_robot(config.robot.model_copy(update={"points": points, "radii": 0.0}))

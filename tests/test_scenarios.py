@@ -548,3 +548,28 @@ def test_starts_are_drawn_inside_the_urdfs_position_limits(tmp_path):
     # the paper robot draws exactly as rng.uniform(-pi, pi, 6) did
     a, b = np.random.default_rng(5), np.random.default_rng(5)
     assert draw_start(a, sc, paper, paper.create_data(), np.zeros(3)).tobytes() == b.uniform(-np.pi, np.pi, 6).tobytes()
+
+
+def test_a_capsule_robots_obstacle_sits_on_the_link_surface_the_free_motion_passes():
+    """With radii > 0 the search puts each obstacle at its placement's axis point plus the link's radius, in a
+    direction perpendicular to the link: at the placement's sample the obstacle touches the capsule's surface."""
+    from safeqp_cli.geometry import closest_points
+    from safeqp_cli.robot import load_robot, wire_points
+    from safeqp_cli.scenarios import evaluate_tries, surface_direction
+
+    rng = np.random.default_rng(0)
+    edge = np.array([0.3, -0.2, 0.9])
+    for _ in range(20):
+        u = surface_direction(rng, edge)
+        assert np.isclose(np.linalg.norm(u), 1.0, atol=1e-12) and abs(u @ edge) < 1e-12
+    config = load_config(Path(__file__).resolve().parent.parent / "configs" / "ur5.yaml")
+    robot = load_robot(config.robot)
+    accepted = [r for r in evaluate_tries(config, robot, None, range(6)) if r.scenario is not None]
+    assert accepted
+    for result in accepted:
+        sample = round(result.contact_time[0] / config.simulation.dt)
+        q = simulate(config, Scenario(result.scenario.q0, result.scenario.goal), with_constraints=False,
+                     robot=robot).q[sample]
+        _, distances = closest_points(wire_points(robot, robot.create_data(), q), result.scenario.obstacles[0])
+        link = result.contact_link[0] - 1
+        assert np.isclose(distances[link], robot.radii[link], atol=1e-9)  # on the surface: capsule distance 0
