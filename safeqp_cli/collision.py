@@ -59,20 +59,28 @@ def _points(geometry, placement: pin.SE3) -> tuple[np.ndarray, float]:
     return local @ placement.rotation.T + placement.translation, pad
 
 
-def covering_radii(robot: RobotModel, urdf: str | Path, package_dirs: list[str]) -> np.ndarray:
-    """Per link, (N,) [m]: the largest distance from the link's segment of its rigid bodies' collision geometry.
-
-    ``urdf`` is the robot's URDF file (the one ``robot`` was built from; locked joints are fine: their
-    bodies' geometry moves to the body they are fixed to), ``package_dirs`` the folders that hold the
-    packages its meshes name (package://NAME/... resolves in FOLDER/NAME). A link with no collision
-    geometry in its bodies gets 0 (the wire).
-    """
+def placed_geometry(robot: RobotModel, urdf: str | Path, package_dirs: list[str]):
+    """(data, GeometryModel, GeometryData) of the URDF's collision geometry placed at q = neutral (world frame)."""
     model, data = robot.model, robot.create_data()
     geometry = pin.buildGeomFromUrdf(model, str(urdf), pin.COLLISION, package_dirs=package_dirs)
     geometry_data = geometry.createData()
     q = pin.neutral(model)
     pin.framesForwardKinematics(model, data, q)
     pin.updateGeometryPlacements(model, data, geometry, geometry_data, q)
+    return data, geometry, geometry_data
+
+
+def covering_radii(robot: RobotModel, urdf: str | Path, package_dirs: list[str]) -> np.ndarray:
+    """Per link, (N,) [m]: the largest distance from the link's segment of the collision points assigned to it
+    (each point of a body's geometry to the nearest link fixed in that body).
+
+    ``urdf`` is the robot's URDF file (the one ``robot`` was built from; locked joints are fine: their
+    bodies' geometry moves to the body they are fixed to), ``package_dirs`` the folders that hold the
+    packages its meshes name (package://NAME/... resolves in FOLDER/NAME). A link with no collision
+    geometry in its bodies gets 0 (the wire).
+    """
+    model = robot.model
+    data, geometry, geometry_data = placed_geometry(robot, urdf, package_dirs)
     frames = robot.point_frames
     segments = [(data.oMf[frames[i]].translation, data.oMf[frames[i + 1]].translation) for i in range(robot.n_links)]
     fixed_in = [set(rigid_bodies(model, frames[i], frames[i + 1])) for i in range(robot.n_links)]

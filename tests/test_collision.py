@@ -10,7 +10,7 @@ import pinocchio as pin
 import pytest
 
 from safeqp_cli import load_config, load_robot
-from safeqp_cli.collision import _points, covering_radii, rigid_bodies
+from safeqp_cli.collision import _points, covering_radii, placed_geometry, rigid_bodies
 from safeqp_cli.packages import package_roots, resolve_package_url
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
@@ -40,12 +40,8 @@ def test_every_mesh_point_of_a_body_that_carries_a_link_lies_in_one_of_its_capsu
     link i's segment (the union of capsules holds the geometry), and the radii are as small as that allows."""
     _, robot, urdf, dirs = _preset("ur5")
     radii = covering_radii(robot, urdf, dirs)
-    model, data = robot.model, robot.create_data()
-    geometry = pin.buildGeomFromUrdf(model, str(urdf), pin.COLLISION, package_dirs=dirs)
-    gdata = geometry.createData()
-    q = pin.neutral(model)
-    pin.framesForwardKinematics(model, data, q)
-    pin.updateGeometryPlacements(model, data, geometry, gdata, q)
+    model = robot.model
+    data, geometry, gdata = placed_geometry(robot, urdf, dirs)
     ends = [data.oMf[f].translation for f in robot.point_frames]
     fixed = [set(rigid_bodies(model, robot.point_frames[i], robot.point_frames[i + 1])) for i in range(robot.n_links)]
     tight = np.zeros(robot.n_links, dtype=bool)
