@@ -128,13 +128,21 @@ def safety_inequalities(constraints, context, formulation: str) -> tuple[Constra
     return context.in_formulation(rows, formulation), rows, diagnostics
 
 
-def _normalized(rows: ConstraintRows) -> tuple[np.ndarray, np.ndarray, bool]:
-    """Rows scaled to unit norm (same feasible set, better conditioning); drop 0 <= b rows.
+#: A row a x <= b whose bound |b| / |a| exceeds this binds only at |x| beyond it [N m, or rad/s^2 in the
+#: acceleration form], which no torque or acceleration of an arm reaches: it is treated as the zero row it
+#: is up to round-off (a force map u^T pinv(J_c^T) of ~1e-16 beside F_safe = 150 N would otherwise scale to
+#: a bound of ~1e18 that the solver cannot represent).
+VACUOUS_BOUND = 1e9
 
-    Returns (A, b, feasible); feasible is False when a zero row has b < 0.
+
+def _normalized(rows: ConstraintRows) -> tuple[np.ndarray, np.ndarray, bool]:
+    """Rows scaled to unit norm (same feasible set, better conditioning); zero rows dropped.
+
+    A row is zero when a = 0 or |b| > VACUOUS_BOUND |a|. Returns (A, b, feasible); feasible is False
+    when a zero row has b < 0 (0 <= b fails whatever x).
     """
     norms = np.linalg.norm(rows.A, axis=1)
-    zero = norms == 0
+    zero = (norms == 0) | (np.abs(rows.b) > VACUOUS_BOUND * norms)
     feasible = bool(np.all(rows.b[zero] >= 0))
     keep = ~zero
     return rows.A[keep] / norms[keep, None], rows.b[keep] / norms[keep], feasible

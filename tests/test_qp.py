@@ -134,6 +134,24 @@ def test_zero_rows(rng):
     assert status is QPStatus.INFEASIBLE and np.all(np.isnan(x))
 
 
+@pytest.mark.parametrize("solver", ["clarabel", "daqp"])
+def test_a_row_zero_up_to_round_off_is_dropped_beside_a_binding_row(rng, solver):
+    """A force map of round-off size (|a| = 1e-16) beside F_safe = 150 N is a zero row: dropped, so the binding
+    row's optimum is the one without it (each solver solves it); with b < 0 it is infeasible."""
+    from safeqp_cli.qp import VACUOUS_BOUND
+
+    tau_star = np.full(6, 50.0)
+    binding = ConstraintRows(np.eye(6)[:1], np.array([10.0]), "torque")
+    tiny = ConstraintRows(1e-16 * rng.normal(size=(1, 6)), np.array([150.0]), "torque")
+    assert 150.0 > VACUOUS_BOUND * np.linalg.norm(tiny.A)
+    config = SolverConfig(name=solver)
+    alone, status_alone = solve(torque_qp(tau_star, EPS, binding), config)
+    both, status = solve(torque_qp(tau_star, EPS, binding.stack(tiny)), config)
+    assert status is status_alone is QPStatus.SOLVED and both.tobytes() == alone.tobytes()
+    negative = ConstraintRows(tiny.A, np.array([-150.0]), "torque")
+    assert solve(torque_qp(tau_star, EPS, binding.stack(negative)), config)[1] is QPStatus.INFEASIBLE
+
+
 def test_solver_exception_is_reported_not_raised(monkeypatch):
     """A solver raising (Clarabel's PanicException derives from BaseException) gives SOLVER_ERROR and NaN."""
 
