@@ -84,7 +84,8 @@ reproduction: $(STAMP)
 	echo "make reproduction: $$(( $$(date +%s) - start )) s -> $(REP)/report/, docs/reproduction.md"
 
 # The study on real arms (docs/robots.md): the paper's 50 scenarios drawn for each robot (the paper's
-# arm, configs/ur5.yaml, configs/panda.yaml), both arms, and the constraints of configs/safest.yaml.
+# arm, configs/ur5.yaml, configs/panda.yaml), both arms, and the constraints of configs/safest.yaml;
+# then the step costs of each (safeqp bench, one session).
 ROB := results/robots
 
 robots: $(STAMP)
@@ -100,6 +101,10 @@ robots: $(STAMP)
 	    --label safest --out $$dir/compare --overwrite; \
 	  cp $$dir/compare/compare.png docs/figures/robots-$$arm.png; \
 	done; \
+	for arm in paper ur5 panda; do \
+	  echo "### $$arm (\`safeqp bench --config configs/$$arm.yaml --no-study\`)"; echo; \
+	  $(BIN)/safeqp bench --config configs/$$arm.yaml --no-study --markdown; echo; \
+	done > $(ROB)/bench.md; \
 	$(INCLUDE) docs/robots.in.md > docs/robots.md; \
 	echo "make robots: $$(( $$(date +%s) - start )) s -> $(ROB)/*/compare/, docs/robots.md"
 

@@ -34,15 +34,19 @@ def test_run_benchmarks_on_a_short_config():
     assert [r.target is None for r in rows] == [False] * 9 + [True]  # the pool start-up is information
 
 
-@pytest.mark.parametrize("as_json", [False, True])
-def test_bench_command(tmp_path, as_json):
+@pytest.mark.parametrize("form", ["table", "--json", "--markdown"])
+def test_bench_command(tmp_path, form):
     cfg = tmp_path / "short.yaml"
     cfg.write_text("simulation:\n  duration: 0.1\n")
-    args = ["bench", "--config", str(cfg), "--repeats", "1", "--no-study"] + (["--json"] if as_json else [])
+    args = ["bench", "--config", str(cfg), "--repeats", "1", "--no-study"] + ([form] if form != "table" else [])
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 0, result.output
-    if as_json:
+    if form == "--json":
         doc = json.loads(result.stdout)
         assert len(doc["rows"]) == 10 and {"median", "q25", "q75", "target", "verdict"} <= set(doc["rows"][0])
+    elif form == "--markdown":
+        lines = result.stdout.strip().splitlines()
+        assert lines[0] == "| what | median | IQR | target | verdict |" and len(lines) == 2 + 10
+        assert lines[2].startswith("| step, free motion")
     else:
         assert "step, free motion" in result.output and "workers 1 -> 2" in result.output
