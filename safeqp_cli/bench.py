@@ -18,13 +18,15 @@ from typing import Callable
 
 import numpy as np
 
-from .config import Config, with_overrides
+from .config import DEFAULT_URDF, Config, with_overrides
 from .robot import load_robot, wire_points
 from .parallel import LocalPool
 from .scenarios import TRIES_PER_TASK, Scenario, draw_try, evaluate_tries
 from .simulation import simulate, simulate_many
 
-#: Reference start [rad] and goal [m], and where its obstacles sit on the free motion: (sample, link, s).
+#: Reference start [rad] and goal [m] of the paper's arm, and where its obstacles sit on the free motion:
+#: (sample, link, s). Another robot starts and aims as try 0 of its own scenario search draws (the boxes of
+#: its config), its links counted from the tip where it has fewer than the paper's six.
 BENCH_Q0 = (1.578662, 2.06186, -0.095958, -1.745759, 0.829282, 2.577516)
 BENCH_GOAL = (-1.667532, -0.327314, 0.220748)
 BENCH_PLACEMENTS = ((300, 6, 0.8), (500, 4, 0.5), (650, 3, 0.3), (1000, 4, 0.5))
@@ -73,14 +75,18 @@ def _row(name: str, unit: str, samples: list[float], target: float | None, highe
 def bench_scenarios(config: Config) -> tuple[Scenario, list[Scenario]]:
     """The free-motion scenario and the obstacle scenarios the step benchmarks use."""
     robot = load_robot(config.robot)
-    free = Scenario(BENCH_Q0, BENCH_GOAL)
-    trace = simulate(config, free, with_constraints=False, robot=robot)
     data = robot.create_data()
+    if Path(str(config.robot.urdf)) == DEFAULT_URDF and robot.nv == len(BENCH_Q0):
+        free = Scenario(BENCH_Q0, BENCH_GOAL)
+    else:
+        free = draw_try(config, robot, data, 0)[1]
+    trace = simulate(config, free, with_constraints=False, robot=robot)
     placed = []
     for sample, link, s in BENCH_PLACEMENTS:
         # A config with a shorter duration puts the obstacle on the last sample it has.
         p = wire_points(robot, data, trace.q[min(sample, trace.samples - 1)])
-        placed.append(Scenario(BENCH_Q0, BENCH_GOAL, [p[link - 1] + s * (p[link] - p[link - 1])]))
+        link = link - max(0, 6 - robot.n_links)
+        placed.append(Scenario(free.q0, free.goal, [p[link - 1] + s * (p[link] - p[link - 1])]))
     return free, placed
 
 

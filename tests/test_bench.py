@@ -50,3 +50,18 @@ def test_bench_command(tmp_path, form):
         assert lines[2].startswith("| step, free motion")
     else:
         assert "step, free motion" in result.output and "workers 1 -> 2" in result.output
+
+
+def test_bench_scenarios_fit_another_robot():
+    """The Panda preset (7 joints, 5 links): the bench draws its start and goal from the preset's own search
+    (try 0) and puts the obstacles on its links; the paper's arm keeps the reference scenario."""
+    from pathlib import Path
+
+    from safeqp_cli import load_config
+    from safeqp_cli.bench import BENCH_Q0, bench_scenarios
+
+    configs = Path(__file__).resolve().parent.parent / "configs"
+    free, placed = bench_scenarios(load_config(configs / "panda.yaml"))
+    assert len(free.q0) == 7 and len(placed) == 4 and all(p.q0.tobytes() == free.q0.tobytes() for p in placed)
+    paper_free, _ = bench_scenarios(load_config(configs / "paper.yaml"))
+    assert paper_free.q0.tolist() == list(BENCH_Q0)
