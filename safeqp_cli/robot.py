@@ -187,20 +187,14 @@ def joint_intervals(model: pin.Model, half_width: float, centre: np.ndarray | fl
 
 
 def check_configurations(model: pin.Model) -> list[np.ndarray]:
-    """q = neutral and RIGID_CHECK_POSES seeded configurations within the joint limits.
+    """q = neutral and RIGID_CHECK_POSES seeded configurations within the joint limits, cut to neutral +- pi.
 
-    A model with joints whose configuration is not one number per velocity (continuous joints, a free
-    flyer) has no limits to draw within: its configurations are neutral moved by a random tangent step.
+    Every joint has one coordinate (continuous joints are read as revolute, multi-coordinate ones refused).
     """
     rng = np.random.default_rng(RIGID_CHECK_SEED)
     neutral = pin.neutral(model)
-    poses = [neutral]
-    if model.nq == model.nv:
-        lower, upper = joint_intervals(model, np.pi, neutral)
-        poses += [rng.uniform(lower, upper) for _ in range(RIGID_CHECK_POSES)]
-    else:
-        poses += [pin.integrate(model, neutral, rng.uniform(-np.pi, np.pi, model.nv)) for _ in range(RIGID_CHECK_POSES)]
-    return poses
+    lower, upper = joint_intervals(model, np.pi, neutral)
+    return [neutral] + [rng.uniform(lower, upper) for _ in range(RIGID_CHECK_POSES)]
 
 
 def _link_bodies(model: pin.Model, frames: list[int], names: tuple[str, ...], source: Path) -> np.ndarray:
