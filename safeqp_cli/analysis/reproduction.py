@@ -63,20 +63,22 @@ RATIOS = ("energy_pct", "energy_mean", "force_pct", "force_mean", "contact_secon
 ARMS = ("without", "with")
 
 
-def _sums(traces: Sequence[Trace], config: Config, excluded: Sequence[int]) -> dict[str, np.ndarray]:
-    """Per-scenario sums, (N,) each, from which every metric but the std is a ratio."""
+def _sums(traces: Sequence[Trace], config: Config, excluded: Sequence[int]) -> dict:
+    """Per-scenario sums, (N,) each, from which every metric but the std is a ratio; and the two stds
+    (``energy_std``, ``force_std``: of the positive excesses, ddof = 1, a float or None)."""
     n = len(traces)
     energy = table1_samples(traces)
     force = contact_samples(traces, config.limits.force_safe, excluded)
     kept = np.ones(n)
     kept[list(excluded)] = 0.0
     seconds = np.array([contact_sample_mask(t).sum() * config.simulation.dt for t in traces]) * kept
-    out = {"kept": kept, "seconds": seconds, "touching": (seconds > 0).astype(float), "one": np.ones(n)}
+    out = {"kept": kept, "seconds": seconds, "touching": (seconds > 0).astype(float)}
     for name, rec in (("energy", energy), ("force", force)):
         scenario, over = rec.scenario.astype(int), rec.excess > 0
         out[f"{name}_samples"] = np.bincount(scenario, minlength=n).astype(float)
         out[f"{name}_over"] = np.bincount(scenario, over.astype(float), n)
         out[f"{name}_positive"] = np.bincount(scenario, np.where(over, rec.excess, 0.0), n)
+        out[f"{name}_std"] = positive_error_stats(rec.excess)["std_positive_error"]
     return out
 
 
@@ -135,11 +137,8 @@ def reproduction_column(label: str, arms: Mapping[str, Sequence[Trace]], config:
             resampled[arm][key] = resampled_ratios(sums[num], sums[den], weights, scale)
             value = _number(scale * sums[num].sum() / sums[den].sum()) if sums[den].sum() else None
             cells[key] = _cell(value, percentile_interval(resampled[arm][key]), PAPER[arm][key])
-        for name in ("energy", "force"):
-            records = table1_samples(arms[arm]) if name == "energy" else contact_samples(
-                arms[arm], config.limits.force_safe, excluded)
-            cells[f"{name}_std"] = _cell(positive_error_stats(records.excess)["std_positive_error"], None,
-                                         PAPER[arm][f"{name}_std"])
+        for key in ("energy_std", "force_std"):
+            cells[key] = _cell(sums[key], None, PAPER[arm][key])
         out_arms[arm] = {key: cells[key] for key, *_ in METRICS}
         out_arms[arm]["contact_scenarios"] = int(sums["touching"].sum())
         flips = [oscillating(t) for t in arms[arm]]

@@ -197,11 +197,11 @@ def reproduction_cmd(
         columns, sources = [], []
         for path, name in zip(run_paths, labels):
             run = read_run(path)
-            if set(run.finished_in_every_arm()) != {"without", "with"}:
+            arms = run.finished_in_every_arm()
+            if set(arms) != {"without", "with"}:
                 raise UsageError(f"{path}: needs both arms finished (it holds: {', '.join(run.arms) or 'none'}); "
                                  "run 'safeqp run' without --with-constraints / --without-constraints, or --resume it")
-            columns.append(reproduction_column(name, run.finished_in_every_arm(), run.config, run.common_indices(),
-                                               seed, resamples))
+            columns.append(reproduction_column(name, arms, run.config, run.common_indices(), seed, resamples))
             sources.append({"run_file": str(path.resolve()), "run_complete": run.complete, "run": run.provenance})
         degenerate = None
         if scenario50 is not None:
