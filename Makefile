@@ -32,33 +32,40 @@ paper: $(STAMP)
 	$(BIN)/safeqp analyze results/run.h5 --out results/analysis --overwrite
 
 # The ablation (docs/ablation.md): each constraint variant alone, the combination that holds the
-# limits (configs/safest.yaml) and the speed barrier, on the paper's 50 scenarios, a fresh set of 200
-# and a two-obstacle set; one compare table per set.
+# limits (configs/safest.yaml), that combination without its joint-velocity limit and the speed barrier,
+# on the paper's 50 scenarios and a fresh set of 200; the combinations on a two-obstacle set and on a
+# held-out set of 100; one compare table per set.
 ABL      := results/ablation
-VARIANTS := per_link predict guard precontact force_predicted normal_guard torque_box acceleration dt1 dt05
+VARIANTS := per_link predict guard precontact force_predicted normal_guard torque_box acceleration dt1 dt05 joint_velocity
 RUN      := $(BIN)/safeqp run --overwrite --with-constraints
-LABELS   := --label "no constraints" --label paper $(foreach v,$(VARIANTS),--label $(v)) --label safest --label speed_barrier
+LABELS   := --label "no constraints" --label paper $(foreach v,$(VARIANTS),--label $(v)) --label safest \
+            --label safest_uncapped --label speed_barrier
+COMBINED := --label "no constraints" --label paper --label safest --label safest_uncapped
 
 ablation: $(STAMP)
-	@set -e; start=$$(date +%s); mkdir -p $(ABL)/paper $(ABL)/fresh $(ABL)/two_obstacles docs/figures; \
+	@set -e; start=$$(date +%s); mkdir -p $(ABL)/paper $(ABL)/fresh $(ABL)/two_obstacles $(ABL)/heldout docs/figures; \
 	$(BIN)/safeqp find-scenarios configs/paper.yaml --out $(ABL)/paper/scenarios.h5 --overwrite; \
-	$(BIN)/safeqp find-scenarios configs/ablation/fresh.yaml --out $(ABL)/fresh/scenarios.h5 --overwrite; \
-	$(BIN)/safeqp find-scenarios configs/ablation/two_obstacles.yaml --out $(ABL)/two_obstacles/scenarios.h5 --overwrite; \
+	for set in fresh two_obstacles heldout; do \
+	  $(BIN)/safeqp find-scenarios configs/ablation/$$set.yaml --out $(ABL)/$$set/scenarios.h5 --overwrite; \
+	done; \
 	for set in paper fresh; do \
 	  dir=$(ABL)/$$set; \
 	  $(BIN)/safeqp run --overwrite -s $$dir/scenarios.h5 -c configs/paper.yaml -o $$dir/paper.h5; \
-	  for v in $(VARIANTS) speed_barrier; do $(RUN) -s $$dir/scenarios.h5 -c configs/ablation/$$v.yaml -o $$dir/$$v.h5; done; \
+	  for v in $(VARIANTS) safest_uncapped speed_barrier; do $(RUN) -s $$dir/scenarios.h5 -c configs/ablation/$$v.yaml -o $$dir/$$v.h5; done; \
 	  $(RUN) -s $$dir/scenarios.h5 -c configs/safest.yaml -o $$dir/safest.h5; \
-	  $(BIN)/safeqp compare $$dir/paper.h5 $(foreach v,$(VARIANTS),$$dir/$(v).h5) $$dir/safest.h5 $$dir/speed_barrier.h5 \
-	    --arm both $(LABELS) --out $$dir/compare --overwrite; \
+	  $(BIN)/safeqp compare $$dir/paper.h5 $(foreach v,$(VARIANTS),$$dir/$(v).h5) $$dir/safest.h5 $$dir/safest_uncapped.h5 \
+	    $$dir/speed_barrier.h5 --arm both $(LABELS) --out $$dir/compare --overwrite; \
 	  cp $$dir/compare/compare.png docs/figures/ablation-$$set.png; \
 	done; \
-	dir=$(ABL)/two_obstacles; \
-	$(BIN)/safeqp run --overwrite -s $$dir/scenarios.h5 -c configs/ablation/two_obstacles.yaml -o $$dir/paper.h5; \
-	$(RUN) -s $$dir/scenarios.h5 -c configs/safest.yaml -o $$dir/safest.h5; \
-	$(BIN)/safeqp compare $$dir/paper.h5 $$dir/safest.h5 --arm both --label "no constraints" --label paper \
-	  --label safest --out $$dir/compare --overwrite; \
-	cp $$dir/compare/compare.png docs/figures/ablation-two_obstacles.png; \
+	for set in two_obstacles heldout; do \
+	  dir=$(ABL)/$$set; \
+	  $(BIN)/safeqp run --overwrite -s $$dir/scenarios.h5 -c configs/ablation/$$set.yaml -o $$dir/paper.h5; \
+	  $(RUN) -s $$dir/scenarios.h5 -c configs/safest.yaml -o $$dir/safest.h5; \
+	  $(RUN) -s $$dir/scenarios.h5 -c configs/ablation/safest_uncapped.yaml -o $$dir/safest_uncapped.h5; \
+	  $(BIN)/safeqp compare $$dir/paper.h5 $$dir/safest.h5 $$dir/safest_uncapped.h5 --arm both $(COMBINED) \
+	    --out $$dir/compare --overwrite; \
+	  cp $$dir/compare/compare.png docs/figures/ablation-$$set.png; \
+	done; \
 	$(INCLUDE) docs/ablation.in.md > docs/ablation.md; \
 	echo "make ablation: $$(( $$(date +%s) - start )) s -> $(ABL)/*/compare/, docs/ablation.md"
 

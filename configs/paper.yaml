@@ -57,7 +57,8 @@ constraints:
       normal_guard: 0.0             # contacts this near the obstacle's centre bound the whole force [m]
       margin: 0.0                   # rows hold F <= (1 - margin) F_safe [-]
   # Also available: {type: speed_barrier, decay: 0.2, margin: 0.0, braking_deceleration: 0.0 [m/s^2]}
-  # (docs/method.md); configs/safest.yaml is the combination that holds the limits.
+  # and {type: joint_velocity, limit: 6.0 [rad/s]} (docs/method.md); configs/safest.yaml is the
+  # combination that holds the limits.
   formulation: torque               # torque (eq. 24, 25) | acceleration (eq. 23, 26)
   torque_limit: clip                # clip: QP solution clipped to +-tau_max (eq. 53) | qp: limits inside the QP
   prediction_passes: 3              # most QP solves per step for rows at the predicted pose [-]

@@ -20,6 +20,7 @@ from .config_constraints import (
     ConstraintsConfig,
     ContactForceConfig,
     ImpactEnergyConfig,
+    JointVelocityConfig,
     SafetyConstraintConfig,
     SpeedBarrierConfig,
 )
@@ -28,10 +29,11 @@ from .packages import is_package_url
 
 #: Models defined in the sections' own modules, part of this module's interface.
 __all__ = ["DEFAULT_POINTS", "DEFAULT_URDF", "OMITTED_AT_DEFAULT", "BodyPartConfig", "Config", "ConfigError",
-           "ConstraintsConfig", "ContactForceConfig", "ControllerConfig", "ExplicitScenario", "Friction", "HumanConfig",
-           "HumanModelConfig", "ImpactEnergyConfig", "LimitsConfig", "OrientationTaskConfig", "PostureTaskConfig",
-           "RobotConfig", "SafetyConstraintConfig", "ScenariosConfig", "SimulationConfig", "SolverConfig",
-           "SpeedBarrierConfig", "TaskConfig", "config_from_text", "load_config", "with_overrides"]
+           "ConstraintsConfig", "ContactForceConfig", "ControllerConfig", "ExplicitScenario", "Friction",
+           "HumanConfig", "HumanModelConfig", "ImpactEnergyConfig", "JointVelocityConfig", "LimitsConfig",
+           "OrientationTaskConfig", "PostureTaskConfig", "RobotConfig", "SafetyConstraintConfig", "ScenariosConfig",
+           "SimulationConfig", "SolverConfig", "SpeedBarrierConfig", "TaskConfig", "config_from_text", "load_config",
+           "with_overrides"]
 
 #: The robot shipped with safeqp (the paper's Appendix E manipulator).
 DEFAULT_URDF = Path(__file__).resolve().parent.parent / "urdf" / "myrobot.urdf"

@@ -51,9 +51,17 @@ class SpeedBarrierConfig(_Options):
     )
 
 
+class JointVelocityConfig(_Options):
+    """Joint-velocity limit |dq_k+1| <= dq_max at the end of every step (docs/method.md)."""
+
+    type: Literal["joint_velocity"] = "joint_velocity"
+    limit: float = Field(6.0, gt=0, description="dq_max of every joint [rad/s]")
+
+
 #: One entry of ``constraints.safety``, chosen by its ``type`` key.
 SafetyConstraintConfig = Annotated[
-    Union[ImpactEnergyConfig, ContactForceConfig, SpeedBarrierConfig], Field(discriminator="type")
+    Union[ImpactEnergyConfig, ContactForceConfig, SpeedBarrierConfig, JointVelocityConfig],
+    Field(discriminator="type")
 ]
 
 
@@ -63,7 +71,7 @@ class ConstraintsConfig(_Section):
     safety: tuple[SafetyConstraintConfig, ...] = Field(
         (ImpactEnergyConfig(), ContactForceConfig()),
         description="the safety constraints of the QP, each chosen by its 'type' (impact_energy, contact_force, "
-        "speed_barrier) with its options; the default is the paper's two",
+        "speed_barrier, joint_velocity) with its options; the default is the paper's two",
     )
     formulation: Literal["torque", "acceleration"] = Field(
         "torque", description="decision variable of the QP: torque (eq. 24, 25) or acceleration (eq. 23, 26)"

@@ -13,6 +13,7 @@ import pytest
 
 from safeqp_cli import Config
 from safeqp_cli.analysis.compare import (
+    NEAR_AXIS_JACOBIAN,
     build_comparison,
     comparison_cells,
     comparison_figure,
@@ -83,6 +84,18 @@ def test_breaches_count_samples_over_one_percent_and_those_after_a_step_with_sla
     traces[0].arrays["qp_slack"][2] = 0.0
     row = build_comparison([("x", traces, CONFIG)], resamples=10)["rows"][0]
     assert row["energy"]["breach_after_slack"] == 0 and row["force"]["breach_after_slack"] == 0
+
+
+def test_energy_breaches_near_a_joint_axis_are_counted_apart():
+    """An energy breach at an approaching point with |J_ap| < NEAR_AXIS_JACOBIAN counts as near an axis; one
+    at |J_ap| just above it, and every force breach, does not (the force block has no such count)."""
+    traces = known_runs()
+    traces[0].arrays["approach_jacobian_norm"][:] = 0.5
+    traces[0].arrays["approach_jacobian_norm"][3] = 0.1 * NEAR_AXIS_JACOBIAN  # the 7 J breach
+    traces[0].arrays["approach_jacobian_norm"][1] = NEAR_AXIS_JACOBIAN  # the 2 J breach, at the threshold
+    row = build_comparison([("x", traces, CONFIG)], resamples=10)["rows"][0]
+    assert row["energy"]["breach_samples"] == 3 and row["energy"]["breach_near_axis"] == 1
+    assert "breach_near_axis" not in row["force"]
 
 
 def test_time_to_goal_is_the_start_of_the_last_stretch_that_passes_the_test():
@@ -247,7 +260,8 @@ def test_markdown_and_cells_show_intervals_and_na():
                               resamples=100)
     headers, rows = comparison_cells(result)
     assert len(headers) == len(rows[0]) == 18 and rows[0][0] == "known" and rows[1][0] == "empty"
-    assert rows[0][headers.index("E > 1.01 E_lim: samples (after slack)")] == "3 (0)"
+    assert rows[0][headers.index("E > 1.01 E_lim: samples (after slack; near an axis)")] == "3 (0; 0)"
+    assert rows[0][headers.index("F > 1.01 F_safe: samples (after slack)")] == "2 (0)"
     assert rows[0][headers.index("E > E_lim [%]")].startswith("50.00 % [")
     assert rows[0][headers.index("worst E excess [J] (% E_lim)")] == "7 (233.33 %)"
     assert rows[0][headers.index("goals reached")] == "1/2"

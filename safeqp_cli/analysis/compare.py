@@ -37,6 +37,9 @@ Run = tuple[str, Sequence[Trace], Config]
 LEVEL = 0.95  # of the bootstrap intervals
 #: A sample more than this fraction over its limit breaches it (the target of docs/ablation.md) [-].
 BREACH = 0.01
+#: An approaching point with |J_ap| below this lies within ~1 mm per rad of a joint axis: its effective mass
+#: 1 / (J_ap M^-1 J_ap^T) exceeds ~1e6 kg and its E_imp is the kinetic energy of whole joints [m/rad].
+NEAR_AXIS_JACOBIAN = 1e-3
 RATIO_FLOOR = 1e-3  # left end of the figure's value / limit axes: samples far below the limit are not of interest
 _CURVE_POINTS = 2000  # at most, per curve of the figure
 SLACK_FLOOR = 1e-3  # where the figure draws samples whose step had no slack [N m]
@@ -165,7 +168,9 @@ def _limit_block(records: Samples, limit: np.ndarray, sums: dict, n: int, slack_
     """Stats of ``records.excess`` against ``limit`` (per record); adds the per-scenario sums to ``sums``.
 
     ``breach_samples`` counts the records more than BREACH x limit over it, ``breach_after_slack``
-    those of them whose step into the sample could not hold its rows (``slack_before`` > 0)."""
+    those of them whose step into the sample could not hold its rows (``slack_before`` > 0); for records
+    with a ``jacobian_norm`` (the approaching points), ``breach_near_axis`` those at |J_ap| <
+    NEAR_AXIS_JACOBIAN."""
     excess, scenario = records.excess, records.scenario.astype(int)
     breach = excess > BREACH * limit
     over = excess > 0
@@ -183,7 +188,13 @@ def _limit_block(records: Samples, limit: np.ndarray, sums: dict, n: int, slack_
         "worst_scenario": None if w is None else int(records.scenario[w]),
         "worst_sample": None if w is None else int(records.sample[w]),
         "breach_samples": int(breach.sum()), "breach_after_slack": int((breach & (slack_before > 0)).sum()),
+        **({"breach_near_axis": int((breach & near_axis(records)).sum())} if "jacobian_norm" in records else {}),
     }  # fmt: skip
+
+
+def near_axis(records: Samples) -> np.ndarray:
+    """Per approaching-point record: |J_ap| < NEAR_AXIS_JACOBIAN (a point next to a joint axis)."""
+    return records.jacobian_norm < NEAR_AXIS_JACOBIAN
 
 
 def _row(label: str, traces: Sequence[Trace], config: Config, excluded: Sequence[int]) -> tuple[dict, dict]:
@@ -277,12 +288,13 @@ def _worst(b: dict) -> str:
 
 
 def _breaches(b: dict) -> str:
-    return f"{b['breach_samples']} ({b['breach_after_slack']})"
+    near = f"; {b['breach_near_axis']}" if "breach_near_axis" in b else ""
+    return f"{b['breach_samples']} ({b['breach_after_slack']}{near})"
 
 
 HEADERS = (
     "run", "E > E_lim [%]", "worst E excess [J] (% E_lim)", "mean E excess [J]", "std E excess [J]",
-    "E > 1.01 E_lim: samples (after slack)",
+    "E > 1.01 E_lim: samples (after slack; near an axis)",
     "F > F_safe [%]", "worst F excess [N] (% F_safe)", "mean F excess [N]", "std F excess [N]",
     "F > 1.01 F_safe: samples (after slack)",
     "scenarios with contact", "contact [s]", "goals reached", "mean time to goal [s]",
@@ -324,7 +336,9 @@ def comparison_markdown(comparison: dict) -> str:
     out += ["", f"{comparison['scenarios']} scenarios. Brackets: {100 * b['level']:g} % percentile interval of a "
             f"bootstrap over scenarios ({b['resamples']} resamples, seed {b['seed']}, the same draws for every row). "
             "Energy over Table I's samples, force over Table II's per-link contact samples; excess = value - limit "
-            "where positive, worst = largest value - limit. Mean time to goal over the scenarios that reach it. "
+            "where positive, worst = largest value - limit. After slack: the step into the sample could not hold "
+            f"its rows (qp_slack > 0); near an axis: at an approaching point with |J_ap| < {NEAR_AXIS_JACOBIAN:g} m/rad. "
+            "Mean time to goal over the scenarios that reach it. "
             "n/a: undefined or not recorded.",
             "", "Left out of the force and contact columns (degenerate contact Jacobian): "
             + (", ".join(f"scenario {i}" for i in excluded) if excluded else "none.")]  # fmt: skip
@@ -365,9 +379,13 @@ def comparison_figure(runs: Sequence[Run], path: str | Path) -> Path:
             drawn[p] += _ccdf(axes[p], ratio, label, f"C{i % 10}")
             records = (energy, force)[p]
             near = ratio >= 1.0 - 2 * BREACH  # the samples at or over the limit
-            axes[2].scatter(np.maximum(after_slack(records, traces)[near], SLACK_FLOOR), ratio[near], s=8,
-                            marker="o" if p == 0 else "^", color=f"C{i % 10}", alpha=0.6,
-                            label=label if p == 0 else None)
+            slack = np.maximum(after_slack(records, traces), SLACK_FLOOR)
+            axis = near_axis(records) if p == 0 else np.zeros(records.count, dtype=bool)
+            axes[2].scatter(slack[near & ~axis], ratio[near & ~axis], s=8, marker="o" if p == 0 else "^",
+                            color=f"C{i % 10}", alpha=0.6, label=label if p == 0 else None)
+            if (near & axis).any():
+                axes[2].scatter(slack[near & axis], ratio[near & axis], s=30, marker="x", color=f"C{i % 10}",
+                                label=f"{label}: near an axis")
     names = (r"$E_\mathrm{imp} / E_\mathrm{lim}$ (Table I samples)", r"$F / F_\mathrm{safe}$ (Table II samples)")
     for ax, name, has in zip(axes, names, drawn):
         ax.set_xlabel(name)
@@ -394,7 +412,8 @@ def comparison_figure(runs: Sequence[Run], path: str | Path) -> Path:
     slack_ax.set_yscale("log")
     slack_ax.yaxis.set_major_formatter(_PLAIN)
     slack_ax.set_xlabel(f"qp_slack of the step into the sample [N m] (no slack drawn at {SLACK_FLOOR:g})")
-    slack_ax.set_ylabel("value / limit, samples within 2 % of it or over (o energy, ^ force)")
+    slack_ax.set_ylabel("value / limit, samples within 2 % of it or over (o energy, ^ force, "
+                        f"x energy at |J_ap| < {NEAR_AXIS_JACOBIAN:g} m/rad)")
     slack_ax.axhline(1.0 + BREACH, color="black", lw=1.0, ls=":", label="1 % over the limit")
     slack_ax.axvline(SLACK_FLOOR * 2, color="0.6", lw=0.8)
     slack_ax.set_title("breaches against the slack of their step", fontsize=9)

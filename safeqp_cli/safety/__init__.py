@@ -1,4 +1,4 @@
-"""Human-safety inequality rows for a QP: impact energy, contact force, speed barrier.
+"""Human-safety inequality rows for a QP: impact energy, contact force, speed barrier, joint velocity.
 
 Each constraint returns plain matrices ``ConstraintRows(A, b)`` meaning ``A tau <= b``
 on the actuator torque, together with its diagnostics (``registry.SafetyConstraint``);
@@ -10,6 +10,7 @@ from .contact import ContactDiagnostics, ContactForce, contact_force_rows, measu
 from .measure import measure_step
 from .context import PredictedPose, SafetyContext, predict_pose
 from .impact import ImpactDiagnostics, ImpactEnergy, energy_limit, impact_energy_rows, measure_approach
+from .joint_velocity import JointVelocity
 from .registry import CONSTRAINT_TYPES, SafetyConstraint, build_constraints, constraint_fields
 from .rows import ConstraintRows
 
@@ -20,6 +21,7 @@ __all__ = [
     "ContactForce",
     "ImpactDiagnostics",
     "ImpactEnergy",
+    "JointVelocity",
     "PredictedPose",
     "SafetyConstraint",
     "SafetyContext",

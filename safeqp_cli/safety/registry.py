@@ -24,6 +24,7 @@ from .barrier import SpeedBarrier
 from .contact import ContactForce
 from .context import SafetyContext
 from .impact import ImpactEnergy
+from .joint_velocity import JointVelocity
 from .rows import ConstraintRows
 
 
@@ -41,6 +42,7 @@ CONSTRAINT_TYPES = {
     "impact_energy": lambda options, config: ImpactEnergy(options, config.limits),
     "contact_force": lambda options, config: ContactForce(options, config.limits.force_safe, config.human.radius),
     "speed_barrier": lambda options, config: SpeedBarrier(options, config.limits),
+    "joint_velocity": lambda options, config: JointVelocity(options),
 }
 
 

@@ -1,0 +1,15 @@
+# configs/safest.yaml without its joint-velocity limit: the combination as it was before the cap, kept
+# to show what the cap removes (docs/ablation.md). Keys not given here keep the paper's values.
+constraints:
+  torque_limit: qp
+  prediction_passes: 3
+  safety:
+    - type: impact_energy
+      per_link: true
+      predict: true
+      margin: 0.02                  # [-]
+    - type: contact_force
+      activation_distance: 0.002    # [m]
+      pose: both
+      margin: 0.02                  # [-]
+      normal_guard: 0.002           # [m]
