@@ -411,9 +411,9 @@ def comparison_figure(runs: Sequence[Run], path: str | Path) -> Path:
     slack_ax.set_xscale("log")
     slack_ax.set_yscale("log")
     slack_ax.yaxis.set_major_formatter(_PLAIN)
-    slack_ax.set_xlabel(f"qp_slack of the step into the sample [N m] (no slack drawn at {SLACK_FLOOR:g})")
-    slack_ax.set_ylabel("value / limit, samples within 2 % of it or over (o energy, ^ force, "
-                        f"x energy at |J_ap| < {NEAR_AXIS_JACOBIAN:g} m/rad)")
+    slack_ax.set_xlabel(f"qp_slack of the step into the sample [N m]\n(no slack: drawn at {SLACK_FLOOR:g})")
+    slack_ax.set_ylabel("value / limit, samples within 2 % of it or over\n"
+                        f"(o energy, ^ force, x energy at |J_ap| < {NEAR_AXIS_JACOBIAN:g} m/rad)")
     slack_ax.axhline(1.0 + BREACH, color="black", lw=1.0, ls=":", label="1 % over the limit")
     slack_ax.axvline(SLACK_FLOOR * 2, color="0.6", lw=0.8)
     slack_ax.set_title("breaches against the slack of their step", fontsize=9)
