@@ -427,3 +427,31 @@ def test_general_objective_in_both_forms(robot, data, rng, random_state, solver)
 
         limited, status = QPSolver(cfg).solve_within(qp_module.objective_qp((hessian, c), rows), _box(100.0), 1e5)
         assert status.usable and np.abs(limited).max() <= 100.0 + SLACK_ZERO
+
+
+def test_a_binding_speed_row_is_met_with_a_change_of_acceleration_along_m_inverse_squared(robot, data, rng):
+    """The torque-norm QP meets one binding row a tau <= b, a = dt J_p M^-1, with Delta tau parallel to a^T:
+    its change of acceleration M^-1 Delta tau is parallel to M^-1 M^-1 J_p^T, not to the dynamically consistent
+    M^-1 J_p^T, so each mode of M^-1 gets lambda^2 instead of lambda and the modes of small inertia a larger
+    share (docs/method.md, the joint-velocity limit)."""
+    dt = 0.002
+    for _ in range(5):
+        state = compute_state(robot, data, rng.uniform(-np.pi, np.pi, 6), rng.normal(0.0, 1.0, 6))
+        j_p = rng.normal(size=6)
+        a = dt * j_p @ state.mass_matrix_inv
+        tau_star = 50.0 * a / np.linalg.norm(a)
+        free = tau_star / (1 + EPS)
+        rows = ConstraintRows(a[None], np.array([a @ free - 1e-3]), "torque")  # binds: asks 1 mm/s less
+        tau, status = solve(torque_qp(tau_star, EPS, rows), SolverConfig(name="daqp"))
+        assert status.usable and a @ tau == pytest.approx(rows.b[0], abs=1e-12)
+        change = state.mass_matrix_inv @ (tau - free)
+        whip = state.mass_matrix_inv @ state.mass_matrix_inv @ j_p
+        consistent = state.mass_matrix_inv @ j_p
+        cosine = abs(change @ whip) / (np.linalg.norm(change) * np.linalg.norm(whip))
+        assert cosine == pytest.approx(1.0, abs=1e-9)
+        # Along the mode of smallest inertia (the eigenvector of M^-1 with the largest eigenvalue) the change
+        # has a larger share than the dynamically consistent one: lambda^2 against lambda per mode.
+        _, modes = np.linalg.eigh(state.mass_matrix_inv)
+        light = modes[:, -1]
+        share = abs(light @ change) / np.linalg.norm(change)
+        assert share > abs(light @ consistent) / np.linalg.norm(consistent)
