@@ -23,7 +23,7 @@ from .rows import ConstraintRows
 
 
 class JointVelocity:
-    """Rows |dq_k+1,i| <= dq_max,i on every joint (see the module docstring)."""
+    """Rows |dq_k+1,i| <= dq_max on every joint i (see the module docstring)."""
 
     predicts = False
     fields = (FieldSpec("joint_speed_margin", "rad/s", "(S,)", "smallest dq_max - |dq_k| over the joints"),)
@@ -33,10 +33,8 @@ class JointVelocity:
 
     def compute(self, context: SafetyContext) -> tuple[ConstraintRows, dict[str, object]]:
         """Rows A tau <= b on the torque, and the smallest margin of this sample."""
-        state = context.state
-        nv = len(state.dq)
-        limit = np.broadcast_to(np.asarray(self.options.limit, dtype=float), (nv,))
-        eye = np.eye(nv)
-        a, b = speed_rows(np.vstack([state.mass_matrix_inv, -state.mass_matrix_inv]), np.vstack([eye, -eye]),
-                          np.concatenate([limit, limit]), context)
-        return ConstraintRows(a, b, "torque"), {"joint_speed_margin": float(np.min(limit - np.abs(state.dq)))}
+        state, limit = context.state, self.options.limit
+        eye = np.eye(len(state.dq))
+        a, b = speed_rows(np.vstack([state.mass_matrix_inv, -state.mass_matrix_inv]), np.vstack([eye, -eye]), limit,
+                          context)
+        return ConstraintRows(a, b, "torque"), {"joint_speed_margin": limit - float(np.abs(state.dq).max())}
