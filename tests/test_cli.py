@@ -579,6 +579,19 @@ def test_compare_writes_one_row_per_run_labelled_by_the_differing_key(tmp_path, 
     assert "Comparison over 3 scenarios" in result.text and "limits.force_safe=120.0" in result.text
 
 
+def test_compare_reads_every_field_its_numbers_need(study, soft_run):
+    # The command reads only COMPARE_FIELDS; the comparison of whole traces must be the same.
+    from safeqp_cli.analysis.compare import COMPARE_FIELDS, build_comparison
+    from safeqp_cli.store import read_run
+
+    def comparison(fields):
+        runs = [read_run(p, fields=fields) for p in (study["run"], soft_run)]
+        inputs = [(f"{i}{arm}", run.arms[arm], run.config) for i, run in enumerate(runs) for arm in run.arms]
+        return build_comparison(inputs, resamples=50)
+
+    assert comparison(COMPARE_FIELDS) == comparison(None)
+
+
 def test_compare_refuses_existing_outputs_without_overwrite(tmp_path, study):
     out = tmp_path / "cmp"
     assert invoke("compare", study["run"], "--arm", "both", "-o", out, "--resamples", "50").exit_code == 0

@@ -474,6 +474,21 @@ def test_read_run_selected_arms(tmp_path, sset, traces):
     assert list(read_run(tmp_path / "run.h5", arms=("with",)).arms) == ["with"]
 
 
+def test_read_run_selected_fields(tmp_path, sset, traces):
+    writer = _writer(tmp_path, sset)
+    writer.open()
+    _save_all(writer, traces)
+    writer.finish()
+    wanted = ("t", "q", "contact_force", "not_stored")  # a name no trace holds is left out
+    run = read_run(tmp_path / "run.h5", fields=wanted)
+    for arm, arm_traces in traces.items():
+        for got, want in zip(run.arms[arm], arm_traces):
+            assert list(got.arrays) == [spec.name for spec in got.fields] == ["t", "q", "contact_force"]
+            for name in got.arrays:
+                assert got.arrays[name].tobytes() == want.arrays[name].tobytes()
+            assert (got.status, got.goal_reached) == (want.status, want.goal_reached)
+
+
 # ----------------------------------------------------------------------------- bad files
 
 

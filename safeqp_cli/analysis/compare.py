@@ -22,8 +22,10 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+from matplotlib import colormaps
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from ..config import Config
@@ -40,6 +42,13 @@ BREACH = 0.01
 #: An approaching point with |J_ap| below this lies within ~1 mm per rad of a joint axis: its effective mass
 #: 1 / (J_ap M^-1 J_ap^T) exceeds ~1e6 kg and its E_imp is the kinetic energy of whole joints [m/rad].
 NEAR_AXIS_JACOBIAN = 1e-3
+#: The trace fields a comparison reads (``store.read_run(..., fields=COMPARE_FIELDS)``): the records of
+#: Tables I and II and their step quantities, contact, goals, QP status and slack.
+COMPARE_FIELDS = (
+    "t", "q", "dq", "tau", "tau_qp", "goal_error", "goal_velocity", "qp_status", "qp_slack",
+    "approach_energy", "approach_energy_limit", "approach_distance", "approach_jacobian_norm", "approach_mass",
+    "approach_link", "contact_force", "contact_distance", "contact_degenerate",
+)  # fmt: skip
 RATIO_FLOOR = 1e-3  # left end of the figure's value / limit axes: samples far below the limit are not of interest
 _CURVE_POINTS = 2000  # at most, per curve of the figure
 SLACK_FLOOR = 1e-3  # where the figure draws samples whose step had no slack [N m]
@@ -154,13 +163,21 @@ def _excluded(runs: Sequence[Run]) -> list[int]:
     return degenerate_scenarios({str(i): traces for i, (_, traces, _) in enumerate(runs)})
 
 
+def run_records(runs: Sequence[Run]) -> list[tuple[Samples, Samples]]:
+    """Each run's (Table I, Table II) records, scenarios with a degenerate contact in any run left out of
+    the force records: what ``build_comparison`` and ``comparison_figure`` read (compute once, pass to both)."""
+    excluded = _excluded(runs)
+    return [_records(traces, config, excluded) for _, traces, config in runs]
+
+
 def after_slack(records: Samples, traces: Sequence[Trace]) -> np.ndarray:
     """Per record: ``qp_slack`` of the step into its sample (k-1 -> k), whose rows it was built from [N m]
     (0 at k = 0). > 0: that step could not hold its safety rows."""
     out = np.zeros(records.count)
-    for i, (scenario, sample) in enumerate(zip(records.scenario.astype(int).tolist(), records.sample.astype(int).tolist())):
-        if sample > 0:
-            out[i] = traces[scenario].arrays["qp_slack"][sample - 1]
+    scenario, sample = records.scenario.astype(int), records.sample.astype(int)
+    has = sample > 0
+    if has.any():  # the traces of one run have the same number of samples
+        out[has] = np.stack([t.arrays["qp_slack"] for t in traces])[scenario[has], sample[has] - 1]
     return np.nan_to_num(out)
 
 
@@ -197,10 +214,12 @@ def near_axis(records: Samples) -> np.ndarray:
     return records.jacobian_norm < NEAR_AXIS_JACOBIAN
 
 
-def _row(label: str, traces: Sequence[Trace], config: Config, excluded: Sequence[int]) -> tuple[dict, dict]:
-    """A run's row and its per-scenario sums {block: {name: (N,)}} for the bootstrap."""
+def _row(label: str, traces: Sequence[Trace], config: Config, excluded: Sequence[int],
+         records: tuple[Samples, Samples]) -> tuple[dict, dict]:
+    """A run's row and its per-scenario sums {block: {name: (N,)}} for the bootstrap; ``records`` its
+    (Table I, Table II) records (``run_records``)."""
     n = len(traces)
-    energy, force = _records(traces, config, excluded)
+    energy, force = records
     sc = config.scenarios
     times = [goal_time(t, sc.success_tolerance, sc.success_velocity) if t.goal_reached else None for t in traces]
     sums = {"energy": {}, "force": {}, "goal": {"timed": np.array([x is not None for x in times], dtype=float),
@@ -237,11 +256,13 @@ def limits_notes(runs: Sequence[Run]) -> list[str]:
 
 
 def build_comparison(runs: Sequence[Run], seed: int = 0, resamples: int = 1000,
-                     scenario_ids: Sequence[int] | None = None) -> dict:
+                     scenario_ids: Sequence[int] | None = None,
+                     records: Sequence[tuple[Samples, Samples]] | None = None) -> dict:
     """Every number of the comparison, JSON-ready: one entry of ``rows`` per run, in order.
 
     ``scenario_ids`` name the scenarios in the output (``scenario_indices``, ``excluded_degenerate``,
-    ``worst_scenario``); by default their positions 0 .. N-1 in the trace lists.
+    ``worst_scenario``); by default their positions 0 .. N-1 in the trace lists. ``records`` are
+    ``run_records(runs)`` (computed here if not given).
     """
     if not runs:
         raise ValueError("nothing to compare")
@@ -252,7 +273,8 @@ def build_comparison(runs: Sequence[Run], seed: int = 0, resamples: int = 1000,
     if len(ids) != n:
         raise ValueError(f"{len(ids)} scenario ids for {n} scenarios")
     excluded = _excluded(runs)
-    rows, sums = zip(*(_row(*run, excluded) for run in runs))
+    records = run_records(runs) if records is None else records
+    rows, sums = zip(*(_row(*run, excluded, found) for run, found in zip(runs, records)))
     weights = resample_weights(n, resamples, seed)
     for block, key, num, den, scale in _INTERVALS:
         stacked = [np.array([s[block][name] for s in sums]) for name in (num, den)]
@@ -345,7 +367,7 @@ def comparison_markdown(comparison: dict) -> str:
     return "\n".join(out) + "\n"
 
 
-def _ccdf(ax, ratio: np.ndarray, label: str, color: str) -> list[float]:
+def _ccdf(ax, ratio: np.ndarray, color) -> list[float]:
     """Share of samples with ratio >= x on log-log axes; samples <= 0 count but are not drawn.
 
     Returns the smallest and largest ratio drawn (none drawn: [])."""
@@ -358,34 +380,60 @@ def _ccdf(ax, ratio: np.ndarray, label: str, color: str) -> list[float]:
     keep = keep[r[keep] > 0]
     if not keep.size:
         return []
-    ax.step(r[keep], share[keep], where="post", color=color, lw=1.4, label=f"{label} (n = {r.size})")
+    ax.step(r[keep], share[keep], where="post", color=color, lw=1.4)
     return [r[keep][0], r[-1]]
 
 
-def comparison_figure(runs: Sequence[Run], path: str | Path) -> Path:
-    """compare.png: the distributions of E_imp/E_lim and F/F_safe per run, as complementary ECDFs.
+def run_colors(count: int) -> list:
+    """One distinct colour per run: tab10 up to 10 runs, tab20 up to 20 (its ten hues first, then their
+    light shades), beyond that evenly spaced along turbo."""
+    if count <= 10:
+        return [f"C{i}" for i in range(count)]
+    if count <= 20:
+        order = [*range(0, 20, 2), *range(1, 20, 2)]
+        return [colormaps["tab20"](i) for i in order[:count]]
+    return [colormaps["turbo"](x) for x in np.linspace(0.05, 0.95, count)]
+
+
+#: Legend entries per row of the figure's legend of runs.
+_LEGEND_COLUMNS = 4
+
+
+def comparison_figure(runs: Sequence[Run], path: str | Path,
+                      records: Sequence[tuple[Samples, Samples]] | None = None) -> Path:
+    """Writes ``comparison_plot(runs, records)`` to ``path`` (compare.png)."""
+    comparison_plot(runs, records).savefig(path, dpi=100)
+    return Path(path)
+
+
+def comparison_plot(runs: Sequence[Run], records: Sequence[tuple[Samples, Samples]] | None = None) -> Figure:
+    """The figure of compare.png: the distributions of E_imp/E_lim and F/F_safe per run, as complementary ECDFs, and the
+    samples at or over a limit against the slack of their step.
 
     Each curve is the share of its samples with value / limit >= x on log-log axes (its height at
-    x = 1 is the row's share over the limit); x starts at RATIO_FLOOR.
+    x = 1 is the row's share over the limit); x starts at RATIO_FLOOR. One colour per run
+    (``run_colors``), named once in the legend under the panels. ``records`` are ``run_records(runs)``
+    (computed here if not given).
     """
-    fig = Figure(figsize=(16.0, 5.0), dpi=100, layout="constrained")
+    records = run_records(runs) if records is None else records
+    colors = run_colors(len(runs))
+    legend_rows = -(-len(runs) // _LEGEND_COLUMNS)
+    fig = Figure(figsize=(16.0, 4.6 + 0.2 * legend_rows), dpi=100, layout="constrained")
     FigureCanvasAgg(fig)  # a bare Figure on its own Agg canvas, as figures.py (no pyplot)
     axes = fig.subplots(1, 3)
-    excluded = _excluded(runs)
     drawn: list[list[float]] = [[], []]
-    for i, (label, traces, config) in enumerate(runs):
-        energy, force = _records(traces, config, excluded)
-        for p, ratio in enumerate((energy.energy / energy.limit, force.force / force.limit)):
-            drawn[p] += _ccdf(axes[p], ratio, label, f"C{i % 10}")
-            records = (energy, force)[p]
+    handles = []
+    for (label, traces, _), (energy, force), color in zip(runs, records, colors):
+        for p, (samples, ratio) in enumerate(((energy, energy.energy / energy.limit), (force, force.force / force.limit))):
+            drawn[p] += _ccdf(axes[p], ratio, color)
             near = ratio >= 1.0 - 2 * BREACH  # the samples at or over the limit
-            slack = np.maximum(after_slack(records, traces), SLACK_FLOOR)
-            axis = near_axis(records) if p == 0 else np.zeros(records.count, dtype=bool)
+            slack = np.maximum(after_slack(samples, traces), SLACK_FLOOR)
+            axis = near_axis(samples) if p == 0 else np.zeros(samples.count, dtype=bool)
             axes[2].scatter(slack[near & ~axis], ratio[near & ~axis], s=8, marker="o" if p == 0 else "^",
-                            color=f"C{i % 10}", alpha=0.6, label=label if p == 0 else None)
-            if (near & axis).any():
-                axes[2].scatter(slack[near & axis], ratio[near & axis], s=30, marker="x", color=f"C{i % 10}",
-                                label=f"{label}: near an axis")
+                            color=color, alpha=0.6)
+            axes[2].scatter(slack[near & axis], ratio[near & axis], s=30, marker="x", color=color)
+        handles.append(Line2D([], [], color=color, lw=1.6,
+                              label=f"{label} ({energy.count} E, {force.count} F samples)"))
     names = (r"$E_\mathrm{imp} / E_\mathrm{lim}$ (Table I samples)", r"$F / F_\mathrm{safe}$ (Table II samples)")
     for ax, name, has in zip(axes, names, drawn):
         ax.set_xlabel(name)
@@ -404,7 +452,7 @@ def comparison_figure(runs: Sequence[Run], path: str | Path) -> Path:
             else:
                 axis.set_minor_formatter(NullFormatter())
         ax.axvline(1.0, color="black", lw=1.0, label="limit")
-        ax.axvline(1.01, color="black", lw=1.0, ls=":", label="1 % over the limit")
+        ax.axvline(1.0 + BREACH, color="black", lw=1.0, ls=":", label="1 % over the limit")
         ax.grid(True, which="major", alpha=0.3)
         ax.legend(fontsize=7, loc="lower left")
     slack_ax = axes[2]
@@ -412,16 +460,18 @@ def comparison_figure(runs: Sequence[Run], path: str | Path) -> Path:
     slack_ax.set_yscale("log")
     slack_ax.yaxis.set_major_formatter(_PLAIN)
     slack_ax.set_xlabel(f"qp_slack of the step into the sample [N m]\n(no slack: drawn at {SLACK_FLOOR:g})")
-    slack_ax.set_ylabel("value / limit, samples within 2 % of it or over\n"
-                        f"(o energy, ^ force, x energy at |J_ap| < {NEAR_AXIS_JACOBIAN:g} m/rad)")
-    slack_ax.axhline(1.0 + BREACH, color="black", lw=1.0, ls=":", label="1 % over the limit")
+    slack_ax.set_ylabel("value / limit, samples within 2 % of it or over")
+    slack_ax.axhline(1.0 + BREACH, color="black", lw=1.0, ls=":")
     slack_ax.axvline(SLACK_FLOOR * 2, color="0.6", lw=0.8)
     slack_ax.set_title("breaches against the slack of their step", fontsize=9)
     slack_ax.grid(True, which="major", alpha=0.3)
-    if slack_ax.collections:
-        slack_ax.legend(fontsize=7, loc="upper left")
+    kinds = [Line2D([], [], ls="", marker="o", color="0.4", label="energy"),
+             Line2D([], [], ls="", marker="^", color="0.4", label="force"),
+             Line2D([], [], ls="", marker="x", color="0.4", label=f"energy at |J_ap| < {NEAR_AXIS_JACOBIAN:g} m/rad"),
+             Line2D([], [], color="black", lw=1.0, ls=":", label="1 % over the limit")]
+    slack_ax.legend(handles=kinds, fontsize=7, loc="upper left")
+    # The body-region notes head the legend of runs, where they cannot overlap a panel.
+    fig.legend(handles=handles, loc="outside lower center", ncol=min(len(runs), _LEGEND_COLUMNS), fontsize=8,
+               frameon=False, title="\n".join(limits_notes(runs)) or None, title_fontsize=7)
     fig.suptitle("Distribution of value / limit per run, and the breaches against the slack of their step", fontsize=11)
-    for i, note in enumerate(limits_notes(runs)):
-        fig.text(0.01, 0.005 + 0.02 * i, note, fontsize=7, color="0.35", va="bottom")
-    fig.savefig(path, dpi=100)
-    return Path(path)
+    return fig

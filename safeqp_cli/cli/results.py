@@ -126,7 +126,8 @@ def compare_cmd(
     QP fallbacks, slack use and step cost (docs/api.md, "Comparing runs"). Writes compare.md, compare.json
     and compare.png to the output folder and prints the table.
     """
-    from ..analysis.compare import build_comparison, comparison_cells, comparison_figure, comparison_markdown, row_labels
+    from ..analysis.compare import (COMPARE_FIELDS, build_comparison, comparison_cells, comparison_figure, comparison_markdown,
+                                    row_labels, run_records)
     from ..store import provenance, read_run
 
     with _user_errors():
@@ -135,7 +136,7 @@ def compare_cmd(
         for i, p in enumerate(resolved):
             if p in resolved[:i]:
                 raise UsageError(f"{run_paths[i]}: given twice")
-        runs = [read_run(p) for p in run_paths]
+        runs = [read_run(p, fields=COMPARE_FIELDS) for p in run_paths]
         rows = _compare_rows(run_paths, runs, arm)
         common = sorted(set.intersection(*(set(r[2]) for r in rows)))
         if not common:
@@ -151,7 +152,8 @@ def compare_cmd(
                 raise UsageError(f"--label given {len(label)} times for {len(rows)} rows (one per run file and arm)")
             labels = list(label)
         inputs = [(label, [r[2][i] for i in common], r[3]) for label, r in zip(labels, rows)]
-        comparison = build_comparison(inputs, seed=seed, resamples=resamples, scenario_ids=common)
+        records = run_records(inputs)
+        comparison = build_comparison(inputs, seed=seed, resamples=resamples, scenario_ids=common, records=records)
         for row, r in zip(comparison["rows"], rows):
             row.update(file=str(Path(r[0]).resolve()), arm=r[1])
         comparison["source"] = {
@@ -161,7 +163,7 @@ def compare_cmd(
         }  # fmt: skip
         (out_dir / "compare.json").write_text(json.dumps(comparison, indent=2, allow_nan=False) + "\n")
         (out_dir / "compare.md").write_text(comparison_markdown(comparison))
-        comparison_figure(inputs, out_dir / "compare.png")
+        comparison_figure(inputs, out_dir / "compare.png", records)
     title = f"Comparison over {len(common)} scenarios [95 % bootstrap interval]"
     _print_wide_table(title, *comparison_cells(comparison), label_header="run")
     for note in comparison.get("limits_notes", []):

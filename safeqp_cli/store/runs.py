@@ -6,6 +6,7 @@ import hashlib
 import io
 import os
 import shutil
+from collections.abc import Collection
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -50,20 +51,24 @@ def encode_trace(trace: Trace) -> bytes:
     return buffer.getvalue()
 
 
-def _read_trace(g: h5py.Group) -> Trace:
-    """A stored trace: the fields of every trace, then those its constraints declared, as stored."""
-    missing = set(FIELD_NAMES) - set(g)
+def _read_trace(g: h5py.Group, fields: frozenset[str] | None = None) -> Trace:
+    """A stored trace: the fields of every trace, then those its constraints declared, as stored;
+    with ``fields``, only those of them that are in ``fields``."""
+    wanted = set(FIELD_NAMES) if fields is None else set(FIELD_NAMES) & fields
+    missing = wanted - set(g)
     if missing:
         raise StoreError(f"{g.file.filename}:{g.name}: missing datasets {sorted(missing)}")
     declared = []
     for name in sorted(set(g) - set(FIELD_NAMES)):
+        if fields is not None and name not in fields:
+            continue
         attrs, values = g[name].attrs, g[name]
         declared.append(FieldSpec(name, str(attrs.get("unit", "")), str(attrs.get("shape", "")),
                                   str(attrs.get("description", "")), values.dtype.name))
-    fields = TRACE_FIELDS + tuple(declared)
-    return Trace({spec.name: g[spec.name][()] for spec in fields}, status=str(g.attrs.get("status", "unknown")),
+    specs = tuple(spec for spec in TRACE_FIELDS if spec.name in wanted) + tuple(declared)
+    return Trace({spec.name: g[spec.name][()] for spec in specs}, status=str(g.attrs.get("status", "unknown")),
                  message=str(g.attrs.get("message", "")), goal_reached=bool(g.attrs.get("goal_reached", False)),
-                 fields=fields,
+                 fields=specs,
                  extra={key: float(g.attrs[key]) for key in TIMING_ATTRS if key in g.attrs})
 
 
@@ -115,9 +120,14 @@ def run_arms(path: Path) -> tuple[str, str, dict[str, int]]:
                 {arm: len(f[arm]) for arm in ARMS if arm in f})
 
 
-def read_run(path: Path, arms: tuple[str, ...] = ARMS) -> RunData:
-    """Every trace of the requested arms present in a run file."""
+def read_run(path: Path, arms: tuple[str, ...] = ARMS, fields: Collection[str] | None = None) -> RunData:
+    """Every trace of the requested arms present in a run file.
+
+    ``fields``: read only these trace fields (names of ``trace.TRACE_FIELDS`` or of the constraints'
+    fields; those not stored are left out): what an analysis needs, in a fraction of the memory and time.
+    """
     path = Path(path)
+    fields = None if fields is None else frozenset(fields)
     with _open(path, RUN_KIND) as f:
         config = _config_of(f, path)
         if "scenarios" not in f:
@@ -132,7 +142,7 @@ def read_run(path: Path, arms: tuple[str, ...] = ARMS) -> RunData:
             if arm in f:
                 names = sorted(f[arm], key=scenario_index)
                 try:
-                    data[arm] = [_read_trace(f[arm][n]) for n in names]
+                    data[arm] = [_read_trace(f[arm][n], fields) for n in names]
                 except KeyError as exc:  # an external link whose checkpoint file is gone
                     raise StoreError(f"{path}:/{arm}: a scenario cannot be read ({exc})") from None
                 indices[arm] = [scenario_index(n) for n in names]
