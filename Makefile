@@ -54,7 +54,7 @@ ablation: $(STAMP)
 	  for v in $(VARIANTS) safest_uncapped speed_barrier; do $(RUN) -s $$dir/scenarios.h5 -c configs/ablation/$$v.yaml -o $$dir/$$v.h5; done; \
 	  $(RUN) -s $$dir/scenarios.h5 -c configs/safest.yaml -o $$dir/safest.h5; \
 	  $(BIN)/safeqp compare $$dir/paper.h5 $(foreach v,$(VARIANTS),$$dir/$(v).h5) $$dir/safest.h5 $$dir/safest_uncapped.h5 \
-	    $$dir/speed_barrier.h5 --arm both $(LABELS) --out $$dir/compare --overwrite; \
+	    $$dir/speed_barrier.h5 --arm both $(LABELS) --baseline paper --out $$dir/compare --overwrite; \
 	  cp $$dir/compare/compare.png docs/figures/ablation-$$set.png; \
 	done; \
 	for set in two_obstacles heldout; do \
@@ -63,7 +63,7 @@ ablation: $(STAMP)
 	  $(RUN) -s $$dir/scenarios.h5 -c configs/safest.yaml -o $$dir/safest.h5; \
 	  $(RUN) -s $$dir/scenarios.h5 -c configs/ablation/safest_uncapped.yaml -o $$dir/safest_uncapped.h5; \
 	  $(BIN)/safeqp compare $$dir/paper.h5 $$dir/safest.h5 $$dir/safest_uncapped.h5 --arm both $(COMBINED) \
-	    --out $$dir/compare --overwrite; \
+	    --baseline paper --out $$dir/compare --overwrite; \
 	  cp $$dir/compare/compare.png docs/figures/ablation-$$set.png; \
 	done; \
 	$(INCLUDE) docs/ablation.in.md > docs/ablation.md; \
@@ -106,7 +106,7 @@ robots: $(STAMP)
 	  $(BIN)/safeqp run --overwrite -s $$dir/scenarios.h5 -c $$config -o $$dir/run.h5; \
 	  $(BIN)/safeqp run --overwrite --with-constraints -s $$dir/scenarios.h5 -c $$safest -o $$dir/safest.h5; \
 	  $(BIN)/safeqp compare $$dir/run.h5 $$dir/safest.h5 --arm both --label "no constraints" --label paper \
-	    --label safest --out $$dir/compare --overwrite; \
+	    --label safest --baseline paper --out $$dir/compare --overwrite; \
 	  cp $$dir/compare/compare.png docs/figures/robots-$$arm.png; \
 	done; \
 	for arm in paper ur5 panda; do \
@@ -151,14 +151,15 @@ human-report: $(STAMP)
 	@set -e; mkdir -p docs/figures; \
 	$(BIN)/safeqp compare $(foreach r,paper $(REGIONS),$(HUM)/paper/$(r).h5 $(HUM)/paper/$(r)_safest.h5) --arm both \
 	  $(foreach r,paper $(REGIONS),--label "$(r): none" --label "$(r): paper" --label "$(r): safest") \
-	  --out $(HUM)/paper/compare --overwrite > /dev/null; \
+	  --baseline "paper: paper" --out $(HUM)/paper/compare --overwrite > /dev/null; \
 	cp $(HUM)/paper/compare/compare.png docs/figures/human-regions.png; \
 	$(BIN)/safeqp compare $(HUM)/paper/standing.h5 $(HUM)/paper/standing_safest.h5 --arm both \
-	  --label "standing: none" --label "standing: paper" --label "standing: safest" \
+	  --label "standing: none" --label "standing: paper" --label "standing: safest" --baseline "standing: paper" \
 	  --out $(HUM)/paper/compare_standing --overwrite > /dev/null; \
 	for set in standing walk_0.5 walk_1.6; do \
 	  $(BIN)/safeqp compare $(HUM)/$$set/run.h5 $(HUM)/$$set/safest.h5 --arm both --label "$$set: none" \
-	    --label "$$set: paper" --label "$$set: safest" --out $(HUM)/$$set/compare --overwrite > /dev/null; \
+	    --label "$$set: paper" --label "$$set: safest" --baseline "$$set: paper" --out $(HUM)/$$set/compare \
+	    --overwrite > /dev/null; \
 	done; \
 	for run in standing/run standing/safest; do \
 	  $(BIN)/safeqp analyze $(HUM)/$$run.h5 --out $(HUM)/$$run-analysis --overwrite > /dev/null; \

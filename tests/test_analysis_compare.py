@@ -112,7 +112,7 @@ def test_time_to_goal_is_the_start_of_the_last_stretch_that_passes_the_test():
     assert goal_time(trace, 0.01, 0.01) is None
     # Scenarios that do not reach the goal have no time: the mean is undefined without any.
     row = build_comparison([("none", [make_trace()], CONFIG)], resamples=10)["rows"][0]
-    assert row["goal"] == {"reached": 0, "mean_time": None, "mean_time_ci": None}
+    assert row["goal"] == {"reached": 0, "mean_time": None, "mean_time_ci": None, "vs_baseline": None}
 
 
 def test_slack_samples_and_step_cost_when_recorded():
@@ -192,6 +192,37 @@ def test_rows_are_paired_over_the_same_resampled_scenarios(rng):
     assert alone["energy"] == both[0]["energy"] == three["energy"]
 
 
+def goal_runs(reached):
+    """One run per string of 0/1 (a scenario each): which scenarios reach the goal."""
+    runs = []
+    for i, pattern in enumerate(reached):
+        traces = [make_trace() for _ in pattern]
+        for trace, flag in zip(traces, pattern):
+            trace.goal_reached = flag == "1"
+        runs.append((f"run {i}", traces, CONFIG))
+    return runs
+
+
+def test_goals_are_paired_with_the_baseline_scenario_by_scenario():
+    runs = goal_runs(["110100", "011110", "110100"])
+    result = build_comparison(runs, resamples=500, baseline=0)
+    first, second, same = (r["goal"]["vs_baseline"] for r in result["rows"])
+    assert first is None  # the baseline itself
+    assert second["baseline"] == "run 0"
+    assert (second["lost"], second["gained"], second["difference"]) == (1, 2, 1)  # lost scenario 0, gained 2 and 4
+    # Each resample draws scenarios with replacement and counts gained - lost over the draws of both runs.
+    draws = np.random.default_rng(0).integers(0, 6, size=(500, 6))
+    change = np.array([-1, 0, 1, 0, 1, 0])
+    assert second["difference_ci"] == pytest.approx(list(np.percentile(change[draws].sum(axis=1), [2.5, 97.5])))
+    assert second["difference_ci"][0] <= 1 <= second["difference_ci"][1]
+    assert (same["lost"], same["gained"], same["difference"], same["difference_ci"]) == (0, 0, 0, [0.0, 0.0])
+    other = build_comparison(runs, resamples=500, baseline=1)["rows"]
+    assert other[1]["goal"]["vs_baseline"] is None
+    assert (other[0]["goal"]["vs_baseline"]["lost"], other[0]["goal"]["vs_baseline"]["gained"]) == (2, 1)
+    with pytest.raises(ValueError, match="baseline row 3"):
+        build_comparison(runs, baseline=3)
+
+
 def test_runs_of_different_sizes_are_refused():
     with pytest.raises(ValueError, match="same, non-zero number of scenarios"):
         build_comparison([("a", [make_trace()], CONFIG), ("b", [make_trace(), make_trace()], CONFIG)])
@@ -264,12 +295,14 @@ def test_markdown_and_cells_show_intervals_and_na():
     result = build_comparison([("known", known_runs(), CONFIG), ("empty", [make_trace(), make_trace()], CONFIG)],
                               resamples=100)
     headers, rows = comparison_cells(result)
-    assert len(headers) == len(rows[0]) == 18 and rows[0][0] == "known" and rows[1][0] == "empty"
+    assert len(headers) == len(rows[0]) == 19 and rows[0][0] == "known" and rows[1][0] == "empty"
     assert rows[0][headers.index("E > 1.01 E_lim: samples (after slack; near an axis)")] == "3 (0; 0)"
     assert rows[0][headers.index("F > 1.01 F_safe: samples (after slack)")] == "2 (0)"
     assert rows[0][headers.index("E > E_lim [%]")].startswith("50.00 % [")
     assert rows[0][headers.index("worst E excess [J] (% E_lim)")] == "7 (233.33 %)"
     assert rows[0][headers.index("goals reached")] == "1/2"
+    paired = headers.index("goals lost / gained vs baseline (difference)")
+    assert rows[0][paired] == "baseline" and rows[1][paired].startswith("1 / 0 (-1 [")
     assert rows[1][headers.index("F > F_safe [%]")] == "n/a" and rows[1][headers.index("slack samples")] == "0"
     md = comparison_markdown(result)
     assert md.startswith("## Comparison of runs") and "| known |" in md and "100 resamples, seed 0" in md

@@ -620,6 +620,19 @@ def test_compare_arm_both_gives_a_row_per_arm(tmp_path, study):
     assert_usage_error(result, "--label given 1 times for 2 rows")
 
 
+def test_compare_baseline_names_the_row_the_goals_are_paired_with(tmp_path, study):
+    labels = ("--label", "free", "--label", "paper")
+    result = invoke("compare", study["run"], "--arm", "both", "-o", tmp_path / "cmp", "--resamples", "50", *labels,
+                    "--baseline", "paper")
+    assert result.exit_code == 0, result.text
+    free, paper = json.loads((tmp_path / "cmp" / "compare.json").read_text())["rows"]
+    assert paper["goal"]["vs_baseline"] is None and free["goal"]["vs_baseline"]["baseline"] == "paper"
+    assert "goals lost / gained vs baseline" in (tmp_path / "cmp" / "compare.md").read_text()
+    result = invoke("compare", study["run"], "--arm", "both", "-o", tmp_path / "bad", *labels, "--baseline", "pape")
+    assert_usage_error(result, "--baseline 'pape': no row has that label", "'free', 'paper'")
+    assert not (tmp_path / "bad").exists()
+
+
 def test_compare_of_an_interrupted_run_uses_the_scenarios_finished_in_every_run(tmp_path, study):
     (run,) = _copy(study, tmp_path, "run")
     with h5py.File(run, "r+") as f:

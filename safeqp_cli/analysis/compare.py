@@ -148,6 +148,16 @@ def resampled_ratios(num: np.ndarray, den: np.ndarray, weights: np.ndarray, scal
     return np.where(np.isfinite(ratios), ratios, np.nan)
 
 
+def paired_goals(reached: np.ndarray, baseline: np.ndarray, weights: np.ndarray) -> dict:
+    """A run's goals against the baseline's on the same scenarios (both (N,), 1 = reached): the scenarios
+    it ``lost`` (reached by the baseline only) and ``gained``, and their ``difference`` gained - lost with
+    the percentile interval of the resampled difference (``weights`` from ``resample_weights``: the same
+    draws as every other interval, so the pairing is kept)."""
+    change = np.asarray(reached, float) - np.asarray(baseline, float)
+    return {"lost": int((change < 0).sum()), "gained": int((change > 0).sum()), "difference": int(change.sum()),
+            "difference_ci": percentile_interval(weights @ change)}
+
+
 def percentile_interval(values: np.ndarray) -> list | None:
     """The LEVEL percentile interval [lo, hi] of the finite ``values``; None without one."""
     values = values[np.isfinite(values)]
@@ -222,8 +232,9 @@ def _row(label: str, traces: Sequence[Trace], config: Config, excluded: Sequence
     energy, force = records
     sc = config.scenarios
     times = [goal_time(t, sc.success_tolerance, sc.success_velocity) if t.goal_reached else None for t in traces]
-    sums = {"energy": {}, "force": {}, "goal": {"timed": np.array([x is not None for x in times], dtype=float),
-                                               "time": np.array([x or 0.0 for x in times])}}
+    goal = {"timed": np.array([x is not None for x in times], dtype=float), "time": np.array([x or 0.0 for x in times]),
+            "reached": np.array([bool(t.goal_reached) for t in traces], dtype=float)}
+    sums = {"energy": {}, "force": {}, "goal": goal}
     contact = contact_table(traces, config, excluded)
     row = {
         "label": label,
@@ -257,12 +268,13 @@ def limits_notes(runs: Sequence[Run]) -> list[str]:
 
 def build_comparison(runs: Sequence[Run], seed: int = 0, resamples: int = 1000,
                      scenario_ids: Sequence[int] | None = None,
-                     records: Sequence[tuple[Samples, Samples]] | None = None) -> dict:
+                     records: Sequence[tuple[Samples, Samples]] | None = None, baseline: int = 0) -> dict:
     """Every number of the comparison, JSON-ready: one entry of ``rows`` per run, in order.
 
     ``scenario_ids`` name the scenarios in the output (``scenario_indices``, ``excluded_degenerate``,
     ``worst_scenario``); by default their positions 0 .. N-1 in the trace lists. ``records`` are
-    ``run_records(runs)`` (computed here if not given).
+    ``run_records(runs)`` (computed here if not given). Every other row's goals are set against those
+    of row ``baseline`` scenario by scenario (``paired_goals``).
     """
     if not runs:
         raise ValueError("nothing to compare")
@@ -272,6 +284,8 @@ def build_comparison(runs: Sequence[Run], seed: int = 0, resamples: int = 1000,
     ids = [int(i) for i in (range(n) if scenario_ids is None else scenario_ids)]
     if len(ids) != n:
         raise ValueError(f"{len(ids)} scenario ids for {n} scenarios")
+    if not 0 <= baseline < len(runs):
+        raise ValueError(f"baseline row {baseline} of {len(runs)} rows")
     excluded = _excluded(runs)
     records = run_records(runs) if records is None else records
     rows, sums = zip(*(_row(*run, excluded, found) for run, found in zip(runs, records)))
@@ -280,6 +294,10 @@ def build_comparison(runs: Sequence[Run], seed: int = 0, resamples: int = 1000,
         stacked = [np.array([s[block][name] for s in sums]) for name in (num, den)]
         for row, ci in zip(rows, ratio_intervals(*stacked, weights, scale)):
             row[block][f"{key}_ci"] = ci if row[block][key] is not None else None
+    base = sums[baseline]["goal"]["reached"]
+    for i, (row, found) in enumerate(zip(rows, sums)):
+        row["goal"]["vs_baseline"] = None if i == baseline else \
+            {"baseline": rows[baseline]["label"], **paired_goals(found["goal"]["reached"], base, weights)}
     for row in rows:
         for block in ("energy", "force"):
             if row[block]["worst_scenario"] is not None:
@@ -314,12 +332,19 @@ def _breaches(b: dict) -> str:
     return f"{b['breach_samples']} ({b['breach_after_slack']}{near})"
 
 
+def _paired(vs: dict | None) -> str:
+    if vs is None:
+        return "baseline"
+    return f"{vs['lost']} / {vs['gained']} ({_with_ci(vs['difference'], vs['difference_ci'])})"
+
+
 HEADERS = (
     "run", "E > E_lim [%]", "worst E excess [J] (% E_lim)", "mean E excess [J]", "std E excess [J]",
     "E > 1.01 E_lim: samples (after slack; near an axis)",
     "F > F_safe [%]", "worst F excess [N] (% F_safe)", "mean F excess [N]", "std F excess [N]",
     "F > 1.01 F_safe: samples (after slack)",
-    "scenarios with contact", "contact [s]", "goals reached", "mean time to goal [s]",
+    "scenarios with contact", "contact [s]", "goals reached", "goals lost / gained vs baseline (difference)",
+    "mean time to goal [s]",
     "QP fallbacks", "slack samples", "step cost [us]",
 )  # fmt: skip
 
@@ -337,10 +362,14 @@ def comparison_cells(comparison: dict) -> tuple[list[str], list[list[str]]]:
             _with_ci(f["mean_positive_error"], f["mean_positive_error_ci"]), format_value(f["std_positive_error"]),
             _breaches(f),
             format_value(f["scenarios_with_contact"]), format_value(f["contact_seconds"]),
-            f"{g['reached']}/{r['scenarios']}", _with_ci(g["mean_time"], g["mean_time_ci"]),
+            f"{g['reached']}/{r['scenarios']}", _paired(g["vs_baseline"]), _with_ci(g["mean_time"], g["mean_time_ci"]),
             format_value(qp["fallback_samples"]), format_value(qp["slack_samples"]), format_value(qp["step_cost_us"]),
         ])  # fmt: skip
     return list(HEADERS), rows
+
+
+def _baseline_label(comparison: dict) -> str:
+    return next(r["label"] for r in comparison["rows"] if r["goal"]["vs_baseline"] is None)
 
 
 def comparison_markdown(comparison: dict) -> str:
@@ -360,6 +389,8 @@ def comparison_markdown(comparison: dict) -> str:
             "Energy over Table I's samples, force over Table II's per-link contact samples; excess = value - limit "
             "where positive, worst = largest value - limit. After slack: the step into the sample could not hold "
             f"its rows (qp_slack > 0); near an axis: at an approaching point with |J_ap| < {NEAR_AXIS_JACOBIAN:g} m/rad. "
+            f"Goals lost / gained: scenarios whose goal the baseline ({_baseline_label(comparison)}) reaches and "
+            "the row does not, and the reverse; their difference gained - lost with its interval. "
             "Mean time to goal over the scenarios that reach it. "
             "n/a: undefined or not recorded.",
             "", "Left out of the force and contact columns (degenerate contact Jacobian): "
@@ -424,7 +455,8 @@ def comparison_plot(runs: Sequence[Run], records: Sequence[tuple[Samples, Sample
     drawn: list[list[float]] = [[], []]
     handles = []
     for (label, traces, _), (energy, force), color in zip(runs, records, colors):
-        for p, (samples, ratio) in enumerate(((energy, energy.energy / energy.limit), (force, force.force / force.limit))):
+        for p, samples in enumerate((energy, force)):
+            ratio = energy.energy / energy.limit if p == 0 else force.force / force.limit
             drawn[p] += _ccdf(axes[p], ratio, color)
             near = ratio >= 1.0 - 2 * BREACH  # the samples at or over the limit
             slack = np.maximum(after_slack(samples, traces), SLACK_FLOOR)

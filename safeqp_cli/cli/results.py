@@ -117,17 +117,21 @@ def compare_cmd(
         Optional[list[str]],
         typer.Option("--label", help="name of a row, once per row in order [default: the config keys that differ]"),
     ] = None,
+    baseline: Annotated[Optional[str], typer.Option(
+        "--baseline", metavar="LABEL", help="the row whose goals every other row's are set against, scenario by "
+        "scenario [default: the first row]")] = None,
     overwrite: OverwriteOpt = False,
 ) -> None:
     """Compare runs of the same scenarios: one row per (run file, arm), with 95 % bootstrap intervals.
 
     Each row is labelled by the config keys whose values differ between the rows, or by --label. Columns: shares of samples
     over the energy and force limits, worst and mean excesses, contact, goals reached and time to the goal,
-    QP fallbacks, slack use and step cost (docs/api.md, "Comparing runs"). Writes compare.md, compare.json
-    and compare.png to the output folder and prints the table.
+    the goals each row lost and gained against the --baseline row, QP fallbacks, slack use and step cost
+    (docs/api.md, "Comparing runs"). Writes compare.md, compare.json and compare.png to the output folder
+    and prints the table.
     """
-    from ..analysis.compare import (COMPARE_FIELDS, build_comparison, comparison_cells, comparison_figure, comparison_markdown,
-                                    row_labels, run_records)
+    from ..analysis.compare import (COMPARE_FIELDS, build_comparison, comparison_cells, comparison_figure,
+                                    comparison_markdown, row_labels, run_records)
     from ..store import provenance, read_run
 
     with _user_errors():
@@ -142,18 +146,22 @@ def compare_cmd(
         if not common:
             raise UsageError(f"{', '.join(map(str, run_paths))}: no scenario is finished in every run compared; "
                              "continue the interrupted ones with 'safeqp run --resume'")
-        for name in COMPARE_OUTPUTS:
-            _check_output(out_dir / name, overwrite, "comparison")
-        if any(len(r[2]) > len(common) for r in rows):
-            console.print(f"[yellow]note:[/] comparing the {len(common)} scenarios finished in every run", soft_wrap=True)
         labels, differing = row_labels([r[3] for r in rows], [r[1] for r in rows], [r[0] for r in rows])
         if label:
             if len(label) != len(rows):
                 raise UsageError(f"--label given {len(label)} times for {len(rows)} rows (one per run file and arm)")
             labels = list(label)
+        if baseline is not None and baseline not in labels:
+            raise UsageError(f"--baseline {baseline!r}: no row has that label; the rows: "
+                             f"{', '.join(map(repr, labels))}")
+        for name in COMPARE_OUTPUTS:
+            _check_output(out_dir / name, overwrite, "comparison")
+        if any(len(r[2]) > len(common) for r in rows):
+            console.print(f"[yellow]note:[/] comparing the {len(common)} scenarios finished in every run", soft_wrap=True)
         inputs = [(label, [r[2][i] for i in common], r[3]) for label, r in zip(labels, rows)]
         records = run_records(inputs)
-        comparison = build_comparison(inputs, seed=seed, resamples=resamples, scenario_ids=common, records=records)
+        comparison = build_comparison(inputs, seed=seed, resamples=resamples, scenario_ids=common, records=records,
+                                      baseline=0 if baseline is None else labels.index(baseline))
         for row, r in zip(comparison["rows"], rows):
             row.update(file=str(Path(r[0]).resolve()), arm=r[1])
         comparison["source"] = {
