@@ -7,27 +7,23 @@ of test_analysis_tables); nothing is simulated.
 from __future__ import annotations
 
 import json
-import warnings
 
 import numpy as np
 import pytest
-from matplotlib.colors import to_rgba
 
 from safeqp_cli import Config
 from safeqp_cli.analysis.compare import (
     NEAR_AXIS_JACOBIAN,
     build_comparison,
     comparison_cells,
-    comparison_figure,
     comparison_markdown,
-    comparison_plot,
     flatten,
     goal_time,
     ratio_intervals,
     resample_weights,
     row_labels,
-    run_colors,
-    run_records,
+    compare_summaries,
+    summarize,
 )
 from safeqp_cli.analysis.tables import contact_table, impact_table
 from safeqp_cli.config import with_overrides
@@ -223,6 +219,16 @@ def test_goals_are_paired_with_the_baseline_scenario_by_scenario():
         build_comparison(runs, baseline=3)
 
 
+def test_summaries_give_the_comparison_of_the_traces_and_stay_as_made():
+    runs = [("known", known_runs(), CONFIG), ("empty", [make_trace(), make_trace()], CONFIG)]
+    summaries, excluded = summarize(runs)
+    before = json.dumps([s.row for s in summaries])
+    first = compare_summaries(summaries, excluded, resamples=100, baseline=1)
+    assert first == build_comparison(runs, resamples=100, baseline=1)
+    assert json.dumps([s.row for s in summaries]) == before  # the intervals went into copies
+    assert compare_summaries(summaries, excluded, resamples=100, baseline=1) == first
+
+
 def test_runs_of_different_sizes_are_refused():
     with pytest.raises(ValueError, match="same, non-zero number of scenarios"):
         build_comparison([("a", [make_trace()], CONFIG), ("b", [make_trace(), make_trace()], CONFIG)])
@@ -307,45 +313,3 @@ def test_markdown_and_cells_show_intervals_and_na():
     md = comparison_markdown(result)
     assert md.startswith("## Comparison of runs") and "| known |" in md and "100 resamples, seed 0" in md
     json.dumps(result, allow_nan=False)
-
-
-def test_every_run_has_a_colour_of_its_own():
-    for count in range(1, 26):
-        colors = [to_rgba(c) for c in run_colors(count)]
-        assert len(set(colors)) == count
-    assert run_colors(10) == [f"C{i}" for i in range(10)]
-    assert [to_rgba(c) for c in run_colors(20)[:10]] == [to_rgba(f"C{i}") for i in range(10)]  # tab10's hues first
-
-
-def near_axis_runs():
-    runs = known_runs()
-    for trace in runs:
-        trace.arrays["approach_jacobian_norm"][:, 0] = 0.1 * NEAR_AXIS_JACOBIAN
-    return runs
-
-
-#: How far [px] a legend may reach past the figure's edge: antialiasing of its frame.
-EDGE_PX = 1.0
-
-
-def test_figure_of_many_runs_keeps_every_legend_inside(tmp_path):
-    # 17 runs with breaches near an axis: a legend per panel with an entry per run overflowed the figure.
-    runs = [(f"run {i}", near_axis_runs(), CONFIG) for i in range(17)]
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")  # e.g. "constrained_layout not applied"
-        fig = comparison_plot(runs, run_records(runs))
-        fig.savefig(tmp_path / "many.png")
-    renderer, box = fig.canvas.get_renderer(), fig.bbox
-    legends = [*fig.legends, *(ax.get_legend() for ax in fig.axes if ax.get_legend())]
-    assert len(fig.legends) == 1 and len(fig.legends[0].get_texts()) == 17  # each run named once
-    for legend in legends:
-        extent = legend.get_window_extent(renderer)
-        assert box.x0 - EDGE_PX <= extent.x0 and extent.x1 <= box.x1 + EDGE_PX
-        assert box.y0 - EDGE_PX <= extent.y0 and extent.y1 <= box.y1 + EDGE_PX
-
-
-def test_figure_is_a_png_also_without_samples(tmp_path):
-    runs = [("known", known_runs(), CONFIG), ("empty", [make_trace(), make_trace()], CONFIG)]
-    for name, chosen in (("both.png", runs), ("empty.png", runs[1:])):
-        path = comparison_figure(chosen, tmp_path / name)
-        assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -579,17 +579,28 @@ def test_compare_writes_one_row_per_run_labelled_by_the_differing_key(tmp_path, 
     assert "Comparison over 3 scenarios" in result.text and "limits.force_safe=120.0" in result.text
 
 
-def test_compare_reads_every_field_its_numbers_need(study, soft_run):
-    # The command reads only COMPARE_FIELDS; the comparison of whole traces must be the same.
+def test_compare_reads_every_field_its_numbers_need(tmp_path, study, soft_run):
+    # The command reads only COMPARE_FIELDS, one file at a time; the comparison of whole traces must be the same.
     from safeqp_cli.analysis.compare import COMPARE_FIELDS, build_comparison
     from safeqp_cli.store import read_run
 
+    labels = ["free", "paper", "soft"]
+
     def comparison(fields):
         runs = [read_run(p, fields=fields) for p in (study["run"], soft_run)]
-        inputs = [(f"{i}{arm}", run.arms[arm], run.config) for i, run in enumerate(runs) for arm in run.arms]
-        return build_comparison(inputs, resamples=50)
+        inputs = [(arm, run.arms[arm], run.config) for run in runs for arm in ("without", "with") if run.arms.get(arm)]
+        return build_comparison([(name, *run[1:]) for name, run in zip(labels, inputs)], resamples=50, baseline=1)
 
-    assert comparison(COMPARE_FIELDS) == comparison(None)
+    whole = comparison(None)
+    assert comparison(COMPARE_FIELDS) == whole
+    result = invoke("compare", study["run"], soft_run, "--arm", "both", "-o", tmp_path / "cmp", "--resamples", "50",
+                    *(f"--label={name}" for name in labels), "--baseline", "paper")
+    assert result.exit_code == 0, result.text
+    written = json.loads((tmp_path / "cmp" / "compare.json").read_text())
+    for row in written["rows"]:
+        del row["file"], row["arm"]
+    del written["source"]
+    assert written == json.loads(json.dumps(whole))
 
 
 def test_compare_refuses_existing_outputs_without_overwrite(tmp_path, study):

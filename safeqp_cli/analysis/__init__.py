@@ -8,10 +8,12 @@
 
 Nothing is re-simulated; ``arms`` maps "without" and/or "with" to the traces of the same
 scenarios in the same order. ``build_comparison`` puts several runs of the same scenarios
-side by side, with bootstrap intervals over scenarios (``safeqp compare``).
+side by side, with bootstrap intervals over scenarios (``safeqp compare``); ``summarize_run`` and
+``compare_summaries`` do the same holding one run's traces at a time.
 """
 
-from .compare import build_comparison, comparison_figure, comparison_markdown
+from .compare import build_comparison, compare_summaries, comparison_markdown, summarize_run
+from .compare_figure import comparison_figure
 from .figures import FIGURE_NAMES, make_figures
 from .samples import Samples, contact_samples, impact_samples
 from .tables import (
@@ -33,6 +35,7 @@ __all__ = [
     "arms_present",
     "build_comparison",
     "build_tables",
+    "compare_summaries",
     "comparison_figure",
     "comparison_markdown",
     "contact_samples",
@@ -44,6 +47,7 @@ __all__ = [
     "make_figures",
     "positive_error_stats",
     "qp_report",
+    "summarize_run",
     "summary",
     "tables_markdown",
 ]

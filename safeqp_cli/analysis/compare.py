@@ -18,21 +18,17 @@ from __future__ import annotations
 
 import json
 from collections import Counter
+import copy
 from collections.abc import Sequence
-from pathlib import Path
+from dataclasses import dataclass
 
 import numpy as np
-from matplotlib import colormaps
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
-from matplotlib.lines import Line2D
-from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from ..config import Config
 from ..obstacles import design_note, part_table
 from ..trace import Trace
 from .samples import Samples, contact_samples, recorded
-from .tables import _number, contact_table, degenerate_scenarios, format_value, markdown_table, positive_error_stats
+from .tables import _number, contact_time, degenerate_scenarios, format_value, markdown_table, positive_error_stats
 from .tables import qp_report, table1_samples
 
 Run = tuple[str, Sequence[Trace], Config]
@@ -49,11 +45,9 @@ COMPARE_FIELDS = (
     "approach_energy", "approach_energy_limit", "approach_distance", "approach_jacobian_norm", "approach_mass",
     "approach_link", "contact_force", "contact_distance", "contact_degenerate",
 )  # fmt: skip
-RATIO_FLOOR = 1e-3  # left end of the figure's value / limit axes: samples far below the limit are not of interest
-_CURVE_POINTS = 2000  # at most, per curve of the figure
-SLACK_FLOOR = 1e-3  # where the figure draws samples whose step had no slack [N m]
+#: The trace fields that decide which scenarios a comparison leaves out of its force and contact columns.
+EXCLUSION_FIELDS = ("t", "contact_degenerate")
 _ABSENT = "(absent)"
-_PLAIN = FuncFormatter(lambda value, _: f"{value:g}")
 
 
 def flatten(value: object, prefix: str = "") -> dict[str, object]:
@@ -173,13 +167,6 @@ def _excluded(runs: Sequence[Run]) -> list[int]:
     return degenerate_scenarios({str(i): traces for i, (_, traces, _) in enumerate(runs)})
 
 
-def run_records(runs: Sequence[Run]) -> list[tuple[Samples, Samples]]:
-    """Each run's (Table I, Table II) records, scenarios with a degenerate contact in any run left out of
-    the force records: what ``build_comparison`` and ``comparison_figure`` read (compute once, pass to both)."""
-    excluded = _excluded(runs)
-    return [_records(traces, config, excluded) for _, traces, config in runs]
-
-
 def after_slack(records: Samples, traces: Sequence[Trace]) -> np.ndarray:
     """Per record: ``qp_slack`` of the step into its sample (k-1 -> k), whose rows it was built from [N m]
     (0 at k = 0). > 0: that step could not hold its safety rows."""
@@ -224,10 +211,50 @@ def near_axis(records: Samples) -> np.ndarray:
     return records.jacobian_norm < NEAR_AXIS_JACOBIAN
 
 
+@dataclass(frozen=True)
+class RunSummary:
+    """What a comparison keeps of one run (``summarize_run``): its row without the intervals, the
+    per-scenario sums that the bootstrap resamples, and per record of Tables I and II what the
+    figure draws. The run's traces are not needed once it is made.
+
+    Attributes:
+        label: the row's name.
+        config: the run's config.
+        row: the row of ``build_comparison`` before its intervals are filled in.
+        sums: {block: {name: (N,)}} per-scenario sums of the bootstrap.
+        energy: per Table I record: ``ratio`` E_imp / E_lim, ``slack`` (``after_slack``) [N m], ``near_axis``.
+        force: per Table II record: ``ratio`` F / F_safe, ``slack`` [N m], ``near_axis`` (all False).
+    """
+
+    label: str
+    config: Config
+    row: dict
+    sums: dict
+    energy: dict[str, np.ndarray]
+    force: dict[str, np.ndarray]
+
+
+def summarize_run(label: str, traces: Sequence[Trace], config: Config, excluded: Sequence[int]) -> RunSummary:
+    """One run's ``RunSummary``; ``excluded``: scenarios left out of its force records and contact columns
+    (``degenerate_scenarios`` over every run compared, so that the rows stay paired)."""
+    energy, force = _records(traces, config, excluded)
+    slack = after_slack(energy, traces), after_slack(force, traces)
+    row, sums = _row(label, traces, config, excluded, (energy, force), slack)
+    return RunSummary(label, config, row, sums,
+                      {"ratio": energy.energy / energy.limit, "slack": slack[0], "near_axis": near_axis(energy)},
+                      {"ratio": force.force / force.limit, "slack": slack[1], "near_axis": np.zeros(force.count, bool)})
+
+
+def summarize(runs: Sequence[Run]) -> tuple[list[RunSummary], list[int]]:
+    """Every run's ``RunSummary``, and the scenarios left out of the force and contact columns."""
+    excluded = _excluded(runs)
+    return [summarize_run(*run, excluded) for run in runs], excluded
+
+
 def _row(label: str, traces: Sequence[Trace], config: Config, excluded: Sequence[int],
-         records: tuple[Samples, Samples]) -> tuple[dict, dict]:
+         records: tuple[Samples, Samples], slack: tuple[np.ndarray, np.ndarray]) -> tuple[dict, dict]:
     """A run's row and its per-scenario sums {block: {name: (N,)}} for the bootstrap; ``records`` its
-    (Table I, Table II) records (``run_records``)."""
+    (Table I, Table II) records and ``slack`` their ``after_slack``."""
     n = len(traces)
     energy, force = records
     sc = config.scenarios
@@ -235,15 +262,13 @@ def _row(label: str, traces: Sequence[Trace], config: Config, excluded: Sequence
     goal = {"timed": np.array([x is not None for x in times], dtype=float), "time": np.array([x or 0.0 for x in times]),
             "reached": np.array([bool(t.goal_reached) for t in traces], dtype=float)}
     sums = {"energy": {}, "force": {}, "goal": goal}
-    contact = contact_table(traces, config, excluded)
+    with_contact, contact_seconds = contact_time(traces, config, excluded)
     row = {
         "label": label,
         "scenarios": n,
-        "energy": _limit_block(energy, energy.limit, sums["energy"], n, after_slack(energy, traces)),
-        "force": {"scenarios_with_contact": contact["scenarios_with_contact"],
-                  "contact_seconds": contact["contact_seconds"],
-                  **_limit_block(force, force.limit, sums["force"], n,
-                                 after_slack(force, traces))},
+        "energy": _limit_block(energy, energy.limit, sums["energy"], n, slack[0]),
+        "force": {"scenarios_with_contact": with_contact, "contact_seconds": contact_seconds,
+                  **_limit_block(force, force.limit, sums["force"], n, slack[1])},
         "goal": {"reached": sum(bool(t.goal_reached) for t in traces),
                  "mean_time": _number(sums["goal"]["time"].sum() / sums["goal"]["timed"].sum())
                  if sums["goal"]["timed"].any() else None, "mean_time_ci": None},
@@ -261,34 +286,43 @@ _INTERVALS = (
 )
 
 
-def limits_notes(runs: Sequence[Run]) -> list[str]:
-    """The design-estimate notes of the runs with body-region limits (``obstacles.design_note``), each once."""
-    return sorted({note for _, _, config in runs if (note := design_note(config))})
+def limits_notes(configs: Sequence[Config]) -> list[str]:
+    """The design-estimate notes of runs with body-region limits (``obstacles.design_note``), each once."""
+    return sorted({note for config in configs if (note := design_note(config))})
 
 
 def build_comparison(runs: Sequence[Run], seed: int = 0, resamples: int = 1000,
-                     scenario_ids: Sequence[int] | None = None,
-                     records: Sequence[tuple[Samples, Samples]] | None = None, baseline: int = 0) -> dict:
+                     scenario_ids: Sequence[int] | None = None, baseline: int = 0) -> dict:
     """Every number of the comparison, JSON-ready: one entry of ``rows`` per run, in order.
 
     ``scenario_ids`` name the scenarios in the output (``scenario_indices``, ``excluded_degenerate``,
-    ``worst_scenario``); by default their positions 0 .. N-1 in the trace lists. ``records`` are
-    ``run_records(runs)`` (computed here if not given). Every other row's goals are set against those
-    of row ``baseline`` scenario by scenario (``paired_goals``).
+    ``worst_scenario``); by default their positions 0 .. N-1 in the trace lists. Every other row's goals
+    are set against those of row ``baseline`` scenario by scenario (``paired_goals``). The same as
+    ``compare_summaries(*summarize(runs), ...)``.
     """
     if not runs:
         raise ValueError("nothing to compare")
-    n = len(runs[0][1])
-    if n == 0 or any(len(traces) != n for _, traces, _ in runs):
-        raise ValueError(f"runs must hold the same, non-zero number of scenarios: {[len(r[1]) for r in runs]}")
+    return compare_summaries(*summarize(runs), seed=seed, resamples=resamples, scenario_ids=scenario_ids,
+                             baseline=baseline)
+
+
+def compare_summaries(summaries: Sequence[RunSummary], excluded: Sequence[int], seed: int = 0, resamples: int = 1000,
+                      scenario_ids: Sequence[int] | None = None, baseline: int = 0) -> dict:
+    """``build_comparison`` from the runs' summaries (``summarize_run``), ``excluded`` the scenarios left out
+    of their force and contact columns: a comparison that holds one run's traces at a time."""
+    if not summaries:
+        raise ValueError("nothing to compare")
+    counts = [s.row["scenarios"] for s in summaries]
+    n = counts[0]
+    if n == 0 or any(c != n for c in counts):
+        raise ValueError(f"runs must hold the same, non-zero number of scenarios: {counts}")
     ids = [int(i) for i in (range(n) if scenario_ids is None else scenario_ids)]
     if len(ids) != n:
         raise ValueError(f"{len(ids)} scenario ids for {n} scenarios")
-    if not 0 <= baseline < len(runs):
-        raise ValueError(f"baseline row {baseline} of {len(runs)} rows")
-    excluded = _excluded(runs)
-    records = run_records(runs) if records is None else records
-    rows, sums = zip(*(_row(*run, excluded, found) for run, found in zip(runs, records)))
+    if not 0 <= baseline < len(summaries):
+        raise ValueError(f"baseline row {baseline} of {len(summaries)} rows")
+    rows = [copy.deepcopy(s.row) for s in summaries]  # a summary stays as made: it can be compared again
+    sums = [s.sums for s in summaries]
     weights = resample_weights(n, resamples, seed)
     for block, key, num, den, scale in _INTERVALS:
         stacked = [np.array([s[block][name] for s in sums]) for name in (num, den)]
@@ -302,7 +336,7 @@ def build_comparison(runs: Sequence[Run], seed: int = 0, resamples: int = 1000,
         for block in ("energy", "force"):
             if row[block]["worst_scenario"] is not None:
                 row[block]["worst_scenario"] = ids[row[block]["worst_scenario"]]
-    notes = limits_notes(runs)
+    notes = limits_notes([s.config for s in summaries])
     return {
         **({"limits_notes": notes} if notes else {}),
         "scenarios": n,
@@ -310,7 +344,7 @@ def build_comparison(runs: Sequence[Run], seed: int = 0, resamples: int = 1000,
         "excluded_degenerate": [ids[i] for i in excluded],
         "bootstrap": {"seed": seed, "resamples": resamples, "level": LEVEL, "unit": "scenario",
                       "interval": "percentile; the same resampled scenario indices for every row"},
-        "rows": list(rows),
+        "rows": rows,
     }
 
 
@@ -396,114 +430,3 @@ def comparison_markdown(comparison: dict) -> str:
             "", "Left out of the force and contact columns (degenerate contact Jacobian): "
             + (", ".join(f"scenario {i}" for i in excluded) if excluded else "none.")]  # fmt: skip
     return "\n".join(out) + "\n"
-
-
-def _ccdf(ax, ratio: np.ndarray, color) -> list[float]:
-    """Share of samples with ratio >= x on log-log axes; samples <= 0 count but are not drawn.
-
-    Returns the smallest and largest ratio drawn (none drawn: [])."""
-    r = np.sort(ratio[np.isfinite(ratio)])
-    if not r.size:
-        return []
-    share = 100.0 * (r.size - np.arange(r.size)) / r.size
-    # Points evenly spaced in log(share), as the axis draws them: every point of the tail, few of the bulk.
-    keep = np.unique(r.size - np.unique(np.geomspace(1, r.size, _CURVE_POINTS).astype(int)))
-    keep = keep[r[keep] > 0]
-    if not keep.size:
-        return []
-    ax.step(r[keep], share[keep], where="post", color=color, lw=1.4)
-    return [r[keep][0], r[-1]]
-
-
-def run_colors(count: int) -> list:
-    """One distinct colour per run: tab10 up to 10 runs, tab20 up to 20 (its ten hues first, then their
-    light shades), beyond that evenly spaced along turbo."""
-    if count <= 10:
-        return [f"C{i}" for i in range(count)]
-    if count <= 20:
-        order = [*range(0, 20, 2), *range(1, 20, 2)]
-        return [colormaps["tab20"](i) for i in order[:count]]
-    return [colormaps["turbo"](x) for x in np.linspace(0.05, 0.95, count)]
-
-
-#: Legend entries per row of the figure's legend of runs.
-_LEGEND_COLUMNS = 4
-
-
-def comparison_figure(runs: Sequence[Run], path: str | Path,
-                      records: Sequence[tuple[Samples, Samples]] | None = None) -> Path:
-    """Writes ``comparison_plot(runs, records)`` to ``path`` (compare.png)."""
-    comparison_plot(runs, records).savefig(path, dpi=100)
-    return Path(path)
-
-
-def comparison_plot(runs: Sequence[Run], records: Sequence[tuple[Samples, Samples]] | None = None) -> Figure:
-    """The figure of compare.png: the distributions of E_imp/E_lim and F/F_safe per run, as complementary ECDFs, and the
-    samples at or over a limit against the slack of their step.
-
-    Each curve is the share of its samples with value / limit >= x on log-log axes (its height at
-    x = 1 is the row's share over the limit); x starts at RATIO_FLOOR. One colour per run
-    (``run_colors``), named once in the legend under the panels. ``records`` are ``run_records(runs)``
-    (computed here if not given).
-    """
-    records = run_records(runs) if records is None else records
-    colors = run_colors(len(runs))
-    legend_rows = -(-len(runs) // _LEGEND_COLUMNS)
-    fig = Figure(figsize=(16.0, 4.6 + 0.2 * legend_rows), dpi=100, layout="constrained")
-    FigureCanvasAgg(fig)  # a bare Figure on its own Agg canvas, as figures.py (no pyplot)
-    axes = fig.subplots(1, 3)
-    drawn: list[list[float]] = [[], []]
-    handles = []
-    for (label, traces, _), (energy, force), color in zip(runs, records, colors):
-        for p, samples in enumerate((energy, force)):
-            ratio = energy.energy / energy.limit if p == 0 else force.force / force.limit
-            drawn[p] += _ccdf(axes[p], ratio, color)
-            near = ratio >= 1.0 - 2 * BREACH  # the samples at or over the limit
-            slack = np.maximum(after_slack(samples, traces), SLACK_FLOOR)
-            axis = near_axis(samples) if p == 0 else np.zeros(samples.count, dtype=bool)
-            axes[2].scatter(slack[near & ~axis], ratio[near & ~axis], s=8, marker="o" if p == 0 else "^",
-                            color=color, alpha=0.6)
-            axes[2].scatter(slack[near & axis], ratio[near & axis], s=30, marker="x", color=color)
-        handles.append(Line2D([], [], color=color, lw=1.6,
-                              label=f"{label} ({energy.count} E, {force.count} F samples)"))
-    names = (r"$E_\mathrm{imp} / E_\mathrm{lim}$ (Table I samples)", r"$F / F_\mathrm{safe}$ (Table II samples)")
-    for ax, name, has in zip(axes, names, drawn):
-        ax.set_xlabel(name)
-        ax.set_ylabel("samples with ratio >= x [%]")
-        if not has:
-            ax.text(0.5, 0.5, "no samples", transform=ax.transAxes, ha="center", va="center", color="0.4")
-            continue
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xlim(max(min(has) / 1.2, RATIO_FLOOR), max(max(has) * 1.2, 1.1))
-        for axis, (low, high) in ((ax.xaxis, ax.get_xlim()), (ax.yaxis, ax.get_ylim())):
-            axis.set_major_formatter(_PLAIN)
-            if np.floor(np.log10(high)) - np.ceil(np.log10(low)) < 1:  # under two powers of ten: label 2x, 5x too
-                axis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))
-                axis.set_minor_formatter(_PLAIN)
-            else:
-                axis.set_minor_formatter(NullFormatter())
-        ax.axvline(1.0, color="black", lw=1.0, label="limit")
-        ax.axvline(1.0 + BREACH, color="black", lw=1.0, ls=":", label="1 % over the limit")
-        ax.grid(True, which="major", alpha=0.3)
-        ax.legend(fontsize=7, loc="lower left")
-    slack_ax = axes[2]
-    slack_ax.set_xscale("log")
-    slack_ax.set_yscale("log")
-    slack_ax.yaxis.set_major_formatter(_PLAIN)
-    slack_ax.set_xlabel(f"qp_slack of the step into the sample [N m]\n(no slack: drawn at {SLACK_FLOOR:g})")
-    slack_ax.set_ylabel("value / limit, samples within 2 % of it or over")
-    slack_ax.axhline(1.0 + BREACH, color="black", lw=1.0, ls=":")
-    slack_ax.axvline(SLACK_FLOOR * 2, color="0.6", lw=0.8)
-    slack_ax.set_title("breaches against the slack of their step", fontsize=9)
-    slack_ax.grid(True, which="major", alpha=0.3)
-    kinds = [Line2D([], [], ls="", marker="o", color="0.4", label="energy"),
-             Line2D([], [], ls="", marker="^", color="0.4", label="force"),
-             Line2D([], [], ls="", marker="x", color="0.4", label=f"energy at |J_ap| < {NEAR_AXIS_JACOBIAN:g} m/rad"),
-             Line2D([], [], color="black", lw=1.0, ls=":", label="1 % over the limit")]
-    slack_ax.legend(handles=kinds, fontsize=7, loc="upper left")
-    # The body-region notes head the legend of runs, where they cannot overlap a panel.
-    fig.legend(handles=handles, loc="outside lower center", ncol=min(len(runs), _LEGEND_COLUMNS), fontsize=8,
-               frameon=False, title="\n".join(limits_notes(runs)) or None, title_fontsize=7)
-    fig.suptitle("Distribution of value / limit per run, and the breaches against the slack of their step", fontsize=11)
-    return fig

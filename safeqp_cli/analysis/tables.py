@@ -79,13 +79,20 @@ def contact_table(traces: Sequence[Trace], config: Config, excluded: Collection[
     ``contact_seconds`` counts a sample once however many links touch (samples x dt).
     """
     skip = set(int(i) for i in excluded)
-    kept = [t for i, t in enumerate(traces) if i not in skip]
-    touching = [int(contact_sample_mask(t).sum()) for t in kept]
+    with_contact, seconds = contact_time(traces, config, skip)
     return {
-        "scenarios_with_contact": sum(n > 0 for n in touching),
-        "contact_seconds": float(sum(touching) * config.simulation.dt),
+        "scenarios_with_contact": with_contact,
+        "contact_seconds": seconds,
         **positive_error_stats(contact_samples(traces, part_table(config).force_safe, skip).excess),
     }
+
+
+def contact_time(traces: Sequence[Trace], config: Config, excluded: Collection[int] = ()) -> tuple[int, float]:
+    """(scenarios with any contact sample, contact samples x dt [s]), scenarios in ``excluded`` left out;
+    a sample counts once however many links touch."""
+    skip = set(int(i) for i in excluded)
+    touching = [int(contact_sample_mask(t).sum()) for i, t in enumerate(traces) if i not in skip]
+    return sum(n > 0 for n in touching), float(sum(touching) * config.simulation.dt)
 
 
 def _degenerate_samples(trace: Trace) -> np.ndarray:

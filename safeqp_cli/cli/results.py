@@ -105,6 +105,23 @@ def _compare_rows(run_paths: list[Path], runs: list, arm: str) -> list[tuple[str
 
 
 
+def _summaries(rows: list, labels: list[str], common: list[int], excluded: list[int]) -> list:
+    """``compare.summarize_run`` of every row, reading one run file at a time with the trace fields the
+    comparison needs: the traces of one file are held at a time, whatever the number of rows."""
+    from ..analysis.compare import COMPARE_FIELDS, summarize_run
+    from ..store import read_run
+
+    summaries = []
+    for path in dict.fromkeys(r[0] for r in rows):  # the files in order, each once
+        mine = [(label, r) for label, r in zip(labels, rows) if r[0] == path]
+        run = read_run(Path(path), arms=tuple(r[1] for _, r in mine), fields=COMPARE_FIELDS)
+        for label, (_, arm, _, config) in mine:
+            traces = dict(zip(run.indices[arm], run.arms[arm]))
+            summaries.append(summarize_run(label, [traces[i] for i in common], config, excluded))
+        del run, traces  # before the next file is read
+    return summaries
+
+
 @app.command("compare")
 def compare_cmd(
     run_paths: Annotated[list[Path], typer.Argument(metavar="RUN.h5", help="run files of the same scenarios")],
@@ -130,8 +147,9 @@ def compare_cmd(
     (docs/api.md, "Comparing runs"). Writes compare.md, compare.json and compare.png to the output folder
     and prints the table.
     """
-    from ..analysis.compare import (COMPARE_FIELDS, build_comparison, comparison_cells, comparison_figure,
-                                    comparison_markdown, row_labels, run_records)
+    from ..analysis.compare import EXCLUSION_FIELDS, compare_summaries, comparison_cells, comparison_markdown, row_labels
+    from ..analysis.compare_figure import comparison_figure
+    from ..analysis.tables import degenerate_scenarios
     from ..store import provenance, read_run
 
     with _user_errors():
@@ -140,7 +158,8 @@ def compare_cmd(
         for i, p in enumerate(resolved):
             if p in resolved[:i]:
                 raise UsageError(f"{run_paths[i]}: given twice")
-        runs = [read_run(p, fields=COMPARE_FIELDS) for p in run_paths]
+        # First the index of each file (its scenarios, config and degenerate contacts), then one file at a time.
+        runs = [read_run(p, fields=EXCLUSION_FIELDS) for p in run_paths]
         rows = _compare_rows(run_paths, runs, arm)
         common = sorted(set.intersection(*(set(r[2]) for r in rows)))
         if not common:
@@ -158,10 +177,10 @@ def compare_cmd(
             _check_output(out_dir / name, overwrite, "comparison")
         if any(len(r[2]) > len(common) for r in rows):
             console.print(f"[yellow]note:[/] comparing the {len(common)} scenarios finished in every run", soft_wrap=True)
-        inputs = [(label, [r[2][i] for i in common], r[3]) for label, r in zip(labels, rows)]
-        records = run_records(inputs)
-        comparison = build_comparison(inputs, seed=seed, resamples=resamples, scenario_ids=common, records=records,
-                                      baseline=0 if baseline is None else labels.index(baseline))
+        excluded = degenerate_scenarios({str(j): [r[2][i] for i in common] for j, r in enumerate(rows)})
+        summaries = _summaries(rows, labels, common, excluded)
+        comparison = compare_summaries(summaries, excluded, seed=seed, resamples=resamples, scenario_ids=common,
+                                       baseline=0 if baseline is None else labels.index(baseline))
         for row, r in zip(comparison["rows"], rows):
             row.update(file=str(Path(r[0]).resolve()), arm=r[1])
         comparison["source"] = {
@@ -171,7 +190,7 @@ def compare_cmd(
         }  # fmt: skip
         (out_dir / "compare.json").write_text(json.dumps(comparison, indent=2, allow_nan=False) + "\n")
         (out_dir / "compare.md").write_text(comparison_markdown(comparison))
-        comparison_figure(inputs, out_dir / "compare.png", records)
+        comparison_figure(summaries, out_dir / "compare.png")
     title = f"Comparison over {len(common)} scenarios [95 % bootstrap interval]"
     _print_wide_table(title, *comparison_cells(comparison), label_header="run")
     for note in comparison.get("limits_notes", []):

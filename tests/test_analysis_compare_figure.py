@@ -1,0 +1,55 @@
+"""Tests of analysis/compare_figure.py: compare.png from the runs' summaries."""
+
+from __future__ import annotations
+
+import warnings
+
+from matplotlib.colors import to_rgba
+
+from safeqp_cli.analysis.compare import NEAR_AXIS_JACOBIAN, summarize
+from safeqp_cli.analysis.compare_figure import comparison_figure, comparison_plot, run_colors
+
+from test_analysis_compare import known_runs
+from test_analysis_tables import CONFIG, make_trace
+
+
+def test_every_run_has_a_colour_of_its_own():
+    for count in range(1, 26):
+        colors = [to_rgba(c) for c in run_colors(count)]
+        assert len(set(colors)) == count
+    assert run_colors(10) == [f"C{i}" for i in range(10)]
+    assert [to_rgba(c) for c in run_colors(20)[:10]] == [to_rgba(f"C{i}") for i in range(10)]  # tab10's hues first
+
+
+def near_axis_runs():
+    runs = known_runs()
+    for trace in runs:
+        trace.arrays["approach_jacobian_norm"][:, 0] = 0.1 * NEAR_AXIS_JACOBIAN
+    return runs
+
+
+#: How far [px] a legend may reach past the figure's edge: antialiasing of its frame.
+EDGE_PX = 1.0
+
+
+def test_figure_of_many_runs_keeps_every_legend_inside(tmp_path):
+    # 17 runs with breaches near an axis: a legend per panel with an entry per run overflowed the figure.
+    runs = [(f"run {i}", near_axis_runs(), CONFIG) for i in range(17)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # e.g. "constrained_layout not applied"
+        fig = comparison_plot(summarize(runs)[0])
+        fig.savefig(tmp_path / "many.png")
+    renderer, box = fig.canvas.get_renderer(), fig.bbox
+    legends = [*fig.legends, *(ax.get_legend() for ax in fig.axes if ax.get_legend())]
+    assert len(fig.legends) == 1 and len(fig.legends[0].get_texts()) == 17  # each run named once
+    for legend in legends:
+        extent = legend.get_window_extent(renderer)
+        assert box.x0 - EDGE_PX <= extent.x0 and extent.x1 <= box.x1 + EDGE_PX
+        assert box.y0 - EDGE_PX <= extent.y0 and extent.y1 <= box.y1 + EDGE_PX
+
+
+def test_figure_is_a_png_also_without_samples(tmp_path):
+    runs = [("known", known_runs(), CONFIG), ("empty", [make_trace(), make_trace()], CONFIG)]
+    for name, chosen in (("both.png", runs), ("empty.png", runs[1:])):
+        path = comparison_figure(summarize(chosen)[0], tmp_path / name)
+        assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
