@@ -1,7 +1,8 @@
 # safeqp: two commands do all the set-up on a fresh machine.
 #   make test    create .venv, install safeqp with its test extra, run the tests
 #   make paper   create .venv if needed, install, run the paper's whole study
-#   make ablation  the constraint variants on three scenario sets -> results/ablation/, docs/ablation.md
+#   make ablation  the constraint variants on four scenario sets -> results/ablation/, docs/ablation.md
+#                (make ablation-report, robots-report, human-report: their pages again from the run files)
 #   make reproduction  the paper's tables beside safeqp's, four columns -> results/reproduction/, docs/reproduction.md
 #   make robots  the paper's study on a UR5 and a Franka Panda -> results/robots/, docs/robots.md
 #   make human   ISO/TS 15066 body regions, a human of body parts, walking humans -> results/human/, docs/human.md
@@ -10,7 +11,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: test paper ablation reproduction robots human human-report bench install clean
+.PHONY: test paper ablation ablation-report reproduction robots robots-report human human-report bench install clean
 
 # Writes a page from its .in.md: each line <!-- include FILE --> is replaced by FILE's content.
 INCLUDE := awk '/^<!-- include .* -->$$/ { f = $$3; while ((getline line < f) > 0) print line; close(f); next } { print }'
@@ -43,7 +44,7 @@ LABELS   := --label "no constraints" --label paper $(foreach v,$(VARIANTS),--lab
 COMBINED := --label "no constraints" --label paper --label safest --label safest_uncapped
 
 ablation: $(STAMP)
-	@set -e; start=$$(date +%s); mkdir -p $(ABL)/paper $(ABL)/fresh $(ABL)/two_obstacles $(ABL)/heldout docs/figures; \
+	@set -e; start=$$(date +%s); mkdir -p $(ABL)/paper $(ABL)/fresh $(ABL)/two_obstacles $(ABL)/heldout; \
 	$(BIN)/safeqp find-scenarios configs/paper.yaml --out $(ABL)/paper/scenarios.h5 --overwrite; \
 	for set in fresh two_obstacles heldout; do \
 	  $(BIN)/safeqp find-scenarios configs/ablation/$$set.yaml --out $(ABL)/$$set/scenarios.h5 --overwrite; \
@@ -53,21 +54,33 @@ ablation: $(STAMP)
 	  $(BIN)/safeqp run --overwrite -s $$dir/scenarios.h5 -c configs/paper.yaml -o $$dir/paper.h5; \
 	  for v in $(VARIANTS) safest_uncapped speed_barrier; do $(RUN) -s $$dir/scenarios.h5 -c configs/ablation/$$v.yaml -o $$dir/$$v.h5; done; \
 	  $(RUN) -s $$dir/scenarios.h5 -c configs/safest.yaml -o $$dir/safest.h5; \
-	  $(BIN)/safeqp compare $$dir/paper.h5 $(foreach v,$(VARIANTS),$$dir/$(v).h5) $$dir/safest.h5 $$dir/safest_uncapped.h5 \
-	    $$dir/speed_barrier.h5 --arm both $(LABELS) --baseline paper --out $$dir/compare --overwrite; \
-	  cp $$dir/compare/compare.png docs/figures/ablation-$$set.png; \
 	done; \
 	for set in two_obstacles heldout; do \
 	  dir=$(ABL)/$$set; \
 	  $(BIN)/safeqp run --overwrite -s $$dir/scenarios.h5 -c configs/ablation/$$set.yaml -o $$dir/paper.h5; \
 	  $(RUN) -s $$dir/scenarios.h5 -c configs/safest.yaml -o $$dir/safest.h5; \
 	  $(RUN) -s $$dir/scenarios.h5 -c configs/ablation/safest_uncapped.yaml -o $$dir/safest_uncapped.h5; \
+	done; \
+	$(MAKE) --no-print-directory ablation-report; \
+	echo "make ablation: $$(( $$(date +%s) - start )) s -> $(ABL)/*/compare/, docs/ablation.md"
+
+# The compare tables, figures and page of make ablation from its run files (about a minute; no simulation).
+ablation-report: $(STAMP)
+	@set -e; mkdir -p docs/figures; \
+	for set in paper fresh; do \
+	  dir=$(ABL)/$$set; \
+	  $(BIN)/safeqp compare $$dir/paper.h5 $(foreach v,$(VARIANTS),$$dir/$(v).h5) $$dir/safest.h5 $$dir/safest_uncapped.h5 \
+	    $$dir/speed_barrier.h5 --arm both $(LABELS) --baseline paper --out $$dir/compare --overwrite > /dev/null; \
+	  cp $$dir/compare/compare.png docs/figures/ablation-$$set.png; \
+	done; \
+	for set in two_obstacles heldout; do \
+	  dir=$(ABL)/$$set; \
 	  $(BIN)/safeqp compare $$dir/paper.h5 $$dir/safest.h5 $$dir/safest_uncapped.h5 --arm both $(COMBINED) \
-	    --baseline paper --out $$dir/compare --overwrite; \
+	    --baseline paper --out $$dir/compare --overwrite > /dev/null; \
 	  cp $$dir/compare/compare.png docs/figures/ablation-$$set.png; \
 	done; \
 	$(INCLUDE) docs/ablation.in.md > docs/ablation.md; \
-	echo "make ablation: $$(( $$(date +%s) - start )) s -> $(ABL)/*/compare/, docs/ablation.md"
+	echo "make ablation-report: $(ABL)/*/compare/, docs/ablation.md"
 
 # The reproduction (docs/reproduction.md): the paper's study with the correct spring torque (point),
 # with the paper code's (its own scenario search), on a second scenario draw, and the first set with a
@@ -97,7 +110,7 @@ reproduction: $(STAMP)
 ROB := results/robots
 
 robots: $(STAMP)
-	@set -e; start=$$(date +%s); mkdir -p docs/figures; \
+	@set -e; start=$$(date +%s); \
 	for arm in paper ur5 panda; do \
 	  dir=$(ROB)/$$arm; mkdir -p $$dir; \
 	  if [ $$arm = paper ]; then config=configs/paper.yaml; safest=configs/safest.yaml; \
@@ -105,16 +118,25 @@ robots: $(STAMP)
 	  $(BIN)/safeqp find-scenarios $$config --out $$dir/scenarios.h5 --overwrite; \
 	  $(BIN)/safeqp run --overwrite -s $$dir/scenarios.h5 -c $$config -o $$dir/run.h5; \
 	  $(BIN)/safeqp run --overwrite --with-constraints -s $$dir/scenarios.h5 -c $$safest -o $$dir/safest.h5; \
-	  $(BIN)/safeqp compare $$dir/run.h5 $$dir/safest.h5 --arm both --label "no constraints" --label paper \
-	    --label safest --baseline paper --out $$dir/compare --overwrite; \
-	  cp $$dir/compare/compare.png docs/figures/robots-$$arm.png; \
 	done; \
 	for arm in paper ur5 panda; do \
 	  echo "### $$arm (\`safeqp bench --config configs/$$arm.yaml --no-study\`)"; echo; \
 	  $(BIN)/safeqp bench --config configs/$$arm.yaml --no-study --markdown; echo; \
 	done > $(ROB)/bench.md; \
-	$(INCLUDE) docs/robots.in.md > docs/robots.md; \
+	$(MAKE) --no-print-directory robots-report; \
 	echo "make robots: $$(( $$(date +%s) - start )) s -> $(ROB)/*/compare/, docs/robots.md"
+
+# The compare tables, figures and page of make robots from its run files and bench.md (seconds; no simulation).
+robots-report: $(STAMP)
+	@set -e; mkdir -p docs/figures; \
+	for arm in paper ur5 panda; do \
+	  dir=$(ROB)/$$arm; \
+	  $(BIN)/safeqp compare $$dir/run.h5 $$dir/safest.h5 --arm both --label "no constraints" --label paper \
+	    --label safest --baseline paper --out $$dir/compare --overwrite > /dev/null; \
+	  cp $$dir/compare/compare.png docs/figures/robots-$$arm.png; \
+	done; \
+	$(INCLUDE) docs/robots.in.md > docs/robots.md; \
+	echo "make robots-report: $(ROB)/*/compare/, docs/robots.md"
 
 # The human (docs/human.md): the paper's 50 scenarios with the paper's limits and with those of three
 # ISO/TS 15066 body regions (clamped; hands and chest also free), the standing human of body parts (on

@@ -7,6 +7,7 @@ of test_analysis_tables); nothing is simulated.
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -23,7 +24,9 @@ from safeqp_cli.analysis.compare import (
     resample_weights,
     row_labels,
     compare_summaries,
+    mcnemar_p,
     summarize,
+    summarize_run,
 )
 from safeqp_cli.analysis.tables import contact_table, impact_table
 from safeqp_cli.config import with_overrides
@@ -212,6 +215,7 @@ def test_goals_are_paired_with_the_baseline_scenario_by_scenario():
     assert second["difference_ci"] == pytest.approx(list(np.percentile(change[draws].sum(axis=1), [2.5, 97.5])))
     assert second["difference_ci"][0] <= 1 <= second["difference_ci"][1]
     assert (same["lost"], same["gained"], same["difference"], same["difference_ci"]) == (0, 0, 0, [0.0, 0.0])
+    assert (second["mcnemar_p"], same["mcnemar_p"]) == (1.0, 1.0)  # 1 against 2, and no discordant scenario
     other = build_comparison(runs, resamples=500, baseline=1)["rows"]
     assert other[1]["goal"]["vs_baseline"] is None
     assert (other[0]["goal"]["vs_baseline"]["lost"], other[0]["goal"]["vs_baseline"]["gained"]) == (2, 1)
@@ -219,14 +223,29 @@ def test_goals_are_paired_with_the_baseline_scenario_by_scenario():
         build_comparison(runs, baseline=3)
 
 
+def test_mcnemar_p_is_the_exact_two_sided_binomial_tail():
+    assert mcnemar_p(4, 0) == mcnemar_p(0, 4) == pytest.approx(2 / 16)  # 2 (1/2)^4
+    assert mcnemar_p(8, 5) == pytest.approx(2 * sum(math.comb(13, k) for k in range(6)) / 2**13)
+    assert mcnemar_p(10, 0) == pytest.approx(2 / 1024)
+    assert mcnemar_p(3, 3) == mcnemar_p(0, 0) == 1.0  # capped at 1
+
+
 def test_summaries_give_the_comparison_of_the_traces_and_stay_as_made():
     runs = [("known", known_runs(), CONFIG), ("empty", [make_trace(), make_trace()], CONFIG)]
-    summaries, excluded = summarize(runs)
+    summaries = summarize(runs)
     before = json.dumps([s.row for s in summaries])
-    first = compare_summaries(summaries, excluded, resamples=100, baseline=1)
+    first = compare_summaries(summaries, resamples=100, baseline=1)
     assert first == build_comparison(runs, resamples=100, baseline=1)
     assert json.dumps([s.row for s in summaries]) == before  # the intervals went into copies
-    assert compare_summaries(summaries, excluded, resamples=100, baseline=1) == first
+    assert compare_summaries(summaries, resamples=100, baseline=1) == first
+
+
+def test_summaries_of_other_exclusions_are_refused():
+    runs = [("a", known_runs(), CONFIG), ("b", known_runs(), CONFIG)]
+    one = summarize_run(*runs[0], excluded=[])
+    other = summarize_run(*runs[1], excluded=[1])
+    with pytest.raises(ValueError, match="different excluded scenarios"):
+        compare_summaries([one, other])
 
 
 def test_runs_of_different_sizes_are_refused():
@@ -307,8 +326,9 @@ def test_markdown_and_cells_show_intervals_and_na():
     assert rows[0][headers.index("E > E_lim [%]")].startswith("50.00 % [")
     assert rows[0][headers.index("worst E excess [J] (% E_lim)")] == "7 (233.33 %)"
     assert rows[0][headers.index("goals reached")] == "1/2"
-    paired = headers.index("goals lost / gained vs baseline (difference)")
-    assert rows[0][paired] == "baseline" and rows[1][paired].startswith("1 / 0 (-1 [")
+    paired = headers.index("goals lost / gained vs baseline (difference; McNemar p)")
+    assert rows[0][paired] == "baseline"
+    assert rows[1][paired].startswith("1 / 0 (-1 [") and rows[1][paired].endswith("; p 1)")
     assert rows[1][headers.index("F > F_safe [%]")] == "n/a" and rows[1][headers.index("slack samples")] == "0"
     md = comparison_markdown(result)
     assert md.startswith("## Comparison of runs") and "| known |" in md and "100 resamples, seed 0" in md

@@ -8,6 +8,8 @@ from matplotlib.colors import to_rgba
 
 from safeqp_cli.analysis.compare import NEAR_AXIS_JACOBIAN, summarize
 from safeqp_cli.analysis.compare_figure import comparison_figure, comparison_plot, run_colors
+from safeqp_cli.config import config_from_text
+from safeqp_cli.obstacles import design_note
 
 from test_analysis_compare import known_runs
 from test_analysis_tables import CONFIG, make_trace
@@ -37,7 +39,7 @@ def test_figure_of_many_runs_keeps_every_legend_inside(tmp_path):
     runs = [(f"run {i}", near_axis_runs(), CONFIG) for i in range(17)]
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # e.g. "constrained_layout not applied"
-        fig = comparison_plot(summarize(runs)[0])
+        fig = comparison_plot(summarize(runs))
         fig.savefig(tmp_path / "many.png")
     renderer, box = fig.canvas.get_renderer(), fig.bbox
     legends = [*fig.legends, *(ax.get_legend() for ax in fig.axes if ax.get_legend())]
@@ -51,5 +53,12 @@ def test_figure_of_many_runs_keeps_every_legend_inside(tmp_path):
 def test_figure_is_a_png_also_without_samples(tmp_path):
     runs = [("known", known_runs(), CONFIG), ("empty", [make_trace(), make_trace()], CONFIG)]
     for name, chosen in (("both.png", runs), ("empty.png", runs[1:])):
-        path = comparison_figure(summarize(chosen)[0], tmp_path / name)
+        path = comparison_figure(summarize(chosen), tmp_path / name)
         assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_body_region_notes_head_the_legend_of_runs():
+    regions = config_from_text("limits: {body_region: chest}")
+    fig = comparison_plot(summarize([("paper limits", known_runs(), CONFIG), ("chest", known_runs(), regions)]))
+    assert fig.legends[0].get_title().get_text() == design_note(regions)
+    assert fig.legends[0].get_title().get_text() != "" and design_note(CONFIG) is None

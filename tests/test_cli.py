@@ -580,23 +580,35 @@ def test_compare_writes_one_row_per_run_labelled_by_the_differing_key(tmp_path, 
 
 
 def test_compare_reads_every_field_its_numbers_need(tmp_path, study, soft_run):
-    # The command reads only COMPARE_FIELDS, one file at a time; the comparison of whole traces must be the same.
+    # The command reads only COMPARE_FIELDS, one file at a time; the comparison of whole traces must be the same,
+    # also on part of the scenarios (one missing in a file) and with a scenario left out as degenerate.
     from safeqp_cli.analysis.compare import COMPARE_FIELDS, build_comparison
     from safeqp_cli.store import read_run
 
-    labels = ["free", "paper", "soft"]
+    soft, run = shutil.copy(soft_run, tmp_path / "soft.h5"), shutil.copy(study["run"], tmp_path / "run.h5")
+    with h5py.File(run, "r+") as f:
+        del f["with/s002"]  # scenario 2 is then compared in no row
+        f.attrs["complete"] = False
+        f["without/s000/contact_degenerate"][5] = 1  # scenario 0 leaves the force columns of every row
+    labels, common = ["soft", "free", "paper"], [0, 1]
 
     def comparison(fields):
-        runs = [read_run(p, fields=fields) for p in (study["run"], soft_run)]
-        inputs = [(arm, run.arms[arm], run.config) for run in runs for arm in ("without", "with") if run.arms.get(arm)]
-        return build_comparison([(name, *run[1:]) for name, run in zip(labels, inputs)], resamples=50, baseline=1)
+        runs = [read_run(p, fields=fields) for p in (soft, run)]
+        inputs = [(run.arms[arm], run.indices[arm], run.config) for run in runs for arm in ("without", "with")
+                  if run.arms.get(arm)]
+        rows = [(name, [dict(zip(ids, traces))[i] for i in common], config)
+                for name, (traces, ids, config) in zip(labels, inputs)]
+        return build_comparison(rows, resamples=50, baseline=2, scenario_ids=common)
 
     whole = comparison(None)
+    assert whole["excluded_degenerate"] == [0] and whole["scenario_indices"] == common
     assert comparison(COMPARE_FIELDS) == whole
-    result = invoke("compare", study["run"], soft_run, "--arm", "both", "-o", tmp_path / "cmp", "--resamples", "50",
+    result = invoke("compare", soft, run, "--arm", "both", "-o", tmp_path / "cmp", "--resamples", "50",
                     *(f"--label={name}" for name in labels), "--baseline", "paper")
     assert result.exit_code == 0, result.text
     written = json.loads((tmp_path / "cmp" / "compare.json").read_text())
+    assert [(r["label"], r["arm"]) for r in written["rows"]] == [("soft", "with"), ("free", "without"),
+                                                                  ("paper", "with")]
     for row in written["rows"]:
         del row["file"], row["arm"]
     del written["source"]
@@ -642,6 +654,9 @@ def test_compare_baseline_names_the_row_the_goals_are_paired_with(tmp_path, stud
     result = invoke("compare", study["run"], "--arm", "both", "-o", tmp_path / "bad", *labels, "--baseline", "pape")
     assert_usage_error(result, "--baseline 'pape': no row has that label", "'free', 'paper'")
     assert not (tmp_path / "bad").exists()
+    result = invoke("compare", study["run"], "--arm", "both", "-o", tmp_path / "bad", "--label", "paper",
+                    "--label", "paper", "--baseline", "paper")
+    assert_usage_error(result, "--baseline 'paper': more than one row has that label")
 
 
 def test_compare_of_an_interrupted_run_uses_the_scenarios_finished_in_every_run(tmp_path, study):

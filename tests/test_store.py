@@ -487,6 +487,11 @@ def test_read_run_selected_fields(tmp_path, sset, traces):
             for name in got.arrays:
                 assert got.arrays[name].tobytes() == want.arrays[name].tobytes()
             assert (got.status, got.goal_reached) == (want.status, want.goal_reached)
+    with h5py.File(tmp_path / "run.h5", "r+") as f:
+        del f["with/s001/q"]
+    with pytest.raises(StoreError, match="missing datasets \\['q'\\]"):
+        read_run(tmp_path / "run.h5", fields=wanted)  # a field of every trace that is asked for and absent
+    assert read_run(tmp_path / "run.h5", fields=("t",)).arms["with"][1].arrays.keys() == {"t"}
 
 
 # ----------------------------------------------------------------------------- bad files

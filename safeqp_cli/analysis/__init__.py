@@ -12,8 +12,8 @@ side by side, with bootstrap intervals over scenarios (``safeqp compare``); ``su
 ``compare_summaries`` do the same holding one run's traces at a time.
 """
 
-from .compare import build_comparison, compare_summaries, comparison_markdown, summarize_run
-from .compare_figure import comparison_figure
+from .compare import RunSummary, build_comparison, compare_summaries, comparison_markdown, summarize, summarize_run
+from .compare_figure import comparison_figure, comparison_plot
 from .figures import FIGURE_NAMES, make_figures
 from .samples import Samples, contact_samples, impact_samples
 from .tables import (
@@ -31,12 +31,14 @@ from .tables import (
 
 __all__ = [
     "FIGURE_NAMES",
+    "RunSummary",
     "Samples",
     "arms_present",
     "build_comparison",
     "build_tables",
     "compare_summaries",
     "comparison_figure",
+    "comparison_plot",
     "comparison_markdown",
     "contact_samples",
     "contact_table",
@@ -47,6 +49,7 @@ __all__ = [
     "make_figures",
     "positive_error_stats",
     "qp_report",
+    "summarize",
     "summarize_run",
     "summary",
     "tables_markdown",

@@ -16,9 +16,10 @@ which it is undefined (no sample) are left out. Undefined values are None, as in
 
 from __future__ import annotations
 
-import json
-from collections import Counter
 import copy
+import json
+import math
+from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -144,12 +145,24 @@ def resampled_ratios(num: np.ndarray, den: np.ndarray, weights: np.ndarray, scal
 
 def paired_goals(reached: np.ndarray, baseline: np.ndarray, weights: np.ndarray) -> dict:
     """A run's goals against the baseline's on the same scenarios (both (N,), 1 = reached): the scenarios
-    it ``lost`` (reached by the baseline only) and ``gained``, and their ``difference`` gained - lost with
-    the percentile interval of the resampled difference (``weights`` from ``resample_weights``: the same
-    draws as every other interval, so the pairing is kept)."""
+    it ``lost`` (reached by the baseline only) and ``gained``, their ``difference`` gained - lost with the
+    percentile interval of the resampled difference (``weights`` from ``resample_weights``: the same draws
+    as every other interval, so the pairing is kept), and ``mcnemar_p`` (``mcnemar_p``).
+
+    The interval cannot reach past what was observed: with 4 lost and none gained no resample gains
+    one, so it excludes 0 while the exact test gives p = 0.125. Read the two together."""
     change = np.asarray(reached, float) - np.asarray(baseline, float)
-    return {"lost": int((change < 0).sum()), "gained": int((change > 0).sum()), "difference": int(change.sum()),
-            "difference_ci": percentile_interval(weights @ change)}
+    lost, gained = int((change < 0).sum()), int((change > 0).sum())
+    return {"lost": lost, "gained": gained, "difference": gained - lost,
+            "difference_ci": percentile_interval(weights @ change), "mcnemar_p": _number(mcnemar_p(lost, gained))}
+
+
+def mcnemar_p(lost: int, gained: int) -> float:
+    """Two-sided exact McNemar p-value of ``lost`` against ``gained`` discordant scenarios: the binomial
+    probability, at 1/2 each, of a split at least as uneven (1 without any discordant scenario)."""
+    n = lost + gained
+    tail = sum(math.comb(n, k) for k in range(min(lost, gained) + 1))
+    return min(1.0, 2.0 * tail / 2.0**n)
 
 
 def percentile_interval(values: np.ndarray) -> list | None:
@@ -169,11 +182,11 @@ def _excluded(runs: Sequence[Run]) -> list[int]:
 
 def after_slack(records: Samples, traces: Sequence[Trace]) -> np.ndarray:
     """Per record: ``qp_slack`` of the step into its sample (k-1 -> k), whose rows it was built from [N m]
-    (0 at k = 0). > 0: that step could not hold its safety rows."""
+    (0 at k = 0). > 0: that step could not hold its safety rows. ``traces``: of one run, all of the same length."""
     out = np.zeros(records.count)
     scenario, sample = records.scenario.astype(int), records.sample.astype(int)
     has = sample > 0
-    if has.any():  # the traces of one run have the same number of samples
+    if has.any():  # stacked: the traces of one run have the same number of samples
         out[has] = np.stack([t.arrays["qp_slack"] for t in traces])[scenario[has], sample[has] - 1]
     return np.nan_to_num(out)
 
@@ -211,7 +224,7 @@ def near_axis(records: Samples) -> np.ndarray:
     return records.jacobian_norm < NEAR_AXIS_JACOBIAN
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class RunSummary:
     """What a comparison keeps of one run (``summarize_run``): its row without the intervals, the
     per-scenario sums that the bootstrap resamples, and per record of Tables I and II what the
@@ -224,6 +237,7 @@ class RunSummary:
         sums: {block: {name: (N,)}} per-scenario sums of the bootstrap.
         energy: per Table I record: ``ratio`` E_imp / E_lim, ``slack`` (``after_slack``) [N m], ``near_axis``.
         force: per Table II record: ``ratio`` F / F_safe, ``slack`` [N m], ``near_axis`` (all False).
+        excluded: the scenarios (positions) left out of its force records and contact columns.
     """
 
     label: str
@@ -232,6 +246,7 @@ class RunSummary:
     sums: dict
     energy: dict[str, np.ndarray]
     force: dict[str, np.ndarray]
+    excluded: tuple[int, ...]
 
 
 def summarize_run(label: str, traces: Sequence[Trace], config: Config, excluded: Sequence[int]) -> RunSummary:
@@ -242,13 +257,15 @@ def summarize_run(label: str, traces: Sequence[Trace], config: Config, excluded:
     row, sums = _row(label, traces, config, excluded, (energy, force), slack)
     return RunSummary(label, config, row, sums,
                       {"ratio": energy.energy / energy.limit, "slack": slack[0], "near_axis": near_axis(energy)},
-                      {"ratio": force.force / force.limit, "slack": slack[1], "near_axis": np.zeros(force.count, bool)})
+                      {"ratio": force.force / force.limit, "slack": slack[1], "near_axis": np.zeros(force.count, bool)},
+                      tuple(sorted(int(i) for i in excluded)))
 
 
-def summarize(runs: Sequence[Run]) -> tuple[list[RunSummary], list[int]]:
-    """Every run's ``RunSummary``, and the scenarios left out of the force and contact columns."""
+def summarize(runs: Sequence[Run]) -> list[RunSummary]:
+    """Every run's ``RunSummary``, the scenarios with a degenerate contact in any run left out of the
+    force and contact columns of all."""
     excluded = _excluded(runs)
-    return [summarize_run(*run, excluded) for run in runs], excluded
+    return [summarize_run(*run, excluded) for run in runs]
 
 
 def _row(label: str, traces: Sequence[Trace], config: Config, excluded: Sequence[int],
@@ -298,20 +315,23 @@ def build_comparison(runs: Sequence[Run], seed: int = 0, resamples: int = 1000,
     ``scenario_ids`` name the scenarios in the output (``scenario_indices``, ``excluded_degenerate``,
     ``worst_scenario``); by default their positions 0 .. N-1 in the trace lists. Every other row's goals
     are set against those of row ``baseline`` scenario by scenario (``paired_goals``). The same as
-    ``compare_summaries(*summarize(runs), ...)``.
+    ``compare_summaries(summarize(runs), ...)``.
     """
     if not runs:
         raise ValueError("nothing to compare")
-    return compare_summaries(*summarize(runs), seed=seed, resamples=resamples, scenario_ids=scenario_ids,
+    return compare_summaries(summarize(runs), seed=seed, resamples=resamples, scenario_ids=scenario_ids,
                              baseline=baseline)
 
 
-def compare_summaries(summaries: Sequence[RunSummary], excluded: Sequence[int], seed: int = 0, resamples: int = 1000,
+def compare_summaries(summaries: Sequence[RunSummary], seed: int = 0, resamples: int = 1000,
                       scenario_ids: Sequence[int] | None = None, baseline: int = 0) -> dict:
-    """``build_comparison`` from the runs' summaries (``summarize_run``), ``excluded`` the scenarios left out
-    of their force and contact columns: a comparison that holds one run's traces at a time."""
+    """``build_comparison`` from the runs' summaries (``summarize_run``, all with the same ``excluded``): a
+    comparison that holds one run's traces at a time."""
     if not summaries:
         raise ValueError("nothing to compare")
+    excluded = summaries[0].excluded
+    if any(s.excluded != excluded for s in summaries):
+        raise ValueError("summaries made with different excluded scenarios: the rows would not be paired")
     counts = [s.row["scenarios"] for s in summaries]
     n = counts[0]
     if n == 0 or any(c != n for c in counts):
@@ -369,7 +389,8 @@ def _breaches(b: dict) -> str:
 def _paired(vs: dict | None) -> str:
     if vs is None:
         return "baseline"
-    return f"{vs['lost']} / {vs['gained']} ({_with_ci(vs['difference'], vs['difference_ci'])})"
+    difference = _with_ci(vs["difference"], vs["difference_ci"])
+    return f"{vs['lost']} / {vs['gained']} ({difference}; p {vs['mcnemar_p']:.2g})"
 
 
 HEADERS = (
@@ -377,7 +398,7 @@ HEADERS = (
     "E > 1.01 E_lim: samples (after slack; near an axis)",
     "F > F_safe [%]", "worst F excess [N] (% F_safe)", "mean F excess [N]", "std F excess [N]",
     "F > 1.01 F_safe: samples (after slack)",
-    "scenarios with contact", "contact [s]", "goals reached", "goals lost / gained vs baseline (difference)",
+    "scenarios with contact", "contact [s]", "goals reached", "goals lost / gained vs baseline (difference; McNemar p)",
     "mean time to goal [s]",
     "QP fallbacks", "slack samples", "step cost [us]",
 )  # fmt: skip
@@ -424,7 +445,9 @@ def comparison_markdown(comparison: dict) -> str:
             "where positive, worst = largest value - limit. After slack: the step into the sample could not hold "
             f"its rows (qp_slack > 0); near an axis: at an approaching point with |J_ap| < {NEAR_AXIS_JACOBIAN:g} m/rad. "
             f"Goals lost / gained: scenarios whose goal the baseline ({_baseline_label(comparison)}) reaches and "
-            "the row does not, and the reverse; their difference gained - lost with its interval. "
+            "the row does not, and the reverse; their difference gained - lost [scenarios] with its interval, and "
+            "the exact McNemar test's p of lost against gained (the interval of a one-sided split excludes 0 "
+            "more readily than the test). "
             "Mean time to goal over the scenarios that reach it. "
             "n/a: undefined or not recorded.",
             "", "Left out of the force and contact columns (degenerate contact Jacobian): "

@@ -74,7 +74,8 @@ def comparison_plot(summaries: Sequence[RunSummary]) -> Figure:
     (``run_colors``), named once in the legend under the panels.
     """
     colors = run_colors(len(summaries))
-    legend_rows = -(-len(summaries) // _LEGEND_COLUMNS)
+    notes = limits_notes([summary.config for summary in summaries])
+    legend_rows = -(-len(summaries) // _LEGEND_COLUMNS) + len(notes)
     fig = Figure(figsize=(16.0, 4.6 + 0.2 * legend_rows), dpi=100, layout="constrained")
     FigureCanvasAgg(fig)  # a bare Figure on its own Agg canvas, as figures.py (no pyplot)
     axes = fig.subplots(1, 3)
@@ -90,7 +91,8 @@ def comparison_plot(summaries: Sequence[RunSummary]) -> Figure:
                             color=color, alpha=0.6)
             axes[2].scatter(slack[near & axis], ratio[near & axis], s=30, marker="x", color=color)
         counts = len(summary.energy["ratio"]), len(summary.force["ratio"])
-        handles.append(Line2D([], [], color=color, lw=1.6, label=f"{summary.label} ({counts[0]} E, {counts[1]} F samples)"))
+        label = f"{summary.label} ({counts[0]} E, {counts[1]} F samples)"
+        handles.append(Line2D([], [], color=color, lw=1.6, label=label))
     names = (r"$E_\mathrm{imp} / E_\mathrm{lim}$ (Table I samples)", r"$F / F_\mathrm{safe}$ (Table II samples)")
     for ax, name, has in zip(axes, names, drawn):
         ax.set_xlabel(name)
@@ -128,8 +130,7 @@ def comparison_plot(summaries: Sequence[RunSummary]) -> Figure:
              Line2D([], [], color="black", lw=1.0, ls=":", label="1 % over the limit")]
     slack_ax.legend(handles=kinds, fontsize=7, loc="upper left")
     # The body-region notes head the legend of runs, where they cannot overlap a panel.
-    notes = "\n".join(limits_notes([summary.config for summary in summaries]))
     fig.legend(handles=handles, loc="outside lower center", ncol=min(len(summaries), _LEGEND_COLUMNS), fontsize=8,
-               frameon=False, title=notes or None, title_fontsize=7)
+               frameon=False, title="\n".join(notes) or None, title_fontsize=7)
     fig.suptitle("Distribution of value / limit per run, and the breaches against the slack of their step", fontsize=11)
     return fig

@@ -87,7 +87,6 @@ def analyze_cmd(
 
 
 COMPARE_OUTPUTS = ("compare.md", "compare.json", "compare.png")
-#: Values of --arm (compare, show): one arm, or every arm a file holds.
 
 
 def _compare_rows(run_paths: list[Path], runs: list, arm: str) -> list[tuple[str, str, dict, Config]]:
@@ -103,21 +102,23 @@ def _compare_rows(run_paths: list[Path], runs: list, arm: str) -> list[tuple[str
     return rows
 
 
-
-
-def _summaries(rows: list, labels: list[str], common: list[int], excluded: list[int]) -> list:
-    """``compare.summarize_run`` of every row, reading one run file at a time with the trace fields the
-    comparison needs: the traces of one file are held at a time, whatever the number of rows."""
+def _summaries(rows: list, labels: list[str], common: list[int], excluded: list[int], sha256: str) -> list:
+    """``compare.summarize_run`` of every row (in the rows' order), reading one run file at a time with the
+    trace fields the comparison needs: the traces of one file are held at a time, whatever the number of rows.
+    A file whose scenarios changed since its index was read (``sha256``) is refused."""
     from ..analysis.compare import COMPARE_FIELDS, summarize_run
     from ..store import read_run
 
-    summaries = []
+    summaries: list = [None] * len(rows)
     for path in dict.fromkeys(r[0] for r in rows):  # the files in order, each once
-        mine = [(label, r) for label, r in zip(labels, rows) if r[0] == path]
-        run = read_run(Path(path), arms=tuple(r[1] for _, r in mine), fields=COMPARE_FIELDS)
-        for label, (_, arm, _, config) in mine:
+        mine = [j for j, r in enumerate(rows) if r[0] == path]
+        run = read_run(Path(path), arms=tuple(rows[j][1] for j in mine), fields=COMPARE_FIELDS)
+        if run.scenarios_sha256 != sha256:
+            raise UsageError(f"{path}: rewritten while it was compared (its scenarios_sha256 changed); compare again")
+        for j in mine:
+            _, arm, _, config = rows[j]
             traces = dict(zip(run.indices[arm], run.arms[arm]))
-            summaries.append(summarize_run(label, [traces[i] for i in common], config, excluded))
+            summaries[j] = summarize_run(labels[j], [traces[i] for i in common], config, excluded)
         del run, traces  # before the next file is read
     return summaries
 
@@ -147,7 +148,8 @@ def compare_cmd(
     (docs/api.md, "Comparing runs"). Writes compare.md, compare.json and compare.png to the output folder
     and prints the table.
     """
-    from ..analysis.compare import EXCLUSION_FIELDS, compare_summaries, comparison_cells, comparison_markdown, row_labels
+    from ..analysis.compare import EXCLUSION_FIELDS, compare_summaries, comparison_cells, comparison_markdown
+    from ..analysis.compare import row_labels
     from ..analysis.compare_figure import comparison_figure
     from ..analysis.tables import degenerate_scenarios
     from ..store import provenance, read_run
@@ -170,16 +172,16 @@ def compare_cmd(
             if len(label) != len(rows):
                 raise UsageError(f"--label given {len(label)} times for {len(rows)} rows (one per run file and arm)")
             labels = list(label)
-        if baseline is not None and baseline not in labels:
-            raise UsageError(f"--baseline {baseline!r}: no row has that label; the rows: "
-                             f"{', '.join(map(repr, labels))}")
+        if baseline is not None and labels.count(baseline) != 1:
+            problem = "no row has that label" if baseline not in labels else "more than one row has that label"
+            raise UsageError(f"--baseline {baseline!r}: {problem}; the rows: {', '.join(map(repr, labels))}")
         for name in COMPARE_OUTPUTS:
             _check_output(out_dir / name, overwrite, "comparison")
         if any(len(r[2]) > len(common) for r in rows):
             console.print(f"[yellow]note:[/] comparing the {len(common)} scenarios finished in every run", soft_wrap=True)
         excluded = degenerate_scenarios({str(j): [r[2][i] for i in common] for j, r in enumerate(rows)})
-        summaries = _summaries(rows, labels, common, excluded)
-        comparison = compare_summaries(summaries, excluded, seed=seed, resamples=resamples, scenario_ids=common,
+        summaries = _summaries(rows, labels, common, excluded, runs[0].scenarios_sha256)
+        comparison = compare_summaries(summaries, seed=seed, resamples=resamples, scenario_ids=common,
                                        baseline=0 if baseline is None else labels.index(baseline))
         for row, r in zip(comparison["rows"], rows):
             row.update(file=str(Path(r[0]).resolve()), arm=r[1])

@@ -123,8 +123,10 @@ def run_arms(path: Path) -> tuple[str, str, dict[str, int]]:
 def read_run(path: Path, arms: tuple[str, ...] = ARMS, fields: Collection[str] | None = None) -> RunData:
     """Every trace of the requested arms present in a run file.
 
-    ``fields``: read only these trace fields (names of ``trace.TRACE_FIELDS`` or of the constraints'
-    fields; those not stored are left out): what an analysis needs, in a fraction of the memory and time.
+    ``fields``: read only these trace fields, what an analysis needs, in a fraction of the memory and
+    time. A name of ``trace.TRACE_FIELDS`` that a trace does not store is a ``StoreError``; other names
+    (the constraints' fields) are read where a trace has them and left out elsewhere. Include ``"t"``:
+    the analysis tells simulated samples by it (``analysis.samples.recorded``).
     """
     path = Path(path)
     fields = None if fields is None else frozenset(fields)
