@@ -176,8 +176,10 @@ def _records(traces: Sequence[Trace], config: Config, excluded: Sequence[int]) -
     return table1_samples(traces), contact_samples(traces, part_table(config).force_safe, excluded)
 
 
-def _excluded(runs: Sequence[Run]) -> list[int]:
-    return degenerate_scenarios({str(i): traces for i, (_, traces, _) in enumerate(runs)})
+def excluded_scenarios(trace_lists: Sequence[Sequence[Trace]]) -> list[int]:
+    """The scenarios (positions) with a degenerate contact Jacobian in any of the runs' trace lists (the same
+    scenarios in the same order): left out of the force and contact columns of every row."""
+    return degenerate_scenarios({str(i): traces for i, traces in enumerate(trace_lists)})
 
 
 def after_slack(records: Samples, traces: Sequence[Trace]) -> np.ndarray:
@@ -264,7 +266,7 @@ def summarize_run(label: str, traces: Sequence[Trace], config: Config, excluded:
 def summarize(runs: Sequence[Run]) -> list[RunSummary]:
     """Every run's ``RunSummary``, the scenarios with a degenerate contact in any run left out of the
     force and contact columns of all."""
-    excluded = _excluded(runs)
+    excluded = excluded_scenarios([traces for _, traces, _ in runs])
     return [summarize_run(*run, excluded) for run in runs]
 
 

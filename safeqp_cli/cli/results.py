@@ -149,9 +149,8 @@ def compare_cmd(
     and prints the table.
     """
     from ..analysis.compare import EXCLUSION_FIELDS, compare_summaries, comparison_cells, comparison_markdown
-    from ..analysis.compare import row_labels
+    from ..analysis.compare import excluded_scenarios, row_labels
     from ..analysis.compare_figure import comparison_figure
-    from ..analysis.tables import degenerate_scenarios
     from ..store import provenance, read_run
 
     with _user_errors():
@@ -179,7 +178,7 @@ def compare_cmd(
             _check_output(out_dir / name, overwrite, "comparison")
         if any(len(r[2]) > len(common) for r in rows):
             console.print(f"[yellow]note:[/] comparing the {len(common)} scenarios finished in every run", soft_wrap=True)
-        excluded = degenerate_scenarios({str(j): [r[2][i] for i in common] for j, r in enumerate(rows)})
+        excluded = excluded_scenarios([[r[2][i] for i in common] for r in rows])
         summaries = _summaries(rows, labels, common, excluded, runs[0].scenarios_sha256)
         comparison = compare_summaries(summaries, seed=seed, resamples=resamples, scenario_ids=common,
                                        baseline=0 if baseline is None else labels.index(baseline))
