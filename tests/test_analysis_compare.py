@@ -228,6 +228,9 @@ def test_mcnemar_p_is_the_exact_two_sided_binomial_tail():
     assert mcnemar_p(8, 5) == pytest.approx(2 * sum(math.comb(13, k) for k in range(6)) / 2**13)
     assert mcnemar_p(10, 0) == pytest.approx(2 / 1024)
     assert mcnemar_p(3, 3) == mcnemar_p(0, 0) == 1.0  # capped at 1
+    # Sweeps of thousands of scenarios: 2.0 ** n overflows a float past n = 1023.
+    assert mcnemar_p(1500, 1500) == 1.0
+    assert 0.0 < mcnemar_p(1400, 1600) < 1e-3
 
 
 def test_summaries_give_the_comparison_of_the_traces_and_stay_as_made():

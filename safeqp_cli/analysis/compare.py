@@ -162,7 +162,7 @@ def mcnemar_p(lost: int, gained: int) -> float:
     probability, at 1/2 each, of a split at least as uneven (1 without any discordant scenario)."""
     n = lost + gained
     tail = sum(math.comb(n, k) for k in range(min(lost, gained) + 1))
-    return min(1.0, 2.0 * tail / 2.0**n)
+    return min(1.0, 2 * tail / 2**n)  # integers divided once: no overflow past n = 1023
 
 
 def percentile_interval(values: np.ndarray) -> list | None:
@@ -253,7 +253,7 @@ class RunSummary:
 
 def summarize_run(label: str, traces: Sequence[Trace], config: Config, excluded: Sequence[int]) -> RunSummary:
     """One run's ``RunSummary``; ``excluded``: scenarios left out of its force records and contact columns
-    (``degenerate_scenarios`` over every run compared, so that the rows stay paired)."""
+    (``excluded_scenarios`` over every run compared, so that the rows stay paired)."""
     energy, force = _records(traces, config, excluded)
     slack = after_slack(energy, traces), after_slack(force, traces)
     row, sums = _row(label, traces, config, excluded, (energy, force), slack)
