@@ -288,9 +288,9 @@ def _row(label: str, traces: Sequence[Trace], config: Config, excluded: Sequence
         "energy": _limit_block(energy, energy.limit, sums["energy"], n, slack[0]),
         "force": {"scenarios_with_contact": with_contact, "contact_seconds": contact_seconds,
                   **_limit_block(force, force.limit, sums["force"], n, slack[1])},
-        "goal": {"reached": sum(bool(t.goal_reached) for t in traces),
-                 "mean_time": _number(sums["goal"]["time"].sum() / sums["goal"]["timed"].sum())
-                 if sums["goal"]["timed"].any() else None, "mean_time_ci": None},
+        "goal": {"reached": int(goal["reached"].sum()),
+                 "mean_time": _number(goal["time"].sum() / goal["timed"].sum()) if goal["timed"].any() else None,
+                 "mean_time_ci": None},
         "qp": {"fallback_samples": qp_report(traces)["fallback_samples"], "slack_samples": slack_samples(traces),
                "step_cost_us": step_cost_us(traces)},
     }  # fmt: skip
