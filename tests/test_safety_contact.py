@@ -258,6 +258,36 @@ def test_normal_guard_bounds_the_force_in_every_direction(robot, data, rng, safe
     assert kinds == {1, 6}
 
 
+
+def test_normal_guard_tests_the_distance_to_a_spheres_centre(robot, data, rng):
+    """A sphere's normal is well defined at its surface: a contact 1 mm from the surface of a sphere of
+    radius 0.1 m (centre 0.101 m from the link's axis) keeps its single row along the normal, whatever the
+    2 mm guard; with the centre 1 mm from the axis (deep inside the sphere) the guard's six rows come back."""
+    from safeqp_cli.config import Config
+    from safeqp_cli.obstacles import Obstacles
+    from safeqp_cli.safety import measure_step
+
+    radius = 0.1  # [m]
+    guard = ContactForce(ContactForceConfig(normal_guard=0.002), F_SAFE, R_PHI)
+    kinds = set()
+    for centre_offset in (radius + 0.001, 0.001):
+        for _ in range(6):
+            link = int(rng.integers(1, robot.n_links))
+            state, centre = _contact_case(robot, data, rng, rng.uniform(-np.pi, np.pi, 6), link, 0.5, centre_offset)
+            sphere = Obstacles(centre, None, (radius,), np.array([3.0]), np.array([F_SAFE]), np.array([1e4]),
+                               np.zeros(1))
+            context = measure_step(state, sphere, Config())
+            if context.contacts is None or context.contacts.count != 1:
+                continue  # the sphere touches two links (near a joint): not this test's case
+            rows, values = guard.compute(context)
+            expected = 1 if centre_offset > radius else 6
+            assert rows.count == values["force_rows"] == expected
+            kinds.add(expected)
+            if expected == 1:
+                np.testing.assert_allclose(rows.A, context.contact.force_map[0, [link]], rtol=1e-12, atol=1e-12)
+    assert kinds == {1, 6}
+
+
 # ----------------------------------------------------------------------------- capsule links
 CAPSULE_FD_TOL = 1e-7  # central differences of body-fixed points (conftest.body_point_jacobian_fd) [m/rad]
 

@@ -95,17 +95,33 @@ def force_rows(contacts: Contacts) -> np.ndarray:
     return np.einsum("ni,nij->nj", -contacts.normal, force_maps(contacts))
 
 
-def guarded_force_rows(contacts: Contacts, normal_guard: float, limits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``force_rows`` and their bounds ``limits`` (one per contact [N]), except for contacts nearer than
-    ``normal_guard`` [m] to the obstacle's centre.
+def centre_distances(contacts: Contacts, link_radii: tuple[float, ...] | None,
+                     obstacle_radii: tuple[float, ...] | None) -> np.ndarray:
+    """|o - p| of each contact, (n,) [m]: the distance of the obstacle's centre o to the link's axis point
+    p, d + r_link + r_o (d the signed surface gap of ``Contacts.distance``; None: radii 0, and then it is d
+    itself)."""
+    distance = contacts.distance
+    if link_radii is not None:
+        distance = distance + np.asarray(link_radii)[contacts.link]
+    if obstacle_radii is not None:
+        distance = distance + np.asarray(obstacle_radii)[contacts.obstacle]
+    return distance
 
-    There the normal u_cphi is ill-defined (a sideways motion dx turns it by about dx / d), so
-    the force toward the human at the next sample may point elsewhere. Those contacts get rows
-    on every component of the force instead, +-e_i^T pinv(J_c^T) (six rows, world axes): with
-    the bound F_lim / sqrt(3) on each, |F| <= F_lim whatever the normal (see ``ContactForce``).
+
+def guarded_force_rows(contacts: Contacts, normal_guard: float, limits: np.ndarray,
+                       centre_distance: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``force_rows`` and their bounds ``limits`` (one per contact [N]), except for contacts whose
+    ``centre_distance`` |o - p| (``centre_distances``; None: ``contacts.distance``, a point obstacle at a
+    wire link) is below ``normal_guard`` [m].
+
+    There the normal u_cphi = (p - o) / |o - p| is ill-defined (a sideways motion dx turns it by about
+    dx / |o - p|), so the force toward the human at the next sample may point elsewhere. Those contacts
+    get rows on every component of the force instead, +-e_i^T pinv(J_c^T) (six rows, world axes): with
+    the bound F_lim / sqrt(3) on each, |F| <= F_lim whatever the normal (see ``ContactForce``). A
+    sphere's or a capsule's surface gap says nothing of this: its normal is well defined at the surface.
     """
     maps = force_maps(contacts)
-    near = contacts.distance < normal_guard
+    near = (contacts.distance if centre_distance is None else centre_distance) < normal_guard
     rows = [np.einsum("ni,nij->nj", -contacts.normal[~near], maps[~near])]
     bounds = [limits[~near]]
     for m, limit in zip(maps[near], limits[near]):
@@ -199,7 +215,9 @@ class ContactForce:
         for state, links in poses:
             if any(n[1] < reach for row in links for n in row):
                 near = contacts_from_nearest(state, links, reach)
-                blocks.append(guarded_force_rows(near, self.options.normal_guard, self.limits(context, near.obstacle)))
+                radii = None if context.obstacles is None else context.obstacles.radii
+                blocks.append(guarded_force_rows(near, self.options.normal_guard, self.limits(context, near.obstacle),
+                                                 centre_distances(near, state.radii, radii)))
         if not blocks:
             return ConstraintRows.empty(nv, "torque"), {"force_rows": 0}
         a, b = np.vstack([a for a, _ in blocks]), np.concatenate([b for _, b in blocks])
