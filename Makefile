@@ -165,6 +165,7 @@ human: $(STAMP)
 	  $(BIN)/safeqp run --overwrite -s $$dir/scenarios.h5 -o $$dir/run.h5; \
 	  $(RUN) -s $$dir/scenarios.h5 -c $(HS)/$${set}_safest.yaml -o $$dir/safest.h5; \
 	done; \
+	$(RUN) -s $(HUM)/standing/scenarios.h5 -c $(HS)/standing_whole_force.yaml -o $(HUM)/standing/safest_whole_force.h5; \
 	$(MAKE) --no-print-directory human-report; \
 	echo "make human: $$(( $$(date +%s) - start )) s -> $(HUM)/*/compare/, docs/human.md"
 
@@ -178,7 +179,11 @@ human-report: $(STAMP)
 	$(BIN)/safeqp compare $(HUM)/paper/standing.h5 $(HUM)/paper/standing_safest.h5 --arm both \
 	  --label "standing: none" --label "standing: paper" --label "standing: safest" --baseline "standing: paper" \
 	  --out $(HUM)/paper/compare_standing --overwrite > /dev/null; \
-	for set in standing walk_0.5 walk_1.6; do \
+	$(BIN)/safeqp compare $(HUM)/standing/run.h5 $(HUM)/standing/safest.h5 $(HUM)/standing/safest_whole_force.h5 \
+	  --arm both --label "standing: none" --label "standing: paper" --label "standing: safest" \
+	  --label "standing: safest, whole force" --baseline "standing: paper" --out $(HUM)/standing/compare \
+	  --overwrite > /dev/null; \
+	for set in walk_0.5 walk_1.6; do \
 	  $(BIN)/safeqp compare $(HUM)/$$set/run.h5 $(HUM)/$$set/safest.h5 --arm both --label "$$set: none" \
 	    --label "$$set: paper" --label "$$set: safest" --baseline "$$set: paper" --out $(HUM)/$$set/compare \
 	    --overwrite > /dev/null; \

@@ -55,6 +55,7 @@ constraints:
       activation_distance: 0.0      # rows for links within r_phi + this distance, before contact [m]
       pose: current                 # current | predicted | both: where contact points and Jacobians are taken
       normal_guard: 0.0             # contacts this near the obstacle's centre bound the whole force [m]
+      whole_force_gap: 0.0          # so do contacts whose surface gap is below this (spheres, capsules) [m]
       margin: 0.0                   # rows hold F <= (1 - margin) F_safe [-]
   # Also available: {type: speed_barrier, decay: 0.2, margin: 0.0, braking_deceleration: 0.0 [m/s^2]}
   # and {type: joint_velocity, limit: 6.0 [rad/s]} (docs/method.md); configs/safest.yaml is the

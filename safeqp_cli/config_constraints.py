@@ -37,6 +37,11 @@ class ContactForceConfig(_Options):
         0.0, ge=0, description="contacts nearer than this to the obstacle's centre bound every component of the "
         "force, not only the one along their ill-defined normal [m]"
     )
+    whole_force_gap: float = Field(
+        0.0, ge=0, description="contacts whose surface gap to the obstacle is below this bound every component of "
+        "the force too, as the normal guard does; on a sphere or a capsule that is a bound on the whole force near "
+        "the surface, where the normal is well defined [m]"
+    )
     margin: float = Field(0.0, ge=0, lt=1, description="relative margin: the rows hold F <= (1 - margin) F_safe [-]")
 
 

@@ -262,13 +262,15 @@ def test_normal_guard_bounds_the_force_in_every_direction(robot, data, rng, safe
 def test_normal_guard_tests_the_distance_to_a_spheres_centre(robot, data, rng):
     """A sphere's normal is well defined at its surface: a contact 1 mm from the surface of a sphere of
     radius 0.1 m (centre 0.101 m from the link's axis) keeps its single row along the normal, whatever the
-    2 mm guard; with the centre 1 mm from the axis (deep inside the sphere) the guard's six rows come back."""
+    2 mm guard; with the centre 1 mm from the axis (deep inside the sphere) the guard's six rows come back.
+    whole_force_gap 2 mm gives both contacts the six rows, the first by its surface gap."""
     from safeqp_cli.config import Config
     from safeqp_cli.obstacles import Obstacles
     from safeqp_cli.safety import measure_step
 
     radius = 0.1  # [m]
     guard = ContactForce(ContactForceConfig(normal_guard=0.002), F_SAFE, R_PHI)
+    whole = ContactForce(ContactForceConfig(normal_guard=0.002, whole_force_gap=0.002), F_SAFE, R_PHI)
     kinds = set()
     for centre_offset in (radius + 0.001, 0.001):
         for _ in range(6):
@@ -285,6 +287,10 @@ def test_normal_guard_tests_the_distance_to_a_spheres_centre(robot, data, rng):
             kinds.add(expected)
             if expected == 1:
                 np.testing.assert_allclose(rows.A, context.contact.force_map[0, [link]], rtol=1e-12, atol=1e-12)
+            whole_rows, whole_values = whole.compute(context)
+            assert whole_rows.count == whole_values["force_rows"] == 6
+            if expected == 6:
+                np.testing.assert_array_equal(whole_rows.A, rows.A)
     assert kinds == {1, 6}
 
 

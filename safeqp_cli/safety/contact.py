@@ -109,19 +109,24 @@ def centre_distances(contacts: Contacts, link_radii: tuple[float, ...] | None,
 
 
 def guarded_force_rows(contacts: Contacts, normal_guard: float, limits: np.ndarray,
-                       centre_distance: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                       centre_distance: np.ndarray | None = None, whole_force_gap: float = 0.0
+                       ) -> tuple[np.ndarray, np.ndarray]:
     """``force_rows`` and their bounds ``limits`` (one per contact [N]), except for contacts whose
     ``centre_distance`` |o - p| (``centre_distances``; None: ``contacts.distance``, a point obstacle at a
-    wire link) is below ``normal_guard`` [m].
+    wire link) is below ``normal_guard`` [m], or whose surface gap ``contacts.distance`` is below
+    ``whole_force_gap`` [m].
 
     There the normal u_cphi = (p - o) / |o - p| is ill-defined (a sideways motion dx turns it by about
     dx / |o - p|), so the force toward the human at the next sample may point elsewhere. Those contacts
     get rows on every component of the force instead, +-e_i^T pinv(J_c^T) (six rows, world axes): with
     the bound F_lim / sqrt(3) on each, |F| <= F_lim whatever the normal (see ``ContactForce``). A
-    sphere's or a capsule's surface gap says nothing of this: its normal is well defined at the surface.
+    sphere's or a capsule's normal is well defined at its surface; ``whole_force_gap`` bounds the whole
+    force there too, which also caps the force that pulls the link away or holds it up.
     """
     maps = force_maps(contacts)
     near = (contacts.distance if centre_distance is None else centre_distance) < normal_guard
+    if whole_force_gap > 0:
+        near |= contacts.distance < whole_force_gap
     rows = [np.einsum("ni,nij->nj", -contacts.normal[~near], maps[~near])]
     bounds = [limits[~near]]
     for m, limit in zip(maps[near], limits[near]):
@@ -181,14 +186,16 @@ class ContactForce:
     r_phi + that distance [m], at its nearest point, so the first contact sample is already
     limited), ``pose`` (rows from the current pose, from the pose predicted for the end of the
     step, or both), ``normal_guard`` (contacts nearer than that to the obstacle's centre bound the
-    whole force, ``guarded_force_rows``) and ``margin`` (F_safe (1 - margin)).
+    whole force, ``guarded_force_rows``), ``whole_force_gap`` (so do contacts whose surface gap is below
+    it) and ``margin`` (F_safe (1 - margin)).
     """
 
     def __init__(self, options: ContactForceConfig, force_safe: float, radius: float):
         self.options, self.radius = options, radius
         # The bound of a context without obstacles (a body part's own F_safe otherwise, ``limits``).
         self.force_limit = float(force_safe) * (1.0 - options.margin)
-        self.paper = options.activation_distance == 0 and options.pose == "current" and options.normal_guard == 0
+        self.paper = (options.activation_distance == 0 and options.pose == "current" and options.normal_guard == 0
+                      and options.whole_force_gap == 0)
         self.predicts = options.pose != "current"
         self.fields: tuple[FieldSpec, ...] = () if self.paper else (
             FieldSpec("force_rows", "1", "(S,)", "contact-force rows in the QP (links within r_phi + "
@@ -217,7 +224,8 @@ class ContactForce:
                 near = contacts_from_nearest(state, links, reach)
                 radii = None if context.obstacles is None else context.obstacles.radii
                 blocks.append(guarded_force_rows(near, self.options.normal_guard, self.limits(context, near.obstacle),
-                                                 centre_distances(near, state.radii, radii)))
+                                                 centre_distances(near, state.radii, radii),
+                                                 self.options.whole_force_gap))
         if not blocks:
             return ConstraintRows.empty(nv, "torque"), {"force_rows": 0}
         a, b = np.vstack([a for a, _ in blocks]), np.concatenate([b for _, b in blocks])
