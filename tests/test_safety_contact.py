@@ -271,6 +271,7 @@ def test_normal_guard_tests_the_distance_to_a_spheres_centre(robot, data, rng):
     radius = 0.1  # [m]
     guard = ContactForce(ContactForceConfig(normal_guard=0.002), F_SAFE, R_PHI)
     whole = ContactForce(ContactForceConfig(normal_guard=0.002, whole_force_gap=0.002), F_SAFE, R_PHI)
+    whole_only = ContactForce(ContactForceConfig(whole_force_gap=0.002), F_SAFE, R_PHI)
     kinds = set()
     for centre_offset in (radius + 0.001, 0.001):
         for _ in range(6):
@@ -291,6 +292,8 @@ def test_normal_guard_tests_the_distance_to_a_spheres_centre(robot, data, rng):
             assert whole_rows.count == whole_values["force_rows"] == 6
             if expected == 6:
                 np.testing.assert_array_equal(whole_rows.A, rows.A)
+            # Without the normal guard the surface gap alone asks for the six rows.
+            np.testing.assert_array_equal(whole_only.compute(context)[0].A, whole_rows.A)
     assert kinds == {1, 6}
 
 
