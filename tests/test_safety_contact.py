@@ -258,7 +258,6 @@ def test_normal_guard_bounds_the_force_in_every_direction(robot, data, rng, safe
     assert kinds == {1, 6}
 
 
-
 def test_normal_guard_tests_the_distance_to_a_spheres_centre(robot, data, rng):
     """A sphere's normal is well defined at its surface: a contact 1 mm from the surface of a sphere of
     radius 0.1 m (centre 0.101 m from the link's axis) keeps its single row along the normal, whatever the

@@ -124,7 +124,10 @@ def guarded_force_rows(contacts: Contacts, normal_guard: float, limits: np.ndarr
     force there too, which also caps the force that pulls the link away or holds it up.
     """
     maps = force_maps(contacts)
-    near = (contacts.distance if centre_distance is None else centre_distance) < normal_guard
+    # 0 turns either test off (a capsule's or a sphere's gap is negative inside it).
+    near = np.zeros(contacts.count, dtype=bool)
+    if normal_guard > 0:
+        near |= (contacts.distance if centre_distance is None else centre_distance) < normal_guard
     if whole_force_gap > 0:
         near |= contacts.distance < whole_force_gap
     rows = [np.einsum("ni,nij->nj", -contacts.normal[~near], maps[~near])]
@@ -219,12 +222,12 @@ class ContactForce:
             predicted = context.predicted()
             poses.append((predicted.state, predicted.nearest.links))
         blocks = []
+        guard, obstacle_radii = self.options.normal_guard, None if context.obstacles is None else context.obstacles.radii
         for state, links in poses:
             if any(n[1] < reach for row in links for n in row):
                 near = contacts_from_nearest(state, links, reach)
-                radii = None if context.obstacles is None else context.obstacles.radii
-                blocks.append(guarded_force_rows(near, self.options.normal_guard, self.limits(context, near.obstacle),
-                                                 centre_distances(near, state.radii, radii),
+                centre = centre_distances(near, state.radii, obstacle_radii) if guard > 0 else None
+                blocks.append(guarded_force_rows(near, guard, self.limits(context, near.obstacle), centre,
                                                  self.options.whole_force_gap))
         if not blocks:
             return ConstraintRows.empty(nv, "torque"), {"force_rows": 0}
