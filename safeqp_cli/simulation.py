@@ -26,6 +26,7 @@ from functools import partial
 from typing import Callable
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from .config import Config
 from .controller import ImpedanceTask, fallback_torque, impedance_torque, matrix_times
@@ -176,7 +177,17 @@ def simulate_many(
     A scenario that diverges leaves the batch; the others go on. The cost of the
     shared arithmetic is paid once per step for the whole batch, so the scenario
     search, with many obstacle-free tries, steps them together.
+
+    BLAS and OpenMP run on one thread meanwhile: a product of large row stacks (a human of
+    31 spheres) is summed in another order with more threads, and its low bits would then
+    depend on the machine and on whether the call runs in a worker process or in this one.
     """
+    with threadpool_limits(limits=1):
+        return _simulate_lockstep(config, scenarios, with_constraints, robot)
+
+
+def _simulate_lockstep(config: Config, scenarios: list[Scenario], with_constraints: bool,
+                       robot: RobotModel | None) -> list[Trace]:
     robot = robot or load_robot(config.robot)
     for scenario in scenarios:
         _check_scenario(robot, scenario)

@@ -160,6 +160,30 @@ def test_identical_reruns_are_bitwise_identical(robot_model, obstacle, constrain
         np.testing.assert_array_equal(short[name], values[:501], err_msg=name)
 
 
+def test_blas_runs_on_one_thread_while_simulating(monkeypatch, robot_model, obstacle):
+    """Every BLAS and OpenMP pool is at one thread inside the loop, whatever the process had, so that a
+    run in this process gives the bits a pinned worker process gives (with more threads OpenBLAS sums the
+    products of large row stacks in another order); the process's own setting is restored afterwards."""
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    import safeqp_cli.simulation as simulation
+
+    seen = []
+    step = simulation.forward_dynamics
+
+    def recording(*args):
+        seen.append(max((pool["num_threads"] for pool in threadpool_info()), default=1))
+        return step(*args)
+
+    monkeypatch.setattr(simulation, "forward_dynamics", recording)
+    config = Config(simulation=SimulationConfig(duration=0.01))
+    with threadpool_limits(limits=2):
+        before = [pool["num_threads"] for pool in threadpool_info()]
+        simulate(config, Scenario(Q0, GOAL, obstacle[None]), with_constraints=True, robot=robot_model)
+        assert [pool["num_threads"] for pool in threadpool_info()] == before
+    assert len(seen) == config.simulation.samples and set(seen) == {1}
+
+
 def test_constrained_run_solves_its_rows(constrained_run, robot_model, obstacle):
     """With the obstacle on the free trajectory the constrained run has safety rows at some samples; every
     QP with rows is recorded as solved; the recorded torque satisfies the rows rebuilt from the recorded
