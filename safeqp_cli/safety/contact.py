@@ -109,11 +109,11 @@ def centre_distances(contacts: Contacts, link_radii: tuple[float, ...] | None,
 
 
 def guarded_force_rows(contacts: Contacts, normal_guard: float, limits: np.ndarray,
-                       centre_distance: np.ndarray | None = None, whole_force_gap: float = 0.0
-                       ) -> tuple[np.ndarray, np.ndarray]:
-    """``force_rows`` and their bounds ``limits`` (one per contact [N]), except for contacts whose
-    ``centre_distance`` |o - p| (``centre_distances``; None: ``contacts.distance``, a point obstacle at a
-    wire link) is below ``normal_guard`` [m], or whose surface gap ``contacts.distance`` is below
+                       radii: tuple[tuple[float, ...] | None, tuple[float, ...] | None] = (None, None),
+                       whole_force_gap: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """``force_rows`` and their bounds ``limits`` (one per contact [N]), except for contacts whose obstacle
+    centre is nearer than ``normal_guard`` [m] to the link's axis (``centre_distances`` with ``radii`` =
+    (link radii, obstacle radii), None: 0), or whose surface gap ``contacts.distance`` is below
     ``whole_force_gap`` [m].
 
     There the normal u_cphi = (p - o) / |o - p| is ill-defined (a sideways motion dx turns it by about
@@ -127,7 +127,7 @@ def guarded_force_rows(contacts: Contacts, normal_guard: float, limits: np.ndarr
     # 0 turns either test off (a capsule's or a sphere's gap is negative inside it).
     near = np.zeros(contacts.count, dtype=bool)
     if normal_guard > 0:
-        near |= (contacts.distance if centre_distance is None else centre_distance) < normal_guard
+        near |= centre_distances(contacts, *radii) < normal_guard
     if whole_force_gap > 0:
         near |= contacts.distance < whole_force_gap
     rows = [np.einsum("ni,nij->nj", -contacts.normal[~near], maps[~near])]
@@ -222,13 +222,12 @@ class ContactForce:
             predicted = context.predicted()
             poses.append((predicted.state, predicted.nearest.links))
         blocks = []
-        guard, obstacle_radii = self.options.normal_guard, None if context.obstacles is None else context.obstacles.radii
+        obstacle_radii = None if context.obstacles is None else context.obstacles.radii
         for state, links in poses:
             if any(n[1] < reach for row in links for n in row):
                 near = contacts_from_nearest(state, links, reach)
-                centre = centre_distances(near, state.radii, obstacle_radii) if guard > 0 else None
-                blocks.append(guarded_force_rows(near, guard, self.limits(context, near.obstacle), centre,
-                                                 self.options.whole_force_gap))
+                blocks.append(guarded_force_rows(near, self.options.normal_guard, self.limits(context, near.obstacle),
+                                                 (state.radii, obstacle_radii), self.options.whole_force_gap))
         if not blocks:
             return ConstraintRows.empty(nv, "torque"), {"force_rows": 0}
         a, b = np.vstack([a for a, _ in blocks]), np.concatenate([b for _, b in blocks])
