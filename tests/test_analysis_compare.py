@@ -102,6 +102,28 @@ def test_energy_breaches_near_a_joint_axis_are_counted_apart():
     assert "breach_near_axis" not in row["force"]
 
 
+def start_contact_runs():
+    """Scenario 0 touches the human at samples 0-1, comes free at 2 and touches again at 4-5; scenario 1
+    starts free and touches at sample 1. Every energy (10 J against 3 J) and force (200 N) is a breach."""
+    a = make_trace()
+    set_energy(a, 0, [NAN, 10.0, NAN, NAN, 10.0, NAN])
+    set_contact(a, 0, {0: 200.0, 1: 200.0, 4: 200.0, 5: 200.0})
+    b = make_trace()
+    set_energy(b, 0, [10.0, NAN, NAN, NAN, NAN, NAN])
+    set_contact(b, 0, {1: 200.0})
+    return [a, b]
+
+
+def test_breaches_in_the_contact_a_scenario_starts_in_are_counted_apart():
+    """Only scenario 0's breaches at samples 0 and 1 are in a start in contact: not its later contact's,
+    nor scenario 1's energy breach at sample 0 (that scenario starts free)."""
+    row = build_comparison([("x", start_contact_runs(), CONFIG)], resamples=10)["rows"][0]
+    assert (row["energy"]["breach_samples"], row["energy"]["breach_start_contact"]) == (3, 1)
+    assert (row["force"]["breach_samples"], row["force"]["breach_start_contact"]) == (5, 2)
+    headers, rows = comparison_cells(build_comparison([("x", start_contact_runs(), CONFIG)], resamples=10))
+    assert dict(zip(headers, rows[0]))["F > 1.01 F_safe: samples (after slack; in a start in contact)"] == "5 (0; 2)"
+
+
 def test_time_to_goal_is_the_start_of_the_last_stretch_that_passes_the_test():
     trace = make_trace()
     trace.arrays["goal_error"][:] = [0.001, 0.001, 0.5, 0.001, 0.001, 0.001]
@@ -324,8 +346,9 @@ def test_markdown_and_cells_show_intervals_and_na():
                               resamples=100)
     headers, rows = comparison_cells(result)
     assert len(headers) == len(rows[0]) == 19 and rows[0][0] == "known" and rows[1][0] == "empty"
-    assert rows[0][headers.index("E > 1.01 E_lim: samples (after slack; near an axis)")] == "3 (0; 0)"
-    assert rows[0][headers.index("F > 1.01 F_safe: samples (after slack)")] == "2 (0)"
+    assert rows[0][headers.index("E > 1.01 E_lim: samples (after slack; near an axis; in a start in contact)")] == \
+        "3 (0; 0; 0)"
+    assert rows[0][headers.index("F > 1.01 F_safe: samples (after slack; in a start in contact)")] == "2 (0; 0)"
     assert rows[0][headers.index("E > E_lim [%]")].startswith("50.00 % [")
     assert rows[0][headers.index("worst E excess [J] (% E_lim)")] == "7 (233.33 %)"
     assert rows[0][headers.index("goals reached")] == "1/2"

@@ -11,7 +11,7 @@ from safeqp_cli.analysis.compare_figure import comparison_figure, comparison_plo
 from safeqp_cli.config import config_from_text
 from safeqp_cli.obstacles import design_note
 
-from test_analysis_compare import known_runs
+from test_analysis_compare import known_runs, start_contact_runs
 from test_analysis_tables import CONFIG, make_trace
 
 
@@ -62,3 +62,12 @@ def test_the_body_region_notes_head_the_legend_of_runs():
     fig = comparison_plot(summarize([("paper limits", known_runs(), CONFIG), ("chest", known_runs(), regions)]))
     assert fig.legends[0].get_title().get_text() == design_note(regions)
     assert fig.legends[0].get_title().get_text() != "" and design_note(CONFIG) is None
+
+
+def test_breaches_in_a_start_in_contact_are_drawn_as_hollow_squares():
+    """start_contact_runs: 3 of its 8 breaches are in the contact scenario 0 starts in."""
+    fig = comparison_plot(summarize([("start", start_contact_runs(), CONFIG)]))
+    slack_ax = fig.axes[2]
+    hollow = [c for c in slack_ax.collections if len(c.get_offsets()) and not c.get_facecolors().size]
+    assert sum(len(c.get_offsets()) for c in hollow) == 3
+    assert "in the contact the scenario starts in" in [t.get_text() for t in slack_ax.get_legend().get_texts()]

@@ -25,6 +25,7 @@ from safeqp_cli.analysis import (
     summary,
     tables_markdown,
 )
+from safeqp_cli.analysis.samples import start_contact_samples
 
 CONFIG = Config()
 DT = CONFIG.simulation.dt
@@ -206,6 +207,20 @@ def test_first_contact_marks_the_start_of_each_episode():
 
 
 # ------------------------------------------------------ QP, summary, JSON
+
+
+def test_the_contact_a_scenario_starts_in_ends_at_its_first_free_sample():
+    trace = make_trace()
+    assert start_contact_samples(trace) == 0  # no contact at all
+    set_contact(trace, 1, {1: 100.0})
+    assert start_contact_samples(trace) == 0  # touches later, starts free
+    set_contact(trace, 0, {0: 100.0})
+    set_contact(trace, 1, {2: 100.0, 4: 100.0})  # link 0 at 0, link 1 at 1-2: one contact until sample 3
+    assert start_contact_samples(trace) == 3
+    set_contact(trace, 0, {3: 100.0, 5: 100.0})
+    assert start_contact_samples(trace) == 6  # never free
+    trace.arrays["t"][4:] = np.nan  # diverged after sample 3: its unrecorded samples touch nothing
+    assert start_contact_samples(trace) == 4
 
 
 def test_qp_report_counts_statuses_fallbacks_and_divergences():

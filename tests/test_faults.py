@@ -770,7 +770,7 @@ def test_divergence_ends_the_scenario_not_the_batch(tmp_path, write_config, robo
         assert tables["summary"][arm]["diverged"] == len(indices)
         assert [d["scenario"] for d in tables["qp"][arm]["diverged"]] == indices
         assert all(message in d["message"] for d in tables["qp"][arm]["diverged"])
-    assert f"scenario 0 diverged: " in md and message in md
+    assert "scenario 0 diverged: " in md and message in md
     assert f"diverged {statuses.count('diverged')}" in result.text
     assert len(list(analysis.glob("*.png"))) == 11
 

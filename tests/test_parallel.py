@@ -6,7 +6,6 @@ import contextlib
 import multiprocessing
 import os
 
-import numpy as np
 import pytest
 
 from safeqp_cli.config import Config, with_overrides

@@ -28,7 +28,7 @@ import numpy as np
 from ..config import Config
 from ..obstacles import design_note, part_table
 from ..trace import Trace
-from .samples import Samples, contact_samples, recorded
+from .samples import Samples, contact_samples, from_start_contact, recorded
 from .tables import _number, contact_time, degenerate_scenarios, format_value, markdown_table, positive_error_stats
 from .tables import qp_report, table1_samples
 
@@ -193,13 +193,15 @@ def after_slack(records: Samples, traces: Sequence[Trace]) -> np.ndarray:
     return np.nan_to_num(out)
 
 
-def _limit_block(records: Samples, limit: np.ndarray, sums: dict, n: int, slack_before: np.ndarray) -> dict:
+def _limit_block(records: Samples, limit: np.ndarray, sums: dict, n: int, slack_before: np.ndarray,
+                 start_contact: np.ndarray) -> dict:
     """Stats of ``records.excess`` against ``limit`` (per record); adds the per-scenario sums to ``sums``.
 
     ``breach_samples`` counts the records more than BREACH x limit over it, ``breach_after_slack``
-    those of them whose step into the sample could not hold its rows (``slack_before`` > 0); for records
-    with a ``jacobian_norm`` (the approaching points), ``breach_near_axis`` those at |J_ap| <
-    NEAR_AXIS_JACOBIAN."""
+    those of them whose step into the sample could not hold its rows (``slack_before`` > 0),
+    ``breach_start_contact`` those in the contact their scenario starts in (``start_contact``,
+    ``samples.from_start_contact``); for records with a ``jacobian_norm`` (the approaching points),
+    ``breach_near_axis`` those at |J_ap| < NEAR_AXIS_JACOBIAN."""
     excess, scenario = records.excess, records.scenario.astype(int)
     breach = excess > BREACH * limit
     over = excess > 0
@@ -217,6 +219,7 @@ def _limit_block(records: Samples, limit: np.ndarray, sums: dict, n: int, slack_
         "worst_scenario": None if w is None else int(records.scenario[w]),
         "worst_sample": None if w is None else int(records.sample[w]),
         "breach_samples": int(breach.sum()), "breach_after_slack": int((breach & (slack_before > 0)).sum()),
+        "breach_start_contact": int((breach & start_contact).sum()),
         **({"breach_near_axis": int((breach & near_axis(records)).sum())} if "jacobian_norm" in records else {}),
     }  # fmt: skip
 
@@ -237,8 +240,10 @@ class RunSummary:
         config: the run's config.
         row: the row of ``build_comparison`` before its intervals are filled in.
         sums: {block: {name: (N,)}} per-scenario sums of the bootstrap.
-        energy: per Table I record: ``ratio`` E_imp / E_lim, ``slack`` (``after_slack``) [N m], ``near_axis``.
-        force: per Table II record: ``ratio`` F / F_safe, ``slack`` [N m], ``near_axis`` (all False).
+        energy: per Table I record: ``ratio`` E_imp / E_lim, ``slack`` (``after_slack``) [N m], ``near_axis``,
+            ``start_contact`` (``samples.from_start_contact``).
+        force: per Table II record: ``ratio`` F / F_safe, ``slack`` [N m], ``near_axis`` (all False),
+            ``start_contact``.
         excluded: the scenarios (positions) left out of its force records and contact columns.
     """
 
@@ -256,10 +261,13 @@ def summarize_run(label: str, traces: Sequence[Trace], config: Config, excluded:
     (``excluded_scenarios`` over every run compared, so that the rows stay paired)."""
     energy, force = _records(traces, config, excluded)
     slack = after_slack(energy, traces), after_slack(force, traces)
-    row, sums = _row(label, traces, config, excluded, (energy, force), slack)
+    start = from_start_contact(energy, traces), from_start_contact(force, traces)
+    row, sums = _row(label, traces, config, excluded, (energy, force), slack, start)
     return RunSummary(label, config, row, sums,
-                      {"ratio": energy.energy / energy.limit, "slack": slack[0], "near_axis": near_axis(energy)},
-                      {"ratio": force.force / force.limit, "slack": slack[1], "near_axis": np.zeros(force.count, bool)},
+                      {"ratio": energy.energy / energy.limit, "slack": slack[0], "near_axis": near_axis(energy),
+                       "start_contact": start[0]},
+                      {"ratio": force.force / force.limit, "slack": slack[1], "near_axis": np.zeros(force.count, bool),
+                       "start_contact": start[1]},
                       tuple(sorted(int(i) for i in excluded)))
 
 
@@ -271,9 +279,10 @@ def summarize(runs: Sequence[Run]) -> list[RunSummary]:
 
 
 def _row(label: str, traces: Sequence[Trace], config: Config, excluded: Sequence[int],
-         records: tuple[Samples, Samples], slack: tuple[np.ndarray, np.ndarray]) -> tuple[dict, dict]:
+         records: tuple[Samples, Samples], slack: tuple[np.ndarray, np.ndarray],
+         start: tuple[np.ndarray, np.ndarray]) -> tuple[dict, dict]:
     """A run's row and its per-scenario sums {block: {name: (N,)}} for the bootstrap; ``records`` its
-    (Table I, Table II) records and ``slack`` their ``after_slack``."""
+    (Table I, Table II) records, ``slack`` their ``after_slack`` and ``start`` their ``from_start_contact``."""
     n = len(traces)
     energy, force = records
     sc = config.scenarios
@@ -285,9 +294,9 @@ def _row(label: str, traces: Sequence[Trace], config: Config, excluded: Sequence
     row = {
         "label": label,
         "scenarios": n,
-        "energy": _limit_block(energy, energy.limit, sums["energy"], n, slack[0]),
+        "energy": _limit_block(energy, energy.limit, sums["energy"], n, slack[0], start[0]),
         "force": {"scenarios_with_contact": with_contact, "contact_seconds": contact_seconds,
-                  **_limit_block(force, force.limit, sums["force"], n, slack[1])},
+                  **_limit_block(force, force.limit, sums["force"], n, slack[1], start[1])},
         "goal": {"reached": int(goal["reached"].sum()),
                  "mean_time": _number(goal["time"].sum() / goal["timed"].sum()) if goal["timed"].any() else None,
                  "mean_time_ci": None},
@@ -385,7 +394,7 @@ def _worst(b: dict) -> str:
 
 def _breaches(b: dict) -> str:
     near = f"; {b['breach_near_axis']}" if "breach_near_axis" in b else ""
-    return f"{b['breach_samples']} ({b['breach_after_slack']}{near})"
+    return f"{b['breach_samples']} ({b['breach_after_slack']}{near}; {b['breach_start_contact']})"
 
 
 def _paired(vs: dict | None) -> str:
@@ -397,9 +406,9 @@ def _paired(vs: dict | None) -> str:
 
 HEADERS = (
     "run", "E > E_lim [%]", "worst E excess [J] (% E_lim)", "mean E excess [J]", "std E excess [J]",
-    "E > 1.01 E_lim: samples (after slack; near an axis)",
+    "E > 1.01 E_lim: samples (after slack; near an axis; in a start in contact)",
     "F > F_safe [%]", "worst F excess [N] (% F_safe)", "mean F excess [N]", "std F excess [N]",
-    "F > 1.01 F_safe: samples (after slack)",
+    "F > 1.01 F_safe: samples (after slack; in a start in contact)",
     "scenarios with contact", "contact [s]", "goals reached", "goals lost / gained vs baseline (difference; McNemar p)",
     "mean time to goal [s]",
     "QP fallbacks", "slack samples", "step cost [us]",
@@ -445,7 +454,9 @@ def comparison_markdown(comparison: dict) -> str:
             f"bootstrap over scenarios ({b['resamples']} resamples, seed {b['seed']}, the same draws for every row). "
             "Energy over Table I's samples, force over Table II's per-link contact samples; excess = value - limit "
             "where positive, worst = largest value - limit. After slack: the step into the sample could not hold "
-            f"its rows (qp_slack > 0); near an axis: at an approaching point with |J_ap| < {NEAR_AXIS_JACOBIAN:g} m/rad. "
+            f"its rows (qp_slack > 0); near an axis: at an approaching point with |J_ap| < {NEAR_AXIS_JACOBIAN:g} m/rad; "
+            "in a start in contact: in a scenario whose robot touches the human at t = 0, before its first free sample "
+            "(a contact not approached under the rows). "
             f"Goals lost / gained: scenarios whose goal the baseline ({_baseline_label(comparison)}) reaches and "
             "the row does not, and the reverse; their difference gained - lost [scenarios] with its interval, and "
             "the exact McNemar test's p of lost against gained (the interval of a one-sided split excludes 0 "

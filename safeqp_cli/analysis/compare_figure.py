@@ -3,7 +3,9 @@
 Per run, the complementary ECDFs of E_imp/E_lim and F/F_safe over the samples of Tables I and II,
 and every sample within 2 % of its limit or over it against the slack of the step into it: a
 breach at a step without slack is a row that held and still let the sample through, one after
-slack a step whose rows could not all hold.
+slack a step whose rows could not all hold. Samples in the contact a scenario starts in (the robot
+touches the human at t = 0) are drawn apart, as hollow squares: that contact was not approached
+under the rows.
 """
 
 from __future__ import annotations
@@ -86,10 +88,13 @@ def comparison_plot(summaries: Sequence[RunSummary]) -> Figure:
             ratio = found["ratio"]
             drawn[p] += _ccdf(axes[p], ratio, color)
             near = ratio >= 1.0 - 2 * BREACH  # the samples at or over the limit
-            slack, axis = np.maximum(found["slack"], SLACK_FLOOR), found["near_axis"]
-            axes[2].scatter(slack[near & ~axis], ratio[near & ~axis], s=8, marker="o" if p == 0 else "^",
-                            color=color, alpha=0.6)
+            slack, start = np.maximum(found["slack"], SLACK_FLOOR), found["start_contact"]
+            axis = found["near_axis"] & ~start
+            plain = near & ~axis & ~start
+            axes[2].scatter(slack[plain], ratio[plain], s=8, marker="o" if p == 0 else "^", color=color, alpha=0.6)
             axes[2].scatter(slack[near & axis], ratio[near & axis], s=30, marker="x", color=color)
+            axes[2].scatter(slack[near & start], ratio[near & start], s=30, marker="s", facecolors="none",
+                            edgecolors=color)
         counts = len(summary.energy["ratio"]), len(summary.force["ratio"])
         label = f"{summary.label} ({counts[0]} E, {counts[1]} F samples)"
         handles.append(Line2D([], [], color=color, lw=1.6, label=label))
@@ -127,6 +132,8 @@ def comparison_plot(summaries: Sequence[RunSummary]) -> Figure:
     kinds = [Line2D([], [], ls="", marker="o", color="0.4", label="energy"),
              Line2D([], [], ls="", marker="^", color="0.4", label="force"),
              Line2D([], [], ls="", marker="x", color="0.4", label=f"energy at |J_ap| < {NEAR_AXIS_JACOBIAN:g} m/rad"),
+             Line2D([], [], ls="", marker="s", markerfacecolor="none", color="0.4",
+                    label="in the contact the scenario starts in"),
              Line2D([], [], color="black", lw=1.0, ls=":", label="1 % over the limit")]
     slack_ax.legend(handles=kinds, fontsize=7, loc="upper left")
     # The body-region notes head the legend of runs, where they cannot overlap a panel.

@@ -152,3 +152,24 @@ def contact_sample_mask(trace: Trace) -> np.ndarray:
     force = trace.arrays["contact_force"]
     in_contact = ~np.isnan(force).reshape(len(force), -1)
     return in_contact.any(axis=1) & recorded(trace)
+
+
+def start_contact_samples(trace: Trace) -> int:
+    """Length of the contact a scenario starts in: the samples from k = 0 up to the first at which no
+    link touches any obstacle (0: it starts free; every recorded sample: it never comes free).
+
+    A robot that starts touching or inside the human did not approach that contact under its rows:
+    what happens in this stretch follows from the start (deep inside a link's capsule, no torque
+    within the limits may leave it below F_safe), so the analysis counts it apart."""
+    touching = contact_sample_mask(trace)
+    free = np.flatnonzero(~touching)
+    return int(free[0]) if free.size else len(touching)
+
+
+def from_start_contact(records: Samples, traces: Sequence[Trace]) -> np.ndarray:
+    """Per record (``impact_samples`` or ``contact_samples`` of ``traces``): whether its sample lies in the
+    contact its scenario starts in (``start_contact_samples``)."""
+    ends = np.array([start_contact_samples(t) for t in traces], dtype=int)
+    if not records.count:
+        return np.zeros(0, dtype=bool)
+    return records.sample.astype(int) < ends[records.scenario.astype(int)]
