@@ -43,3 +43,4 @@ scenarios:
   start_min_xy: 0.41                # [m]
   start_goal_distance: 0.83         # [m]
   obstacle_links: [1, 5]            # every Panda wire link moves
+  start_free: true                  # no start touching the human: the links near the base pass the obstacle's point at t = 0 too

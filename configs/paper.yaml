@@ -92,6 +92,7 @@ scenarios:
   success_samples: 10               # the success test holds at the last 10 samples
   obstacle_links: [2, 6]            # obstacle on a link drawn from 2..6 (link 1 only spins)
   obstacles: 1                      # obstacles per scenario [-]: each at a sample of its own, on a link not yet used while any is left
+  start_free: false                 # true: reject tries whose start pose touches an obstacle (within r_phi at t = 0); a human.model always does
   human_speed: 0.0                  # a walking human [m/s] (ISO 13855: 1.6), at its point when the free motion passes; 0: at rest
   human_direction: toward_base      # toward_base | away_from_base
   human_walk: stop                  # stop: stands at its point from then on | through: walks on to the end

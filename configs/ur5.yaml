@@ -25,3 +25,4 @@ scenarios:
   start_min_xy: 0.33                # [m]
   start_goal_distance: 0.67         # [m]
   obstacle_links: [1, 6]            # every UR5 wire link moves (the shoulder offset turns with joint 1)
+  start_free: true                  # no start touching the human: the links near the base pass the obstacle's point at t = 0 too

@@ -290,6 +290,10 @@ class ScenariosConfig(_Section):
         "link uniform among the links of obstacle_links not used by them (any of the range once all are used) and s "
         "uniform in [0, 1); at most the samples of a try, simulation.duration / dt + 1",
     )
+    start_free: bool = Field(
+        False, description="reject a try whose start touches an obstacle: a link within the contact radius "
+        "human.radius of it at q0, t = 0 (the paper's search keeps such tries; a search with a human.model always "
+        "rejects them)")
     explicit: tuple[ExplicitScenario, ...] = Field((), description="scenarios given by hand; replaces the search (a "
                                                    "search with a human.model also rejects tries whose start touches it)")
     human_speed: float = Field(

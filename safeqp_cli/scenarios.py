@@ -236,8 +236,8 @@ def evaluate_tries(config, robot, context, indices: range) -> list[TryResult]:
         if sc.human_speed > 0:
             paths = np.array([walking_path(o, t, sc, config.simulation.duration) for o, t in zip(obstacles, times)])
         scenario = Scenario(free_scenario.q0, free_scenario.goal, np.array(obstacles), paths)
-        if config.human.model is not None and starts_in_contact(config, robot, data, scenario):
-            results.append(TryResult(index, None))  # a human of parts standing where the robot starts
+        if (sc.start_free or config.human.model is not None) and starts_in_contact(config, robot, data, scenario):
+            results.append(TryResult(index, None))  # a human standing where the robot starts: no approach to test
             continue
         results.append(TryResult(index, scenario, times, links, positions))
     return results

@@ -26,7 +26,7 @@ PRESETS = {
 DURATION = 5.0  # [s] of each scenario, the paper's: shorter ones fail the success test far more often
 COUNT = 1  # scenarios per preset
 #: Share of the URDF's torque limits in the run whose limits bind (the presets' controller stays below them).
-TIGHT = 0.3
+TIGHT = 0.2
 
 
 @pytest.fixture(scope="module", params=sorted(PRESETS))

@@ -633,6 +633,28 @@ def test_explicit_velocities_and_paths_become_waypoints(tmp_path):
             load_config(tmp_path / "bad.yaml")
 
 
+def test_start_free_rejects_exactly_the_tries_whose_start_touches_an_obstacle(mixed_search, robot):
+    """scenarios.start_free keeps an accepted try whose start is clear of its obstacle and rejects it once the
+    contact radius r_phi reaches the obstacle from the start pose; the paper's search (start_free false) keeps
+    it either way. The obstacle's distance d_0 to the wire at q0 is measured here, r_phi set on either side."""
+    from safeqp_cli.geometry import wire_nearest
+    from safeqp_cli.robot import wire_points
+
+    config, _, _, singles = mixed_search
+    tried = next(r for r in singles if r.accepted)
+    points = wire_points(robot, robot.create_data(), tried.scenario.q0)
+    nearest = wire_nearest(points, np.zeros_like(points), tried.scenario.obstacles, approach=False)
+    gap = min(d for _, d, _ in nearest.links[0])
+    assert gap > 0.0
+    for start_free in (False, True):
+        for radius, clear in ((0.5 * gap, True), (2.0 * gap, False)):
+            changed = with_overrides(with_overrides(config, "scenarios", start_free=start_free), "human", radius=radius)
+            result = evaluate_try(changed, robot, None, tried.index)
+            assert result.accepted == (clear or not start_free), (start_free, radius)
+            if result.accepted:
+                assert result.scenario.obstacles.tobytes() == tried.scenario.obstacles.tobytes()
+
+
 def test_a_search_with_a_human_model_rejects_starts_inside_it(mixed_search, robot):
     """With human.model, a try whose start pose touches the placed human is rejected (the robot would start in
     contact); every accepted scenario starts clear of it, and the accepted tries are among the point search's."""
