@@ -44,3 +44,5 @@ scenarios:
   start_goal_distance: 0.83         # [m]
   obstacle_links: [1, 5]            # every Panda wire link moves
   start_free: true                  # no start touching the human: the links near the base pass the obstacle's point at t = 0 too
+constraints:
+  degenerate_singular_value: 0.001   # also flag a contact Jacobian whose smallest inverted singular value is below the norm test's 1e-3 m/rad: its force map amplifies by over 1e3 [m/rad]

@@ -65,6 +65,7 @@ constraints:
   prediction_passes: 3              # most QP solves per step for rows at the predicted pose [-]
   slack_penalty: 100000.0           # cost per N m of slack of a softened safety row (torque_limit: qp) [N m]
   degenerate_jacobian_norm: 0.001   # contact Jacobians below this norm are flagged [m/rad]
+  degenerate_singular_value: 0.0    # also flag those whose smallest inverted singular value is below this; 0: off [m/rad]
 
 simulation:
   dt: 0.002                         # time step [s]

@@ -26,3 +26,5 @@ scenarios:
   start_goal_distance: 0.67         # [m]
   obstacle_links: [1, 6]            # every UR5 wire link moves (the shoulder offset turns with joint 1)
   start_free: true                  # no start touching the human: the links near the base pass the obstacle's point at t = 0 too
+constraints:
+  degenerate_singular_value: 0.001   # also flag a contact Jacobian whose smallest inverted singular value is below the norm test's 1e-3 m/rad: its force map amplifies by over 1e3 [m/rad]

@@ -100,3 +100,10 @@ class ConstraintsConfig(_Section):
         gt=0,
         description="contact Jacobians with spectral norm below this are flagged degenerate [m/rad]",
     )
+    degenerate_singular_value: float = Field(
+        0.0,
+        ge=0,
+        description="contact Jacobians J_c whose smallest singular value that pinv(J_c^T) inverts is below this are "
+        "flagged degenerate too: the force map then amplifies a torque by more than 1 / this [m/rad]; 0: the norm "
+        "test alone (the paper's)",
+    )

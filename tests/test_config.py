@@ -122,8 +122,11 @@ def test_shipped_configs_load():
     scenario50 = configs["reproduction/scenario50.yaml"].scenarios.explicit
     assert [tuple(s.obstacles[0]) for s in scenario50] == [(0.0, 0.0, 0.6), (0.0, 0.0, 0.605), (0.0, 0.0, 0.4)]
     for arm in ("ur5", "panda"):  # a preset with the constraints of safest.yaml, nothing else changed
-        combined = configs[f"robots/{arm}_safest.yaml"]
-        assert combined.constraints == safest.constraints
+        combined, preset = configs[f"robots/{arm}_safest.yaml"], configs[f"{arm}.yaml"]
+        # the preset's own constraint key, its degenerate-contact test, is kept
+        assert preset.constraints.degenerate_singular_value > 0
+        assert combined.constraints == safest.constraints.model_copy(
+            update={"degenerate_singular_value": preset.constraints.degenerate_singular_value})
         assert combined.model_dump(exclude={"constraints"}) == configs[f"{arm}.yaml"].model_dump(exclude={"constraints"})
 
 

@@ -12,7 +12,7 @@ from safeqp_cli.geometry import point_jacobian, points_at
 from safeqp_cli.human import find_contacts
 from safeqp_cli.robot import compute_state
 from safeqp_cli.safety import contact_force_rows
-from safeqp_cli.safety.contact import ContactDiagnostics, ContactForce
+from safeqp_cli.safety.contact import ContactDiagnostics, PINV_CUTOFF, ContactForce, smallest_inverted_singular_values
 
 F_SAFE = 150.0  # [N]
 R_PHI = 0.01  # [m]
@@ -85,6 +85,33 @@ def test_acceleration_form_is_the_torque_form_mapped(robot, data, rng):
         tau = rng.normal(0.0, 100.0, 6)
         ddq = state.mass_matrix_inv @ (tau + tau_e - state.gamma)
         np.testing.assert_allclose(acc.A @ ddq - acc.b, torque.A @ tau - torque.b, rtol=0, atol=1e-8)
+
+
+def test_a_contact_just_off_a_joint_origin_is_flagged_by_its_smallest_singular_value(robot, data, rng):
+    """A contact on link 3 at s = 2e-4 (next to joint 3's origin p3): the joints before move it with levers of
+    about a metre, joint 3 with a lever of s |p4 - p3|, so J_c has a large norm and a tiny singular value that
+    pinv(J_c^T) inverts (beside, on this arm, an exact zero that it does not). The norm test (the paper's)
+    passes it; degenerate_singular above that value flags it, below it does not. A contact mid link 4 passes both."""
+    state = compute_state(robot, data, rng.uniform(-np.pi, np.pi, 6), rng.normal(0.0, 1.0, 6))
+    p3, p4 = state.points[2], state.points[3]
+    along = (p4 - p3) / np.linalg.norm(p4 - p3)
+    side = np.cross(along, rng.normal(size=3))
+    obstacle = p3 + 2e-4 * np.linalg.norm(p4 - p3) * along + 0.005 * side / np.linalg.norm(side)
+    contacts = find_contacts(state, obstacle[None], R_PHI)
+    on_link_3 = list(contacts.link).index(2)
+    values = np.linalg.svd(contacts.jacobian[on_link_3], compute_uv=False)
+    smallest = smallest_inverted_singular_values(contacts.jacobian)[on_link_3]
+    assert smallest == values[values > PINV_CUTOFF * values[0]].min()
+    assert 0 < smallest < 1e-3 and values[0] > 100 * DEGENERATE_NORM
+    for threshold, flagged in ((0.0, False), (0.5 * smallest, False), (2.0 * smallest, True)):
+        _, diag = contact_force_rows(state, contacts, np.zeros(6), F_SAFE, degenerate_norm=DEGENERATE_NORM,
+                                     degenerate_singular=threshold)
+        assert diag.jacobian_norm[0, 2] > DEGENERATE_NORM
+        assert diag.degenerate[0, 2] == flagged, threshold
+    mid = points_at(state.points[3:5], np.array([0.5]))[0] + 0.005 * side / np.linalg.norm(side)
+    contacts = find_contacts(state, mid[None], R_PHI)
+    _, diag = contact_force_rows(state, contacts, np.zeros(6), F_SAFE, degenerate_singular=1e-3)
+    assert contacts.count and not diag.degenerate.any()
 
 
 def test_degenerate_contact_near_joint_2_is_flagged(robot, data, rng):

@@ -255,8 +255,9 @@ _SUMMARY_ROWS = (
 
 DEGENERATE_REASON = (
     "A scenario is left out of Table II, in both arms, when any of its contact samples has a contact "
-    "Jacobian of spectral norm below constraints.degenerate_jacobian_norm: the contact point is then "
-    "(nearly) on a joint axis, pinv(J_c^T) is huge and the computed force is meaningless."
+    "Jacobian of spectral norm below constraints.degenerate_jacobian_norm, or, where "
+    "constraints.degenerate_singular_value is set, one whose smallest inverted singular value is below it: the "
+    "contact point is then (nearly) on a joint axis, pinv(J_c^T) is huge and the computed force is meaningless."
 )
 SECTION_ROWS = {"table1": _TABLE1_ROWS, "table2": _TABLE2_ROWS, "summary": _SUMMARY_ROWS}
 

@@ -12,7 +12,10 @@ and the row keeps it at most F_safe:
 
 A contact Jacobian whose spectral norm is below ``degenerate_norm`` (a contact at a
 joint axis, e.g. joint 2) has a huge pseudo-inverse; such contacts are flagged in the
-diagnostics, not hidden, and their rows are kept as the paper does.
+diagnostics, not hidden, and their rows are kept as the paper does. A Jacobian of large norm
+can still be nearly rank-deficient (a contact point just off a joint's origin, moved in one
+direction only by that joint's tiny lever): with ``degenerate_singular`` > 0 it is flagged when
+the smallest singular value that the pseudo-inverse inverts is below it.
 
 The force checked at sample k+1 is that of the torque applied over step k, at the contact
 point and Jacobian of q_k+1, and a link that touches at k+1 had no row at k. ``ContactForce``
@@ -45,7 +48,8 @@ class ContactDiagnostics:
         force_map: J_F = u_cphi^T pinv(J_{c,v}^T) per contact, (K, L, nv) [1/m].
         distance: |c - o| [m].
         s: contact point parameter [-].
-        degenerate: True where |J_{c,v}| < degenerate_norm.
+        degenerate: True where |J_{c,v}| < degenerate_norm, or where its smallest inverted singular
+            value is below degenerate_singular (``measure_contacts``).
         jacobian_norm: spectral norm of J_{c,v} [m/rad].
     """
 
@@ -88,6 +92,19 @@ def force_maps(contacts: Contacts) -> np.ndarray:
     J_c^T F is nearest to tau is pinv(J_c^T) tau."""
     # Batched; numpy's cutoff matches MATLAB's.
     return np.linalg.pinv(np.swapaxes(contacts.jacobian, 1, 2))
+
+
+#: numpy.linalg.pinv's default cutoff, which ``force_maps`` uses: it inverts the singular values above
+#: this times the largest and sets the others to zero [-].
+PINV_CUTOFF = 1e-15
+
+
+def smallest_inverted_singular_values(jacobians: np.ndarray) -> np.ndarray:
+    """Per contact Jacobian J_c (n, 3, nv): its smallest singular value above PINV_CUTOFF times its largest,
+    the one pinv(J_c^T) inverts, (n,) [m/rad] (inf for J_c = 0). The force map amplifies a torque by up to
+    1 / that."""
+    values = np.linalg.svd(jacobians, compute_uv=False)
+    return np.where(values > PINV_CUTOFF * values[:, :1], values, np.inf).min(axis=1)
 
 
 def force_rows(contacts: Contacts) -> np.ndarray:
@@ -138,8 +155,11 @@ def guarded_force_rows(contacts: Contacts, normal_guard: float, limits: np.ndarr
     return np.vstack(rows), np.concatenate(bounds)
 
 
-def measure_contacts(contacts: Contacts, nv: int, degenerate_norm: float = 1e-3) -> ContactDiagnostics:
-    """Force maps, distances and degenerate flags of ``contacts`` (``human.find_contacts``)."""
+def measure_contacts(contacts: Contacts, nv: int, degenerate_norm: float = 1e-3,
+                     degenerate_singular: float = 0.0) -> ContactDiagnostics:
+    """Force maps, distances and degenerate flags of ``contacts`` (``human.find_contacts``): a contact is
+    degenerate where |J_c| < ``degenerate_norm`` [m/rad], or, with ``degenerate_singular`` > 0 [m/rad],
+    where J_c's smallest inverted singular value (``smallest_inverted_singular_values``) is below it."""
     if contacts.count == 0:
         return ContactDiagnostics.none(contacts.distance_map.shape, nv)
     diag = _nan_diagnostics(contacts.distance_map.shape, nv)
@@ -149,6 +169,8 @@ def measure_contacts(contacts: Contacts, nv: int, degenerate_norm: float = 1e-3)
     diag.distance[idx] = contacts.distance
     diag.s[idx] = contacts.s
     diag.degenerate[idx] = jac_norm < degenerate_norm
+    if degenerate_singular > 0:
+        diag.degenerate[idx] |= smallest_inverted_singular_values(contacts.jacobian) < degenerate_singular
     diag.jacobian_norm[idx] = jac_norm
     return diag
 
@@ -160,6 +182,7 @@ def contact_force_rows(
     force_safe: float,
     formulation: Formulation = "torque",
     degenerate_norm: float = 1e-3,
+    degenerate_singular: float = 0.0,
 ) -> tuple[ConstraintRows, ContactDiagnostics]:
     """The paper's contact-force rows: one per (obstacle, link) in contact.
 
@@ -170,9 +193,10 @@ def contact_force_rows(
         force_safe: F_safe [N].
         formulation: ``"torque"`` (eq. 25) or ``"acceleration"`` (eq. 26).
         degenerate_norm: flag contact Jacobians with a smaller spectral norm [m/rad].
+        degenerate_singular: flag those whose smallest inverted singular value is smaller [m/rad] (0: off).
     """
     nv = len(state.dq)
-    diag = measure_contacts(contacts, nv, degenerate_norm)
+    diag = measure_contacts(contacts, nv, degenerate_norm, degenerate_singular)
     if contacts.count == 0:
         return ConstraintRows.empty(nv, formulation), diag
     rows = ConstraintRows(diag.force_map[contacts.obstacle, contacts.link], np.full(contacts.count, float(force_safe)),

@@ -44,7 +44,8 @@ def measure_step(
     if any_contact(nearest.links, radius):
         contacts = contacts_from_nearest(state, nearest.links, radius)
         tau_e, _ = human_reaction(state, contacts, config.human, obstacles)
-        fdiag = measure_contacts(contacts, nv, config.constraints.degenerate_jacobian_norm)
+        fdiag = measure_contacts(contacts, nv, config.constraints.degenerate_jacobian_norm,
+                                 config.constraints.degenerate_singular_value)
     else:
         # Most steps: no torque and NaN diagnostics, without building empty Contacts.
         tau_e = np.zeros(nv)
