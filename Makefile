@@ -166,6 +166,7 @@ human: $(STAMP)
 	  $(RUN) -s $$dir/scenarios.h5 -c $(HS)/$${set}_safest.yaml -o $$dir/safest.h5; \
 	done; \
 	$(RUN) -s $(HUM)/standing/scenarios.h5 -c $(HS)/standing_whole_force.yaml -o $(HUM)/standing/safest_whole_force.h5; \
+	$(RUN) -s $(HUM)/standing/scenarios.h5 -c $(HS)/standing_barrier.yaml -o $(HUM)/standing/speed_barrier.h5; \
 	$(MAKE) --no-print-directory human-report; \
 	echo "make human: $$(( $$(date +%s) - start )) s -> $(HUM)/*/compare/, docs/human.md"
 
@@ -180,8 +181,9 @@ human-report: $(STAMP)
 	  --label "standing: none" --label "standing: paper" --label "standing: safest" --baseline "standing: paper" \
 	  --out $(HUM)/paper/compare_standing --overwrite > /dev/null; \
 	$(BIN)/safeqp compare $(HUM)/standing/run.h5 $(HUM)/standing/safest.h5 $(HUM)/standing/safest_whole_force.h5 \
-	  --arm both --label "standing: none" --label "standing: paper" --label "standing: safest" \
-	  --label "standing: safest, whole force" --baseline "standing: paper" --out $(HUM)/standing/compare \
+	  $(HUM)/standing/speed_barrier.h5 --arm both --label "standing: none" --label "standing: paper" \
+	  --label "standing: safest" --label "standing: safest, whole force" --label "standing: speed barrier" \
+	  --baseline "standing: paper" --out $(HUM)/standing/compare \
 	  --overwrite > /dev/null; \
 	for set in walk_0.5 walk_1.6; do \
 	  $(BIN)/safeqp compare $(HUM)/$$set/run.h5 $(HUM)/$$set/safest.h5 --arm both --label "$$set: none" \
