@@ -100,7 +100,7 @@ def test_a_contact_just_off_a_joint_origin_is_flagged_by_its_smallest_singular_v
     contacts = find_contacts(state, obstacle[None], R_PHI)
     on_link_3 = list(contacts.link).index(2)
     values = np.linalg.svd(contacts.jacobian[on_link_3], compute_uv=False)
-    smallest = smallest_inverted_singular_values(contacts.jacobian)[on_link_3]
+    smallest = smallest_inverted_singular_values(np.linalg.svd(contacts.jacobian, compute_uv=False))[on_link_3]
     assert smallest == values[values > PINV_CUTOFF * values[0]].min()
     assert 0 < smallest < 1e-3 and values[0] > 100 * DEGENERATE_NORM
     for threshold, flagged in ((0.0, False), (0.5 * smallest, False), (2.0 * smallest, True)):

@@ -28,7 +28,7 @@ import numpy as np
 from ..config import Config
 from ..obstacles import design_note, part_table
 from ..trace import Trace
-from .samples import Samples, contact_samples, from_start_contact, recorded
+from .samples import Samples, contact_samples, from_start_contact, recorded, start_contact_samples
 from .tables import _number, contact_time, degenerate_scenarios, format_value, markdown_table, positive_error_stats
 from .tables import qp_report, table1_samples
 
@@ -261,7 +261,8 @@ def summarize_run(label: str, traces: Sequence[Trace], config: Config, excluded:
     (``excluded_scenarios`` over every run compared, so that the rows stay paired)."""
     energy, force = _records(traces, config, excluded)
     slack = after_slack(energy, traces), after_slack(force, traces)
-    start = from_start_contact(energy, traces), from_start_contact(force, traces)
+    ends = np.array([start_contact_samples(t) for t in traces], dtype=int)
+    start = from_start_contact(energy, ends), from_start_contact(force, ends)
     row, sums = _row(label, traces, config, excluded, (energy, force), slack, start)
     return RunSummary(label, config, row, sums,
                       {"ratio": energy.energy / energy.limit, "slack": slack[0], "near_axis": near_axis(energy),

@@ -166,10 +166,9 @@ def start_contact_samples(trace: Trace) -> int:
     return int(free[0]) if free.size else len(touching)
 
 
-def from_start_contact(records: Samples, traces: Sequence[Trace]) -> np.ndarray:
-    """Per record (``impact_samples`` or ``contact_samples`` of ``traces``): whether its sample lies in the
-    contact its scenario starts in (``start_contact_samples``)."""
-    ends = np.array([start_contact_samples(t) for t in traces], dtype=int)
+def from_start_contact(records: Samples, ends: np.ndarray) -> np.ndarray:
+    """Per record (``impact_samples`` or ``contact_samples`` of some traces): whether its sample lies in the
+    contact its scenario starts in; ``ends``: ``start_contact_samples`` of each of those traces, (N,)."""
     if not records.count:
         return np.zeros(0, dtype=bool)
-    return records.sample.astype(int) < ends[records.scenario.astype(int)]
+    return records.sample.astype(int) < np.asarray(ends, dtype=int)[records.scenario.astype(int)]

@@ -99,12 +99,11 @@ def force_maps(contacts: Contacts) -> np.ndarray:
 PINV_CUTOFF = 1e-15
 
 
-def smallest_inverted_singular_values(jacobians: np.ndarray) -> np.ndarray:
-    """Per contact Jacobian J_c (n, 3, nv): its smallest singular value above PINV_CUTOFF times its largest,
-    the one pinv(J_c^T) inverts, (n,) [m/rad] (inf for J_c = 0). The force map amplifies a torque by up to
-    1 / that."""
-    values = np.linalg.svd(jacobians, compute_uv=False)
-    return np.where(values > PINV_CUTOFF * values[:, :1], values, np.inf).min(axis=1)
+def smallest_inverted_singular_values(singular_values: np.ndarray) -> np.ndarray:
+    """Per contact Jacobian J_c, from its singular values (n, 3) in decreasing order
+    (``numpy.linalg.svd(J, compute_uv=False)``): the smallest above PINV_CUTOFF times the largest, the one
+    pinv(J_c^T) inverts, (n,) [m/rad] (inf for J_c = 0). The force map amplifies a torque by up to 1 / that."""
+    return np.where(singular_values > PINV_CUTOFF * singular_values[:, :1], singular_values, np.inf).min(axis=1)
 
 
 def force_rows(contacts: Contacts) -> np.ndarray:
@@ -163,14 +162,16 @@ def measure_contacts(contacts: Contacts, nv: int, degenerate_norm: float = 1e-3,
     if contacts.count == 0:
         return ContactDiagnostics.none(contacts.distance_map.shape, nv)
     diag = _nan_diagnostics(contacts.distance_map.shape, nv)
-    jac_norm = np.linalg.norm(contacts.jacobian, ord=2, axis=(1, 2))
+    # The spectral norm is the largest singular value: one SVD serves both tests.
+    singular_values = np.linalg.svd(contacts.jacobian, compute_uv=False)
+    jac_norm = singular_values[:, 0]
     idx = (contacts.obstacle, contacts.link)
     diag.force_map[idx] = force_rows(contacts)
     diag.distance[idx] = contacts.distance
     diag.s[idx] = contacts.s
     diag.degenerate[idx] = jac_norm < degenerate_norm
     if degenerate_singular > 0:
-        diag.degenerate[idx] |= smallest_inverted_singular_values(contacts.jacobian) < degenerate_singular
+        diag.degenerate[idx] |= smallest_inverted_singular_values(singular_values) < degenerate_singular
     diag.jacobian_norm[idx] = jac_norm
     return diag
 
