@@ -117,10 +117,11 @@ def start_contact_runs():
 def test_breaches_in_the_contact_a_scenario_starts_in_are_counted_apart():
     """Only scenario 0's breaches at samples 0 and 1 are in a start in contact: not its later contact's,
     nor scenario 1's energy breach at sample 0 (that scenario starts free)."""
-    row = build_comparison([("x", start_contact_runs(), CONFIG)], resamples=10)["rows"][0]
+    comparison = build_comparison([("x", start_contact_runs(), CONFIG)], resamples=10)
+    row = comparison["rows"][0]
     assert (row["energy"]["breach_samples"], row["energy"]["breach_start_contact"]) == (3, 1)
     assert (row["force"]["breach_samples"], row["force"]["breach_start_contact"]) == (5, 2)
-    headers, rows = comparison_cells(build_comparison([("x", start_contact_runs(), CONFIG)], resamples=10))
+    headers, rows = comparison_cells(comparison)
     assert dict(zip(headers, rows[0]))["F > 1.01 F_safe: samples (after slack; in a start in contact)"] == "5 (0; 2)"
 
 
