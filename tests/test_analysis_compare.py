@@ -19,6 +19,7 @@ from safeqp_cli.analysis.compare import (
     comparison_cells,
     comparison_markdown,
     flatten,
+    goal_share,
     goal_time,
     ratio_intervals,
     resample_weights,
@@ -135,6 +136,20 @@ def test_time_to_goal_is_the_start_of_the_last_stretch_that_passes_the_test():
     # Scenarios that do not reach the goal have no time: the mean is undefined without any.
     row = build_comparison([("none", [make_trace()], CONFIG)], resamples=10)["rows"][0]
     assert row["goal"] == {"reached": 0, "mean_time": None, "mean_time_ci": None, "vs_baseline": None}
+
+
+def test_goal_share_is_the_share_of_scenarios_meeting_the_success_condition_at_each_sample():
+    a, b = make_trace(), make_trace()
+    a.arrays["goal_error"][:] = [0.5, 0.005, 0.2, 0.008, 0.001, 0.0]
+    a.arrays["goal_velocity"][:] = [0.0, 0.0, 0.0, 0.02, 0.0, 0.0]  # too fast toward the goal at sample 3
+    b.arrays["goal_error"][:] = [0.5, 0.5, 0.5, 0.005, 0.005, NAN]  # diverged before the last sample
+    b.arrays["goal_velocity"][:] = 0.0
+    np.testing.assert_array_equal(goal_share([a, b], 0.01, 0.01), [0.0, 50.0, 0.0, 50.0, 100.0, 50.0])
+    assert goal_share([], 0.01, 0.01).size == 0
+    summary = summarize_run("x", [a, b], CONFIG, [])
+    np.testing.assert_array_equal(summary.at_goal, goal_share([a, b], CONFIG.scenarios.success_tolerance,
+                                                               CONFIG.scenarios.success_velocity))
+    assert summary.dt == DT
 
 
 def test_slack_samples_and_step_cost_when_recorded():

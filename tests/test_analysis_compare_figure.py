@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import warnings
 
+import numpy as np
 from matplotlib.colors import to_rgba
 
 from safeqp_cli.analysis.compare import NEAR_AXIS_JACOBIAN, summarize
@@ -12,7 +13,7 @@ from safeqp_cli.config import config_from_text
 from safeqp_cli.obstacles import design_note
 
 from test_analysis_compare import known_runs, start_contact_runs
-from test_analysis_tables import CONFIG, make_trace
+from test_analysis_tables import CONFIG, DT, make_trace
 
 
 def test_every_run_has_a_colour_of_its_own():
@@ -71,3 +72,15 @@ def test_breaches_in_a_start_in_contact_are_drawn_as_hollow_squares():
     hollow = [c for c in slack_ax.collections if len(c.get_offsets()) and not c.get_facecolors().size]
     assert sum(len(c.get_offsets()) for c in hollow) == 3
     assert "in the contact the scenario starts in" in [t.get_text() for t in slack_ax.get_legend().get_texts()]
+
+
+def test_the_last_panel_draws_each_runs_share_of_scenarios_at_the_goal_over_time():
+    runs = [("known", known_runs(), CONFIG), ("start", start_contact_runs(), CONFIG)]
+    summaries = summarize(runs)
+    goal_ax = comparison_plot(summaries).axes[3]
+    lines = [line for line in goal_ax.get_lines() if len(line.get_xdata())]
+    assert len(lines) == 2
+    for line, summary in zip(lines, summaries):
+        np.testing.assert_array_equal(line.get_ydata(), summary.at_goal)
+        np.testing.assert_allclose(line.get_xdata(), DT * np.arange(len(summary.at_goal)), rtol=0, atol=1e-15)
+    assert goal_ax.get_ylim() == (0.0, 100.0)

@@ -88,14 +88,27 @@ def row_labels(configs: Sequence[Config], arms: Sequence[str], names: Sequence[s
     return labels, differing
 
 
-def goal_time(trace: Trace, tolerance: float, velocity: float) -> float | None:
-    """Time [s] of the first sample from which the success test (``trace.reached_goal``'s per-sample
-    condition: goal_error <= tolerance and goal_velocity <= velocity) holds at every later sample;
-    None if it fails at the last sample."""
+def at_goal(trace: Trace, tolerance: float, velocity: float) -> np.ndarray:
+    """Per sample, the success test's condition (``trace.reached_goal``): goal_error <= tolerance [m] and
+    goal_velocity <= velocity [m/s]; False where nothing was simulated (NaN), (S,)."""
     a = trace.arrays
-    ok = (a["goal_error"] <= tolerance) & (a["goal_velocity"] <= velocity)
-    holds = np.logical_and.accumulate(ok[::-1])[::-1]
-    return float(a["t"][np.argmax(holds)]) if holds.any() else None
+    return (a["goal_error"] <= tolerance) & (a["goal_velocity"] <= velocity)
+
+
+def goal_time(trace: Trace, tolerance: float, velocity: float) -> float | None:
+    """Time [s] of the first sample from which the success test's per-sample condition (``at_goal``)
+    holds at every later sample; None if it fails at the last sample."""
+    holds = np.logical_and.accumulate(at_goal(trace, tolerance, velocity)[::-1])[::-1]
+    return float(trace.arrays["t"][np.argmax(holds)]) if holds.any() else None
+
+
+def goal_share(traces: Sequence[Trace], tolerance: float, velocity: float) -> np.ndarray:
+    """Per sample k, the share [%] of the scenarios whose end point meets the success test's per-sample
+    condition (``at_goal``) at k, (S,); traces of one run, all of the same length. Its value at the last
+    sample is close to the share of goals reached, which asks for the condition at the last few samples."""
+    if not traces:
+        return np.zeros(0)
+    return 100.0 * np.mean([at_goal(t, tolerance, velocity) for t in traces], axis=0)
 
 
 def slack_samples(traces: Sequence[Trace]) -> int:
@@ -245,6 +258,7 @@ class RunSummary:
         force: per Table II record: ``ratio`` F / F_safe, ``slack`` [N m], ``near_axis`` (all False),
             ``start_contact``.
         excluded: the scenarios (positions) left out of its force records and contact columns.
+        at_goal: ``goal_share`` of its traces, (S,) [%], with the step ``dt`` [s] of its samples.
     """
 
     label: str
@@ -254,6 +268,8 @@ class RunSummary:
     energy: dict[str, np.ndarray]
     force: dict[str, np.ndarray]
     excluded: tuple[int, ...]
+    at_goal: np.ndarray
+    dt: float
 
 
 def summarize_run(label: str, traces: Sequence[Trace], config: Config, excluded: Sequence[int]) -> RunSummary:
@@ -269,7 +285,9 @@ def summarize_run(label: str, traces: Sequence[Trace], config: Config, excluded:
                        "start_contact": start[0]},
                       {"ratio": force.force / force.limit, "slack": slack[1], "near_axis": np.zeros(force.count, bool),
                        "start_contact": start[1]},
-                      tuple(sorted(int(i) for i in excluded)))
+                      tuple(sorted(int(i) for i in excluded)),
+                      goal_share(traces, config.scenarios.success_tolerance, config.scenarios.success_velocity),
+                      config.simulation.dt)
 
 
 def summarize(runs: Sequence[Run]) -> list[RunSummary]:

@@ -5,7 +5,8 @@ and every sample within 2 % of its limit or over it against the slack of the ste
 breach at a step without slack is a row that held and still let the sample through, one after
 slack a step whose rows could not all hold. Samples in the contact a scenario starts in (the robot
 touches the human at t = 0) are drawn apart, as hollow squares: that contact was not approached
-under the rows.
+under the rows. A fourth panel draws, against time, the share of scenarios at the goal (the success
+test's per-sample condition): how the goals a run reaches by the end come about.
 """
 
 from __future__ import annotations
@@ -60,6 +61,18 @@ def run_colors(count: int) -> list:
 _LEGEND_COLUMNS = 4
 
 
+def _goal_panel(ax, summaries: Sequence[RunSummary]) -> None:
+    """Axes of the share of scenarios at the goal against time, from shortly before any run reaches it."""
+    reached = [summary.dt * np.flatnonzero(summary.at_goal > 0)[0] for summary in summaries if summary.at_goal.any()]
+    end = max((summary.dt * (len(summary.at_goal) - 1) for summary in summaries), default=1.0)
+    ax.set_xlim(max(0.0, min(reached, default=0.0) - 0.25), end if end > 0 else 1.0)
+    ax.set_ylim(0.0, 100.0)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("scenarios at the goal [%]")
+    ax.set_title("the success test's condition at each sample", fontsize=9)
+    ax.grid(True, alpha=0.3)
+
+
 def comparison_figure(summaries: Sequence[RunSummary], path: str | Path) -> Path:
     """Writes ``comparison_plot(summaries)`` to ``path`` (compare.png)."""
     comparison_plot(summaries).savefig(path, dpi=100)
@@ -72,15 +85,16 @@ def comparison_plot(summaries: Sequence[RunSummary]) -> Figure:
     of their step.
 
     Each curve is the share of its samples with value / limit >= x on log-log axes (its height at
-    x = 1 is the row's share over the limit); x starts at RATIO_FLOOR. One colour per run
-    (``run_colors``), named once in the legend under the panels.
+    x = 1 is the row's share over the limit); x starts at RATIO_FLOOR. The last panel is each run's
+    ``compare.goal_share`` against time. One colour per run (``run_colors``), named once in the legend
+    under the panels.
     """
     colors = run_colors(len(summaries))
     notes = limits_notes([summary.config for summary in summaries])
     legend_rows = -(-len(summaries) // _LEGEND_COLUMNS) + len(notes)
-    fig = Figure(figsize=(16.0, 4.6 + 0.2 * legend_rows), dpi=100, layout="constrained")
+    fig = Figure(figsize=(20.0, 4.6 + 0.2 * legend_rows), dpi=100, layout="constrained")
     FigureCanvasAgg(fig)  # a bare Figure on its own Agg canvas, as figures.py (no pyplot)
-    axes = fig.subplots(1, 3)
+    axes = fig.subplots(1, 4)
     drawn: list[list[float]] = [[], []]
     handles = []
     for summary, color in zip(summaries, colors):
@@ -95,11 +109,12 @@ def comparison_plot(summaries: Sequence[RunSummary]) -> Figure:
             axes[2].scatter(slack[near & axis], ratio[near & axis], s=30, marker="x", color=color)
             axes[2].scatter(slack[near & start], ratio[near & start], s=30, marker="s", facecolors="none",
                             edgecolors=color)
+        axes[3].step(summary.dt * np.arange(len(summary.at_goal)), summary.at_goal, where="post", color=color, lw=1.2)
         counts = len(summary.energy["ratio"]), len(summary.force["ratio"])
         label = f"{summary.label} ({counts[0]} E, {counts[1]} F samples)"
         handles.append(Line2D([], [], color=color, lw=1.6, label=label))
     names = (r"$E_\mathrm{imp} / E_\mathrm{lim}$ (Table I samples)", r"$F / F_\mathrm{safe}$ (Table II samples)")
-    for ax, name, has in zip(axes, names, drawn):
+    for ax, name, has in zip(axes[:2], names, drawn):
         ax.set_xlabel(name)
         ax.set_ylabel("samples with ratio >= x [%]")
         if not has:
@@ -136,8 +151,10 @@ def comparison_plot(summaries: Sequence[RunSummary]) -> Figure:
                     label="in the contact the scenario starts in"),
              Line2D([], [], color="black", lw=1.0, ls=":", label="1 % over the limit")]
     slack_ax.legend(handles=kinds, fontsize=7, loc="upper left")
+    _goal_panel(axes[3], summaries)
     # The body-region notes head the legend of runs, where they cannot overlap a panel.
     fig.legend(handles=handles, loc="outside lower center", ncol=min(len(summaries), _LEGEND_COLUMNS), fontsize=8,
                frameon=False, title="\n".join(notes) or None, title_fontsize=7)
-    fig.suptitle("Distribution of value / limit per run, and the breaches against the slack of their step", fontsize=11)
+    fig.suptitle("Distribution of value / limit per run, the breaches against the slack of their step, and the "
+                 "scenarios at the goal over time", fontsize=11)
     return fig
