@@ -25,7 +25,7 @@ from safeqp_cli.analysis import (
     summary,
     tables_markdown,
 )
-from safeqp_cli.analysis.samples import start_contact_samples
+from safeqp_cli.analysis.samples import STEP_NAMES, start_contact_samples
 
 CONFIG = Config()
 DT = CONFIG.simulation.dt
@@ -207,6 +207,21 @@ def test_first_contact_marks_the_start_of_each_episode():
 
 
 # ------------------------------------------------------ QP, summary, JSON
+
+
+def test_records_without_step_quantities_need_no_joint_trajectory_and_match_the_full_ones():
+    """steps=False leaves out STEP_NAMES (and reads no q, dq, tau, tau_qp); every other column is the same."""
+    full_traces = impact_traces() + contact_traces()
+    impact, contact = impact_samples(full_traces), contact_samples(full_traces, F_SAFE)
+    for trace in full_traces:
+        for name in ("q", "dq", "tau", "tau_qp"):
+            del trace.arrays[name]
+    lean_impact, lean_contact = impact_samples(full_traces, steps=False), contact_samples(full_traces, F_SAFE, steps=False)
+    assert set(impact) - set(lean_impact) == set(STEP_NAMES) and set(contact) - set(lean_contact) == {"step_q"}
+    for full, lean in ((impact, lean_impact), (contact, lean_contact)):
+        assert full.count == lean.count > 0
+        for name in lean:
+            np.testing.assert_array_equal(lean[name], full[name])
 
 
 def test_the_contact_a_scenario_starts_in_ends_at_its_first_free_sample():

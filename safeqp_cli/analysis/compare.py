@@ -40,9 +40,10 @@ BREACH = 0.01
 #: 1 / (J_ap M^-1 J_ap^T) exceeds ~1e6 kg and its E_imp is the kinetic energy of whole joints [m/rad].
 NEAR_AXIS_JACOBIAN = 1e-3
 #: The trace fields a comparison reads (``store.read_run(..., fields=COMPARE_FIELDS)``): the records of
-#: Tables I and II and their step quantities, contact, goals, QP status and slack.
+#: Tables I and II without their step quantities, contact, goals, QP status and slack (not the joint
+#: trajectory and torques, the larger part of a trace).
 COMPARE_FIELDS = (
-    "t", "q", "dq", "tau", "tau_qp", "goal_error", "goal_velocity", "qp_status", "qp_slack",
+    "t", "goal_error", "goal_velocity", "qp_status", "qp_slack",
     "approach_energy", "approach_energy_limit", "approach_distance", "approach_jacobian_norm", "approach_mass",
     "approach_link", "contact_force", "contact_distance", "contact_degenerate",
 )  # fmt: skip
@@ -186,7 +187,9 @@ def percentile_interval(values: np.ndarray) -> list | None:
 
 
 def _records(traces: Sequence[Trace], config: Config, excluded: Sequence[int]) -> tuple[Samples, Samples]:
-    return table1_samples(traces), contact_samples(traces, part_table(config).force_safe, excluded)
+    # Without the step quantities: a comparison does not use them, so it need not read q, dq and the torques.
+    return (table1_samples(traces, steps=False),
+            contact_samples(traces, part_table(config).force_safe, excluded, steps=False))
 
 
 def excluded_scenarios(trace_lists: Sequence[Sequence[Trace]]) -> list[int]:

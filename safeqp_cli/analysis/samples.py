@@ -91,41 +91,53 @@ IMPACT_NAMES = (
 CONTACT_NAMES = ("scenario", "sample", "obstacle", "link", "force", "limit", "excess", "distance", "first", "degenerate",
                  "step_q")
 
+#: The records' quantities that need the joint trajectory and torques (q, dq, tau, tau_qp): with
+#: ``steps=False`` the records leave them out, and those fields need not be read.
+STEP_NAMES = ("clip", "step_q", "step_dq", "prev_clip")
 
-def impact_samples(traces: Sequence[Trace]) -> Samples:
+
+def impact_samples(traces: Sequence[Trace], steps: bool = True) -> Samples:
     """One record per (scenario, sample, obstacle) with an approaching point.
 
-    ``excess`` = E_imp - E_lim [J]; see the module docstring for the step quantities.
+    ``excess`` = E_imp - E_lim [J]; see the module docstring for the step quantities (``steps=False``:
+    without those of STEP_NAMES, which need q, dq, tau and tau_qp).
     """
     parts = []
     for index, trace in enumerate(traces):
         a = trace.arrays
         energy = a["approach_energy"]
         k, j = np.nonzero(~np.isnan(energy) & recorded(trace)[:, None])
-        step_q, step_dq, clip = _step_norm(a["q"]), _step_norm(a["dq"]), _clip_norm(trace)
         link = a["approach_link"]
-        parts.append({
+        part = {
             "scenario": np.full(len(k), index), "sample": k, "obstacle": j,
             "excess": energy[k, j] - a["approach_energy_limit"][k, j],
             "energy": energy[k, j], "limit": a["approach_energy_limit"][k, j],
             "distance": a["approach_distance"][k, j],
             "jacobian_norm": a["approach_jacobian_norm"][k, j], "mass": a["approach_mass"][k, j],
-            "link": link[k, j], "clip": clip[k],
-            "step_q": step_q[k], "step_dq": step_dq[k], "prev_clip": _previous(clip, k),
+            "link": link[k, j],
             "prev_jacobian_norm": _previous(a["approach_jacobian_norm"], k, j),
             "prev_mass": _previous(a["approach_mass"], k, j),
             "link_change": link[k, j] - _previous(link, k, j),
-        })  # fmt: skip
-    return _concat(parts, IMPACT_NAMES)
+        }  # fmt: skip
+        if steps:
+            clip = _clip_norm(trace)
+            part.update(clip=clip[k], step_q=_step_norm(a["q"])[k], step_dq=_step_norm(a["dq"])[k],
+                        prev_clip=_previous(clip, k))
+        parts.append(part)
+    return _concat(parts, _names(IMPACT_NAMES, steps))
 
 
-def contact_samples(traces: Sequence[Trace], force_safe, excluded: Sequence[int] = ()) -> Samples:
+def _names(names: Sequence[str], steps: bool) -> tuple[str, ...]:
+    return tuple(names) if steps else tuple(n for n in names if n not in STEP_NAMES)
+
+
+def contact_samples(traces: Sequence[Trace], force_safe, excluded: Sequence[int] = (), steps: bool = True) -> Samples:
     """One record per (scenario, sample, obstacle, link) in contact; scenarios in ``excluded`` left out.
 
     ``force_safe`` is F_safe [N], or one per part of the human (``obstacles.part_table``, (P,)): the
     sphere j of a trace is part j mod P. ``limit`` is the record's F_safe, ``excess`` = F - F_safe [N]. ``first`` marks a link's first sample of a contact
     episode (in contact at k and not at k-1, or at k = 0); ``degenerate`` marks a
-    degenerate contact Jacobian; ``step_q`` = |q_k - q_(k-1)| [rad].
+    degenerate contact Jacobian; ``step_q`` = |q_k - q_(k-1)| [rad] (left out with ``steps=False``).
     """
     parts = []
     skip = set(int(i) for i in excluded)
@@ -138,13 +150,16 @@ def contact_samples(traces: Sequence[Trace], force_safe, excluded: Sequence[int]
         first = np.isnan(_previous(force, k, j, link))
         limit = np.full(len(k), force_safe, dtype=float) if np.ndim(force_safe) == 0 else \
             np.asarray(force_safe, dtype=float)[j % len(force_safe)]
-        parts.append({
+        part = {
             "scenario": np.full(len(k), index), "sample": k, "obstacle": j, "link": link + 1,
             "force": force[k, j, link], "limit": limit, "excess": force[k, j, link] - limit,
             "distance": a["contact_distance"][k, j, link], "first": first,
-            "degenerate": a["contact_degenerate"][k, j, link] == 1, "step_q": _step_norm(a["q"])[k],
-        })  # fmt: skip
-    return _concat(parts, CONTACT_NAMES)
+            "degenerate": a["contact_degenerate"][k, j, link] == 1,
+        }  # fmt: skip
+        if steps:
+            part["step_q"] = _step_norm(a["q"])[k]
+        parts.append(part)
+    return _concat(parts, _names(CONTACT_NAMES, steps))
 
 
 def contact_sample_mask(trace: Trace) -> np.ndarray:

@@ -67,9 +67,10 @@ def impact_table(traces: Sequence[Trace], config: Config) -> dict:
     return positive_error_stats(table1_samples(traces).excess)
 
 
-def table1_samples(traces: Sequence[Trace]) -> Samples:
-    """Table I's sample set: the ``impact_samples`` records with a finite excess E_imp - E_lim."""
-    records = impact_samples(traces)
+def table1_samples(traces: Sequence[Trace], steps: bool = True) -> Samples:
+    """Table I's sample set: the ``impact_samples`` records with a finite excess E_imp - E_lim
+    (``steps``: with their step quantities, ``impact_samples``)."""
+    records = impact_samples(traces, steps)
     return records.where(np.isfinite(records.excess))
 
 
