@@ -135,7 +135,31 @@ def test_time_to_goal_is_the_start_of_the_last_stretch_that_passes_the_test():
     assert goal_time(trace, 0.01, 0.01) is None
     # Scenarios that do not reach the goal have no time: the mean is undefined without any.
     row = build_comparison([("none", [make_trace()], CONFIG)], resamples=10)["rows"][0]
-    assert row["goal"] == {"reached": 0, "mean_time": None, "mean_time_ci": None, "vs_baseline": None}
+    assert row["goal"] == {"reached": 0, "mean_time": None, "mean_time_ci": None, "within_limits": 0,
+                           "vs_baseline": None, "within_limits_vs_baseline": None}
+
+
+def test_goals_within_the_limits_leave_out_scenarios_with_a_breach_of_either_limit():
+    """Scenario 1 of known_runs reaches its goal with a 200 N contact (a force breach): not within the limits.
+    At 150 N (excess 0) it is; with a 10 J energy sample as well (a breach of E_lim) it is not again. The
+    cleaned run gains that goal against the baseline, the others neither gain nor lose one."""
+    breached = known_runs()
+    clean = known_runs()
+    set_contact(clean[1], 1, {5: 150.0})
+    energy = known_runs()
+    set_contact(energy[1], 1, {5: 150.0})
+    set_energy(energy[1], 0, [1.5, 2.0, NAN, NAN, NAN, 10.0])
+    comparison = build_comparison([("breached", breached, CONFIG), ("clean", clean, CONFIG), ("energy", energy, CONFIG)],
+                                  resamples=20)
+    goals = [r["goal"] for r in comparison["rows"]]
+    assert [g["reached"] for g in goals] == [1, 1, 1]
+    assert [g["within_limits"] for g in goals] == [0, 1, 0]
+    assert goals[0]["within_limits_vs_baseline"] is None
+    assert (goals[1]["within_limits_vs_baseline"]["lost"], goals[1]["within_limits_vs_baseline"]["gained"]) == (0, 1)
+    assert (goals[2]["within_limits_vs_baseline"]["lost"], goals[2]["within_limits_vs_baseline"]["gained"]) == (0, 0)
+    headers, rows = comparison_cells(comparison)
+    cells = [dict(zip(headers, row))["goals within the limits (lost / gained vs baseline)"] for row in rows]
+    assert cells[0] == "0/2" and cells[1].startswith("1/2 (0 / 1 (")
 
 
 def test_goal_share_is_the_share_of_scenarios_meeting_the_success_condition_at_each_sample():
@@ -361,7 +385,7 @@ def test_markdown_and_cells_show_intervals_and_na():
     result = build_comparison([("known", known_runs(), CONFIG), ("empty", [make_trace(), make_trace()], CONFIG)],
                               resamples=100)
     headers, rows = comparison_cells(result)
-    assert len(headers) == len(rows[0]) == 19 and rows[0][0] == "known" and rows[1][0] == "empty"
+    assert len(headers) == len(rows[0]) == 20 and rows[0][0] == "known" and rows[1][0] == "empty"
     assert rows[0][headers.index("E > 1.01 E_lim: samples (after slack; near an axis; in a start in contact)")] == \
         "3 (0; 0; 0)"
     assert rows[0][headers.index("F > 1.01 F_safe: samples (after slack; in a start in contact)")] == "2 (0; 0)"

@@ -222,7 +222,8 @@ def _limit_block(records: Samples, limit: np.ndarray, sums: dict, n: int, slack_
     breach = excess > BREACH * limit
     over = excess > 0
     sums.update(samples=np.bincount(scenario, minlength=n), over=np.bincount(scenario, over.astype(float), n),
-                positive=np.bincount(scenario, np.where(over, excess, 0.0), n))
+                positive=np.bincount(scenario, np.where(over, excess, 0.0), n),
+                breaches=np.bincount(scenario, breach.astype(float), n))
     stats = positive_error_stats(excess)
     w = int(np.argmax(excess)) if excess.size else None
     return {
@@ -313,15 +314,18 @@ def _row(label: str, traces: Sequence[Trace], config: Config, excluded: Sequence
             "reached": np.array([bool(t.goal_reached) for t in traces], dtype=float)}
     sums = {"energy": {}, "force": {}, "goal": goal}
     with_contact, contact_seconds = contact_time(traces, config, excluded)
+    energy_block = _limit_block(energy, energy.limit, sums["energy"], n, slack[0], start[0])
+    force_block = _limit_block(force, force.limit, sums["force"], n, slack[1], start[1])
+    # A goal counts as reached within the limits where its scenario has no breach in either column.
+    goal["within_limits"] = goal["reached"] * ((sums["energy"]["breaches"] + sums["force"]["breaches"]) == 0)
     row = {
         "label": label,
         "scenarios": n,
-        "energy": _limit_block(energy, energy.limit, sums["energy"], n, slack[0], start[0]),
-        "force": {"scenarios_with_contact": with_contact, "contact_seconds": contact_seconds,
-                  **_limit_block(force, force.limit, sums["force"], n, slack[1], start[1])},
+        "energy": energy_block,
+        "force": {"scenarios_with_contact": with_contact, "contact_seconds": contact_seconds, **force_block},
         "goal": {"reached": int(goal["reached"].sum()),
                  "mean_time": _number(goal["time"].sum() / goal["timed"].sum()) if goal["timed"].any() else None,
-                 "mean_time_ci": None},
+                 "mean_time_ci": None, "within_limits": int(goal["within_limits"].sum())},
         "qp": {"fallback_samples": qp_report(traces)["fallback_samples"], "slack_samples": slack_samples(traces),
                "step_cost_us": step_cost_us(traces)},
     }  # fmt: skip
@@ -381,10 +385,11 @@ def compare_summaries(summaries: Sequence[RunSummary], seed: int = 0, resamples:
         stacked = [np.array([s[block][name] for s in sums]) for name in (num, den)]
         for row, ci in zip(rows, ratio_intervals(*stacked, weights, scale)):
             row[block][f"{key}_ci"] = ci if row[block][key] is not None else None
-    base = sums[baseline]["goal"]["reached"]
-    for i, (row, found) in enumerate(zip(rows, sums)):
-        row["goal"]["vs_baseline"] = None if i == baseline else \
-            {"baseline": rows[baseline]["label"], **paired_goals(found["goal"]["reached"], base, weights)}
+    for key, paired in (("reached", "vs_baseline"), ("within_limits", "within_limits_vs_baseline")):
+        base = sums[baseline]["goal"][key]
+        for i, (row, found) in enumerate(zip(rows, sums)):
+            row["goal"][paired] = None if i == baseline else \
+                {"baseline": rows[baseline]["label"], **paired_goals(found["goal"][key], base, weights)}
     for row in rows:
         for block in ("energy", "force"):
             if row[block]["worst_scenario"] is not None:
@@ -426,13 +431,17 @@ def _paired(vs: dict | None) -> str:
     return f"{vs['lost']} / {vs['gained']} ({difference}; p {vs['mcnemar_p']:.2g})"
 
 
+def _within(count: int, scenarios: int, vs: dict | None) -> str:
+    return f"{count}/{scenarios}" + ("" if vs is None else f" ({_paired(vs)})")
+
+
 HEADERS = (
     "run", "E > E_lim [%]", "worst E excess [J] (% E_lim)", "mean E excess [J]", "std E excess [J]",
     "E > 1.01 E_lim: samples (after slack; near an axis; in a start in contact)",
     "F > F_safe [%]", "worst F excess [N] (% F_safe)", "mean F excess [N]", "std F excess [N]",
     "F > 1.01 F_safe: samples (after slack; in a start in contact)",
     "scenarios with contact", "contact [s]", "goals reached", "goals lost / gained vs baseline (difference; McNemar p)",
-    "mean time to goal [s]",
+    "goals within the limits (lost / gained vs baseline)", "mean time to goal [s]",
     "QP fallbacks", "slack samples", "step cost [us]",
 )  # fmt: skip
 
@@ -450,7 +459,9 @@ def comparison_cells(comparison: dict) -> tuple[list[str], list[list[str]]]:
             _with_ci(f["mean_positive_error"], f["mean_positive_error_ci"]), format_value(f["std_positive_error"]),
             _breaches(f),
             format_value(f["scenarios_with_contact"]), format_value(f["contact_seconds"]),
-            f"{g['reached']}/{r['scenarios']}", _paired(g["vs_baseline"]), _with_ci(g["mean_time"], g["mean_time_ci"]),
+            f"{g['reached']}/{r['scenarios']}", _paired(g["vs_baseline"]),
+            _within(g["within_limits"], r["scenarios"], g["within_limits_vs_baseline"]),
+            _with_ci(g["mean_time"], g["mean_time_ci"]),
             format_value(qp["fallback_samples"]), format_value(qp["slack_samples"]), format_value(qp["step_cost_us"]),
         ])  # fmt: skip
     return list(HEADERS), rows
@@ -483,6 +494,8 @@ def comparison_markdown(comparison: dict) -> str:
             "the row does not, and the reverse; their difference gained - lost [scenarios] with its interval, and "
             "the exact McNemar test's p of lost against gained (the interval of a one-sided split excludes 0 "
             "more readily than the test). "
+            f"Goals within the limits: goals reached in scenarios without a sample more than {BREACH:g} x either "
+            "limit (as the two breach columns count them), paired with the baseline's the same way. "
             "Mean time to goal over the scenarios that reach it. "
             "n/a: undefined or not recorded.",
             "", "Left out of the force and contact columns (degenerate contact Jacobian): "
