@@ -34,8 +34,8 @@ paper: $(STAMP)
 
 # The ablation (docs/ablation.md): each constraint variant alone, the combination that holds the
 # limits (configs/safest.yaml), that combination without its joint-velocity limit and the speed barrier,
-# on the paper's 50 scenarios and a fresh set of 200; the combinations on a two-obstacle set and on a
-# held-out set of 100; one compare table per set.
+# on the paper's 50 scenarios and a fresh set of 200; the combinations on a two-obstacle set and on two
+# held-out sets of 100 and 200; one compare table per set.
 ABL      := results/ablation
 VARIANTS := per_link predict guard precontact force_predicted normal_guard torque_box acceleration dt1 dt05 joint_velocity
 RUN      := $(BIN)/safeqp run --overwrite --with-constraints
@@ -44,9 +44,9 @@ LABELS   := --label "no constraints" --label paper $(foreach v,$(VARIANTS),--lab
 COMBINED := --label "no constraints" --label paper --label safest --label safest_uncapped
 
 ablation: $(STAMP)
-	@set -e; start=$$(date +%s); mkdir -p $(ABL)/paper $(ABL)/fresh $(ABL)/two_obstacles $(ABL)/heldout; \
+	@set -e; start=$$(date +%s); mkdir -p $(ABL)/paper $(ABL)/fresh $(ABL)/two_obstacles $(ABL)/heldout $(ABL)/heldout2; \
 	$(BIN)/safeqp find-scenarios configs/paper.yaml --out $(ABL)/paper/scenarios.h5 --overwrite; \
-	for set in fresh two_obstacles heldout; do \
+	for set in fresh two_obstacles heldout heldout2; do \
 	  $(BIN)/safeqp find-scenarios configs/ablation/$$set.yaml --out $(ABL)/$$set/scenarios.h5 --overwrite; \
 	done; \
 	for set in paper fresh; do \
@@ -55,7 +55,7 @@ ablation: $(STAMP)
 	  for v in $(VARIANTS) safest_uncapped speed_barrier; do $(RUN) -s $$dir/scenarios.h5 -c configs/ablation/$$v.yaml -o $$dir/$$v.h5; done; \
 	  $(RUN) -s $$dir/scenarios.h5 -c configs/safest.yaml -o $$dir/safest.h5; \
 	done; \
-	for set in two_obstacles heldout; do \
+	for set in two_obstacles heldout heldout2; do \
 	  dir=$(ABL)/$$set; \
 	  $(BIN)/safeqp run --overwrite -s $$dir/scenarios.h5 -c configs/ablation/$$set.yaml -o $$dir/paper.h5; \
 	  $(RUN) -s $$dir/scenarios.h5 -c configs/safest.yaml -o $$dir/safest.h5; \
@@ -73,7 +73,7 @@ ablation-report: $(STAMP)
 	    $$dir/speed_barrier.h5 --arm both $(LABELS) --baseline paper --out $$dir/compare --overwrite > /dev/null; \
 	  cp $$dir/compare/compare.png docs/figures/ablation-$$set.png; \
 	done; \
-	for set in two_obstacles heldout; do \
+	for set in two_obstacles heldout heldout2; do \
 	  dir=$(ABL)/$$set; \
 	  $(BIN)/safeqp compare $$dir/paper.h5 $$dir/safest.h5 $$dir/safest_uncapped.h5 --arm both $(COMBINED) \
 	    --baseline paper --out $$dir/compare --overwrite > /dev/null; \

@@ -1,0 +1,5 @@
+# A second held-out set, drawn after every option of configs/safest.yaml was chosen: 200 scenarios
+# drawn as the paper's, from seed 4 (docs/ablation.md).
+scenarios:
+  count: 200                        # scenarios to find
+  seed: 4                           # root seed (paper 0, fresh 1, two obstacles 2, held out 3)
