@@ -51,6 +51,7 @@ constraints:
       predict: false                # true: rows at the pose predicted for the end of the step
       margin: 0.0                   # rows hold E_imp <= (1 - margin) E_lim [-]
       min_jacobian_norm: 0.0        # below this |J_ap| the point's kinetic-energy bound replaces the row [m/rad]
+      axis_limit: false             # true: a point on a joint axis gets the row of its neighbours on the link
     - type: contact_force           # contact-force row (eq. 25), one per link in contact
       activation_distance: 0.0      # rows for links within r_phi + this distance, before contact [m]
       pose: current                 # current | predicted | both: where contact points and Jacobians are taken

@@ -9,6 +9,7 @@ constraints:
       per_link: true                # a row at every link: the approaching point may jump between links
       predict: true                 # distance, direction, Jacobian and mass of the next sample
       margin: 0.02                  # E_imp <= 0.98 E_lim [-]
+      axis_limit: true              # a point on a joint axis (J_ap = 0) gets its neighbours' row
     - type: contact_force
       activation_distance: 0.002    # rows 2 mm before contact: the first contact sample is limited [m]
       pose: both                    # contact points and Jacobians of now and of the next sample

@@ -21,6 +21,10 @@ class ImpactEnergyConfig(_Options):
     min_jacobian_norm: float = Field(
         0.0, ge=0, description="below this |J_ap| a row is replaced by the point's kinetic-energy bound [m/rad]"
     )
+    axis_limit: bool = Field(
+        False, description="a point on a joint axis (J_ap = 0: no row) gets the row of the points next to it on "
+        "its link, whose E_imp does not vanish as they near the axis (a human of infinite mass, at rest)"
+    )
 
 
 class ContactForceConfig(_Options):

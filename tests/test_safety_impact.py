@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -432,3 +434,43 @@ def test_capsule_points_of_the_variants_are_the_surface_points(capsule_robot, ca
                                        rtol=0, atol=CAPSULE_FD_TOL)
             np.testing.assert_allclose(j[n], points.direction[n] @ points.axis_jacobians(pose)[n], rtol=0,
                                        atol=SUM_ORDER_TOL)
+
+
+def test_axis_limit_gives_a_point_on_a_joint_axis_the_row_of_its_neighbours(robot, data, safety_context):
+    """p2 lies on the axes of joints 1 and 2 whatever q: J_p = 0 there, so its per-link row at the predicted pose
+    is empty (0 <= 0). Yet the points of link 2 next to it, J_p(s) = s u^T (J_3 - J_2), have the E_imp of that
+    direction at every s > 0. With axis_limit the row holds it: a torque pushing hard along the row leaves
+    E_imp <= (1 - margin) E_lim at s = 1e-4 with the row's direction u (exactly that direction's E_imp), where
+    the row without the option lets it reach more than twice E_lim. A human of finite mass keeps the axis row."""
+    q, dq = np.array([0.3, 0.4, -0.8, 0.2, 0.5, 0.1]), np.array([0.0, 1.5, -1.0, 0.0, 0.0, 0.0])
+    state = compute_state(robot, data, q, dq)
+    start, end = state.points[1], state.points[2]
+    behind = start - 0.25 * (end - start) / np.linalg.norm(end - start)  # nearest point of link 2: its start
+    obstacle = behind + np.cross(end - start, [0.0, 0.0, 1.0]) * 0.1
+    context = safety_context(state, obstacle)
+    options = dict(per_link=True, predict=True, margin=0.02)
+    plain, axis = ImpactEnergy(ImpactEnergyConfig(**options), LIMITS), ImpactEnergy(ImpactEnergyConfig(**options, axis_limit=True), LIMITS)
+    then, points = axis.points(context)
+    on = int(np.flatnonzero((points.link == 1) & (points.s == 0.0))[0])
+    assert np.all(point_jacobian(then.point_jacobians, 1, 0.0) == 0)
+    without, _ = plain.compute(context)
+    with_axis, _ = axis.compute(context)
+    assert np.all(without.A[on] == 0) and without.b[on] == 0.0 and np.linalg.norm(with_axis.A[on]) > 0
+    others = np.arange(without.count) != on
+    np.testing.assert_array_equal(with_axis.A[others], without.A[others])
+    np.testing.assert_array_equal(with_axis.b[others], without.b[others])
+    u, distance = points.direction[on], points.distance[on]
+    limit = 0.98 * float(energy_limit(distance, LIMITS))
+    push = 1e4 * with_axis.A[on] / np.linalg.norm(with_axis.A[on])
+    energies = []
+    for rows in (with_axis, without):
+        tau, status = solve(torque_qp(push, EPS, rows), SolverConfig(name="daqp"))
+        assert status.usable
+        dq_next = state.dq + DT * state.mass_matrix_inv @ (tau - state.gamma)
+        j = u @ point_jacobian(then.point_jacobians, 1, 1e-4)
+        energies.append(0.5 * (j @ dq_next) ** 2 / (j @ then.mass_matrix_inv @ j))
+    assert energies[0] <= limit * (1 + 1e-6) and energies[1] > 2 * limit
+    # 1/m_H > 0: E_imp near the axis tends to the axis point's 0; the option leaves its row alone.
+    finite = safety_context(state, obstacle)
+    finite.obstacles = dataclasses.replace(finite.obstacles, inv_mass=np.array([1.0 / 40.0]))
+    np.testing.assert_array_equal(axis.compute(finite)[0].A[on], plain.compute(finite)[0].A[on])

@@ -230,6 +230,27 @@ class LinkPoints:
             np.einsum("ni,ni->n", self.direction, velocities[self.obstacle])
         return obstacles.energy_safe[self.obstacle], obstacles.inv_mass[self.obstacle], speed
 
+    def axis_limits(self, state: RobotState, j: np.ndarray, free: np.ndarray) -> np.ndarray:
+        """``speed_terms``' J_p (n, nv), with each point on a joint axis (|J_p| < AXIS_JACOBIAN, among those
+        marked in ``free``) given the direction of J_p of the points next to it on its link.
+
+        Along link i, J_p(s) = u^T (J_i + s (J_i+1 - J_i)); at an end on an axis, u^T J_i = 0, so near it
+        J_p = s u^T (J_i+1 - J_i) (at s = 1: -(1 - s) u^T (J_i+1 - J_i)). E_imp = 1/2 (J_p dq)^2 / (J_p M^-1
+        J_p^T) does not depend on the scale of J_p: it tends to that of the direction u^T (J_i+1 - J_i), not to
+        the 0 of the point on the axis, and the row J_p dq <= sqrt(2 E_lim J_p M^-1 J_p^T) is the same row
+        for every scale. Only for a human of infinite mass at rest (``free``): with 1/m_H > 0 or a moving
+        human, E_imp near the axis tends to that of the axis point, and its row is kept.
+        """
+        on = free & (np.einsum("ni,ni->n", j, j) < AXIS_JACOBIAN * AXIS_JACOBIAN)
+        if not on.any():
+            return j
+        jac = state.point_jacobians
+        along = jac[self.link[on] + 1] - jac[self.link[on]]
+        sign = np.where(self.s[on] < 0.5, 1.0, -1.0)  # from s = 0 the points next to it lie at larger s
+        out = j.copy()
+        out[on] = sign[:, None] * np.einsum("ni,nij->nj", self.direction[on], along)
+        return out
+
     def speed_terms(self, state: RobotState) -> tuple[np.ndarray, np.ndarray]:
         """(J_p = u^T J (n, nv) [m/rad], J_p M^-1 J_p^T (n,) [1/kg]) at ``state``.
 
@@ -259,6 +280,10 @@ def link_points(context: SafetyContext, predict: bool) -> tuple[RobotState, Link
     predicted = context.predicted()
     return predicted.state, nearest_points(predicted.nearest.links)
 
+
+#: |J_p| below which ``LinkPoints.axis_limits`` takes a point for one on a joint axis [m/rad]: rounding of
+#: Jacobian entries of order 1 m/rad, far below any |J_p| of a point off the axis by a link's length x 1e-6.
+AXIS_JACOBIAN = 1e-9
 
 #: Relative eigenvalue of J M^-1 J^T below which the guard leaves an axis out [-].
 GUARD_RANK_TOL = 1e-8
@@ -292,13 +317,14 @@ class ImpactEnergy:
 
     Options (``ImpactEnergyConfig``): ``per_link`` (a row per link instead of one at the nearest
     approaching point), ``predict`` (rows at the pose predicted for the end of the step, with its
-    distance, direction, Jacobian and effective mass), ``margin`` (E_lim (1 - margin)) and
-    ``min_jacobian_norm`` (below it, ``guard_rows`` replace a row).
+    distance, direction, Jacobian and effective mass), ``margin`` (E_lim (1 - margin)),
+    ``min_jacobian_norm`` (below it, ``guard_rows`` replace a row) and ``axis_limit`` (a point on a
+    joint axis gets the row of its neighbours on the link, ``LinkPoints.axis_limits``).
     """
 
     def __init__(self, options: ImpactEnergyConfig, limits: LimitsConfig):
         self.options, self.limits = options, limits
-        self.paper = not (options.per_link or options.predict or options.min_jacobian_norm > 0)
+        self.paper = not (options.per_link or options.predict or options.min_jacobian_norm > 0 or options.axis_limit)
         self.predicts = options.predict
         self.fields: tuple[FieldSpec, ...] = ()
         if not self.paper:
@@ -340,6 +366,9 @@ class ImpactEnergy:
             return ConstraintRows.empty(nv, "torque"), {"impact_rows": 0, "impact_guarded": 0}
         j, inv_mass = points.speed_terms(state)
         energy_safe, inv_human, obstacle_speed = points.obstacle_terms(context.obstacles, self.limits)
+        if opt.axis_limit:
+            j = points.axis_limits(state, j, (inv_human == 0) & (obstacle_speed == 0))
+            inv_mass = np.einsum("ni,ni->n", j @ state.mass_matrix_inv, j)
         inv_mass = inv_mass + inv_human
         energy = energy_limit(points.distance, self.limits, energy_safe) * (1.0 - opt.margin)
         guarded = np.sqrt(np.einsum("ni,ni->n", j, j)) < opt.min_jacobian_norm
