@@ -34,8 +34,8 @@ paper: $(STAMP)
 
 # The ablation (docs/ablation.md): each constraint variant alone, the combination that holds the
 # limits (configs/safest.yaml), that combination without its joint-velocity limit and the speed barrier,
-# on the paper's 50 scenarios and a fresh set of 200; the combinations on a two-obstacle set and on two
-# held-out sets of 100 and 200; one compare table per set.
+# on the paper's 50 scenarios and a fresh set of 200; the combinations on a two-obstacle set and on
+# held-out sets of 100 and 200 (safest alone on a third of 200, drawn last); one compare table per set.
 ABL      := results/ablation
 VARIANTS := per_link predict guard precontact force_predicted normal_guard torque_box acceleration dt1 dt05 joint_velocity
 RUN      := $(BIN)/safeqp run --overwrite --with-constraints
@@ -44,9 +44,9 @@ LABELS   := --label "no constraints" --label paper $(foreach v,$(VARIANTS),--lab
 COMBINED := --label "no constraints" --label paper --label safest --label safest_uncapped
 
 ablation: $(STAMP)
-	@set -e; start=$$(date +%s); mkdir -p $(ABL)/paper $(ABL)/fresh $(ABL)/two_obstacles $(ABL)/heldout $(ABL)/heldout2; \
+	@set -e; start=$$(date +%s); mkdir -p $(ABL)/paper $(ABL)/fresh $(ABL)/two_obstacles $(ABL)/heldout $(ABL)/heldout2 $(ABL)/heldout3; \
 	$(BIN)/safeqp find-scenarios configs/paper.yaml --out $(ABL)/paper/scenarios.h5 --overwrite; \
-	for set in fresh two_obstacles heldout heldout2; do \
+	for set in fresh two_obstacles heldout heldout2 heldout3; do \
 	  $(BIN)/safeqp find-scenarios configs/ablation/$$set.yaml --out $(ABL)/$$set/scenarios.h5 --overwrite; \
 	done; \
 	for set in paper fresh; do \
@@ -55,11 +55,11 @@ ablation: $(STAMP)
 	  for v in $(VARIANTS) safest_uncapped speed_barrier; do $(RUN) -s $$dir/scenarios.h5 -c configs/ablation/$$v.yaml -o $$dir/$$v.h5; done; \
 	  $(RUN) -s $$dir/scenarios.h5 -c configs/safest.yaml -o $$dir/safest.h5; \
 	done; \
-	for set in two_obstacles heldout heldout2; do \
+	for set in two_obstacles heldout heldout2 heldout3; do \
 	  dir=$(ABL)/$$set; \
 	  $(BIN)/safeqp run --overwrite -s $$dir/scenarios.h5 -c configs/ablation/$$set.yaml -o $$dir/paper.h5; \
 	  $(RUN) -s $$dir/scenarios.h5 -c configs/safest.yaml -o $$dir/safest.h5; \
-	  $(RUN) -s $$dir/scenarios.h5 -c configs/ablation/safest_uncapped.yaml -o $$dir/safest_uncapped.h5; \
+	  test $$set = heldout3 || $(RUN) -s $$dir/scenarios.h5 -c configs/ablation/safest_uncapped.yaml -o $$dir/safest_uncapped.h5; \
 	done; \
 	$(MAKE) --no-print-directory ablation-report; \
 	echo "make ablation: $$(( $$(date +%s) - start )) s -> $(ABL)/*/compare/, docs/ablation.md"
@@ -79,6 +79,9 @@ ablation-report: $(STAMP)
 	    --baseline paper --out $$dir/compare --overwrite > /dev/null; \
 	  cp $$dir/compare/compare.png docs/figures/ablation-$$set.png; \
 	done; \
+	$(BIN)/safeqp compare $(ABL)/heldout3/paper.h5 $(ABL)/heldout3/safest.h5 --arm both --label "no constraints" \
+	  --label paper --label safest --baseline paper --out $(ABL)/heldout3/compare --overwrite > /dev/null; \
+	cp $(ABL)/heldout3/compare/compare.png docs/figures/ablation-heldout3.png; \
 	$(INCLUDE) docs/ablation.in.md > docs/ablation.md; \
 	echo "make ablation-report: $(ABL)/*/compare/, docs/ablation.md"
 

@@ -1,4 +1,5 @@
-# A second held-out set, drawn after every option of configs/safest.yaml was chosen: 200 scenarios
+# A second held-out set, drawn after every option of configs/safest.yaml but impact_energy.axis_limit was
+# chosen (its scenario 80 showed the case that option handles): 200 scenarios
 # drawn as the paper's, from seed 4 (docs/ablation.md).
 scenarios:
   count: 200                        # scenarios to find
