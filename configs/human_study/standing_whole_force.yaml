@@ -7,6 +7,7 @@ constraints:
       per_link: true
       predict: true
       margin: 0.02                  # [-]
+      axis_limit: true
     - type: contact_force
       activation_distance: 0.002    # [m]
       pose: both
