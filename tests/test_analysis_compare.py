@@ -160,6 +160,7 @@ def test_goals_within_the_limits_leave_out_scenarios_with_a_breach_of_either_lim
     headers, rows = comparison_cells(comparison)
     cells = [dict(zip(headers, row))["goals within the limits (lost / gained vs baseline)"] for row in rows]
     assert cells[0] == "0/2" and cells[1].startswith("1/2 (0 / 1 (")
+    assert "without a sample more than 1 % over either limit" in comparison_markdown(comparison)
 
 
 def test_goal_share_is_the_share_of_scenarios_meeting_the_success_condition_at_each_sample():

@@ -494,8 +494,8 @@ def comparison_markdown(comparison: dict) -> str:
             "the row does not, and the reverse; their difference gained - lost [scenarios] with its interval, and "
             "the exact McNemar test's p of lost against gained (the interval of a one-sided split excludes 0 "
             "more readily than the test). "
-            f"Goals within the limits: goals reached in scenarios without a sample more than {BREACH:g} x either "
-            "limit (as the two breach columns count them), paired with the baseline's the same way. "
+            f"Goals within the limits: goals reached in scenarios without a sample more than {100 * BREACH:g} % over "
+            "either limit (as the two breach columns count them), paired with the baseline's the same way. "
             "Mean time to goal over the scenarios that reach it. "
             "n/a: undefined or not recorded.",
             "", "Left out of the force and contact columns (degenerate contact Jacobian): "
