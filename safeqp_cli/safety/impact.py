@@ -243,7 +243,7 @@ class LinkPoints:
         """
         on = free & (np.einsum("ni,ni->n", j, j) < AXIS_JACOBIAN * AXIS_JACOBIAN)
         if not on.any():
-            return j
+            return j  # the same array: the caller keeps its inverse masses
         jac = state.point_jacobians
         along = jac[self.link[on] + 1] - jac[self.link[on]]
         sign = np.where(self.s[on] < 0.5, 1.0, -1.0)  # from s = 0 the points next to it lie at larger s
@@ -257,7 +257,12 @@ class LinkPoints:
         J is the axis point's Jacobian: u^T [u]x J_w = 0, so a capsule's surface point has the same J_p.
         """
         j = np.einsum("ni,nij->nj", self.direction, self.axis_jacobians(state))
-        return j, np.einsum("ni,ni->n", j @ state.mass_matrix_inv, j)
+        return j, inverse_masses(j, state)
+
+
+def inverse_masses(j: np.ndarray, state: RobotState) -> np.ndarray:
+    """J_p M^-1 J_p^T of each row of ``j`` (n, nv) [1/kg], with M^-1 of ``state``."""
+    return np.einsum("ni,ni->n", j @ state.mass_matrix_inv, j)
 
 
 def nearest_points(nearest_links: list) -> LinkPoints:
@@ -367,8 +372,9 @@ class ImpactEnergy:
         j, inv_mass = points.speed_terms(state)
         energy_safe, inv_human, obstacle_speed = points.obstacle_terms(context.obstacles, self.limits)
         if opt.axis_limit:
-            j = points.axis_limits(state, j, (inv_human == 0) & (obstacle_speed == 0))
-            inv_mass = np.einsum("ni,ni->n", j @ state.mass_matrix_inv, j)
+            axis_j = points.axis_limits(state, j, (inv_human == 0) & (obstacle_speed == 0))
+            if axis_j is not j:
+                j, inv_mass = axis_j, inverse_masses(axis_j, state)
         inv_mass = inv_mass + inv_human
         energy = energy_limit(points.distance, self.limits, energy_safe) * (1.0 - opt.margin)
         guarded = np.sqrt(np.einsum("ni,ni->n", j, j)) < opt.min_jacobian_norm
