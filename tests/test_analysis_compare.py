@@ -16,8 +16,6 @@ from safeqp_cli import Config
 from safeqp_cli.analysis.compare import (
     NEAR_AXIS_JACOBIAN,
     build_comparison,
-    comparison_cells,
-    comparison_markdown,
     flatten,
     goal_share,
     goal_time,
@@ -29,6 +27,7 @@ from safeqp_cli.analysis.compare import (
     summarize,
     summarize_run,
 )
+from safeqp_cli.analysis.compare_table import comparison_cells, comparison_markdown
 from safeqp_cli.analysis.tables import contact_table, impact_table
 from safeqp_cli.config import with_overrides
 

@@ -128,7 +128,8 @@ def test_reduced_mass_lies_below_both_masses_and_tends_to_the_robots():
 def test_every_output_of_a_body_region_run_says_its_limits_are_design_estimates(wire_scenarios, tmp_path):
     """tables.md and tables.json, the comparison (Markdown, JSON) and the dashboard title of a run with a body
     region carry the note; a run with the paper's limits does not."""
-    from safeqp_cli.analysis.compare import build_comparison, comparison_markdown
+    from safeqp_cli.analysis.compare import build_comparison
+    from safeqp_cli.analysis.compare_table import comparison_markdown
     from safeqp_cli.analysis.tables import build_tables, tables_markdown
     from safeqp_cli.obstacles import design_note
     from safeqp_cli.show.dashboard import dashboard_figure

@@ -12,7 +12,8 @@ side by side, with bootstrap intervals over scenarios (``safeqp compare``); ``su
 ``compare_summaries`` do the same holding one run's traces at a time.
 """
 
-from .compare import RunSummary, build_comparison, compare_summaries, comparison_markdown, summarize, summarize_run
+from .compare import RunSummary, build_comparison, compare_summaries, summarize, summarize_run
+from .compare_table import comparison_markdown
 from .compare_figure import comparison_figure, comparison_plot
 from .figures import FIGURE_NAMES, make_figures
 from .samples import Samples, contact_samples, impact_samples
