@@ -148,9 +148,8 @@ def compare_cmd(
     (docs/api.md, "Comparing runs"). Writes compare.md, compare.json and compare.png to the output folder
     and prints the table.
     """
-    from ..analysis.compare import EXCLUSION_FIELDS, compare_summaries
+    from ..analysis.compare import EXCLUSION_FIELDS, compare_summaries, excluded_scenarios, row_labels
     from ..analysis.compare_table import comparison_cells, comparison_markdown
-    from ..analysis.compare import excluded_scenarios, row_labels
     from ..analysis.compare_figure import comparison_figure
     from ..store import provenance, read_run
 
