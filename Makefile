@@ -1,8 +1,9 @@
 # safeqp: two commands do all the set-up on a fresh machine.
 #   make test    create .venv, install safeqp with its test extra, run the tests
 #   make paper   create .venv if needed, install, run the paper's whole study
-#   make ablation  the constraint variants on four scenario sets -> results/ablation/, docs/ablation.md
-#                (make ablation-report, robots-report, human-report: their pages again from the run files)
+#   make ablation  the constraint variants on three scenario sets -> results/ablation/, docs/ablation.md
+#   make heldout   the combination that holds the limits on three held-out sets -> docs/heldout.md
+#                (make ablation-report, heldout-report, robots-report, human-report: pages again from the run files)
 #   make reproduction  the paper's tables beside safeqp's, four columns -> results/reproduction/, docs/reproduction.md
 #   make robots  the paper's study on a UR5 and a Franka Panda -> results/robots/, docs/robots.md
 #   make human   ISO/TS 15066 body regions, a human of body parts, walking humans -> results/human/, docs/human.md
@@ -11,7 +12,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: test paper ablation ablation-report reproduction robots robots-report human human-report bench install clean
+.PHONY: test paper ablation ablation-report heldout heldout-report reproduction robots robots-report human human-report bench install clean
 
 # Writes a page from its .in.md: each line <!-- include FILE --> is replaced by FILE's content.
 INCLUDE := awk '/^<!-- include .* -->$$/ { f = $$3; while ((getline line < f) > 0) print line; close(f); next } { print }'
@@ -34,8 +35,8 @@ paper: $(STAMP)
 
 # The ablation (docs/ablation.md): each constraint variant alone, the combination that holds the
 # limits (configs/safest.yaml), that combination without its joint-velocity limit and the speed barrier,
-# on the paper's 50 scenarios and a fresh set of 200; the combinations on a two-obstacle set and on
-# held-out sets of 100 and 200 (safest alone on a third of 200, drawn last); one compare table per set.
+# on the paper's 50 scenarios and a fresh set of 200; the combinations on a two-obstacle set; one compare
+# table per set. make heldout checks the combination on three held-out sets (docs/heldout.md).
 ABL      := results/ablation
 VARIANTS := per_link predict guard precontact force_predicted normal_guard torque_box acceleration dt1 dt05 joint_velocity
 RUN      := $(BIN)/safeqp run --overwrite --with-constraints
@@ -43,47 +44,70 @@ LABELS   := --label "no constraints" --label paper $(foreach v,$(VARIANTS),--lab
             --label safest_uncapped --label speed_barrier
 COMBINED := --label "no constraints" --label paper --label safest --label safest_uncapped
 
+# Both arms of the paper's setup and the combinations on scenario set $(1) with its own config; $(2): also
+# the combination without its velocity limit.
+define combinations
+	  dir=$(ABL)/$(1); \
+	  $(BIN)/safeqp find-scenarios configs/ablation/$(1).yaml --out $$dir/scenarios.h5 --overwrite; \
+	  $(BIN)/safeqp run --overwrite -s $$dir/scenarios.h5 -c configs/ablation/$(1).yaml -o $$dir/paper.h5; \
+	  $(RUN) -s $$dir/scenarios.h5 -c configs/safest.yaml -o $$dir/safest.h5; \
+	  $(if $(2),$(RUN) -s $$dir/scenarios.h5 -c configs/ablation/safest_uncapped.yaml -o $$dir/safest_uncapped.h5;)
+endef
+
+# The comparison of the runs $(2) on scenario set $(1), labelled $(3), and its figure in docs/figures/.
+define compare
+	  $(BIN)/safeqp compare $(foreach r,$(2),$(ABL)/$(1)/$(r).h5) --arm both $(3) --baseline paper \
+	    --out $(ABL)/$(1)/compare --overwrite > /dev/null; \
+	  cp $(ABL)/$(1)/compare/compare.png docs/figures/ablation-$(1).png;
+endef
+
 ablation: $(STAMP)
-	@set -e; start=$$(date +%s); mkdir -p $(ABL)/paper $(ABL)/fresh $(ABL)/two_obstacles $(ABL)/heldout $(ABL)/heldout2 $(ABL)/heldout3; \
+	@set -e; start=$$(date +%s); mkdir -p $(ABL)/paper $(ABL)/fresh $(ABL)/two_obstacles; \
 	$(BIN)/safeqp find-scenarios configs/paper.yaml --out $(ABL)/paper/scenarios.h5 --overwrite; \
-	for set in fresh two_obstacles heldout heldout2 heldout3; do \
-	  $(BIN)/safeqp find-scenarios configs/ablation/$$set.yaml --out $(ABL)/$$set/scenarios.h5 --overwrite; \
-	done; \
+	$(BIN)/safeqp find-scenarios configs/ablation/fresh.yaml --out $(ABL)/fresh/scenarios.h5 --overwrite; \
 	for set in paper fresh; do \
 	  dir=$(ABL)/$$set; \
 	  $(BIN)/safeqp run --overwrite -s $$dir/scenarios.h5 -c configs/paper.yaml -o $$dir/paper.h5; \
 	  for v in $(VARIANTS) safest_uncapped speed_barrier; do $(RUN) -s $$dir/scenarios.h5 -c configs/ablation/$$v.yaml -o $$dir/$$v.h5; done; \
 	  $(RUN) -s $$dir/scenarios.h5 -c configs/safest.yaml -o $$dir/safest.h5; \
 	done; \
-	for set in two_obstacles heldout heldout2 heldout3; do \
-	  dir=$(ABL)/$$set; \
-	  $(BIN)/safeqp run --overwrite -s $$dir/scenarios.h5 -c configs/ablation/$$set.yaml -o $$dir/paper.h5; \
-	  $(RUN) -s $$dir/scenarios.h5 -c configs/safest.yaml -o $$dir/safest.h5; \
-	  test $$set = heldout3 || $(RUN) -s $$dir/scenarios.h5 -c configs/ablation/safest_uncapped.yaml -o $$dir/safest_uncapped.h5; \
-	done; \
+	$(call combinations,two_obstacles,uncapped) \
 	$(MAKE) --no-print-directory ablation-report; \
 	echo "make ablation: $$(( $$(date +%s) - start )) s -> $(ABL)/*/compare/, docs/ablation.md"
 
 # The compare tables, figures and page of make ablation from its run files (about a minute; no simulation).
 ablation-report: $(STAMP)
 	@set -e; mkdir -p docs/figures; \
-	for set in paper fresh; do \
-	  dir=$(ABL)/$$set; \
-	  $(BIN)/safeqp compare $$dir/paper.h5 $(foreach v,$(VARIANTS),$$dir/$(v).h5) $$dir/safest.h5 $$dir/safest_uncapped.h5 \
-	    $$dir/speed_barrier.h5 --arm both $(LABELS) --baseline paper --out $$dir/compare --overwrite > /dev/null; \
-	  cp $$dir/compare/compare.png docs/figures/ablation-$$set.png; \
-	done; \
-	for set in two_obstacles heldout heldout2; do \
-	  dir=$(ABL)/$$set; \
-	  $(BIN)/safeqp compare $$dir/paper.h5 $$dir/safest.h5 $$dir/safest_uncapped.h5 --arm both $(COMBINED) \
-	    --baseline paper --out $$dir/compare --overwrite > /dev/null; \
-	  cp $$dir/compare/compare.png docs/figures/ablation-$$set.png; \
-	done; \
-	$(BIN)/safeqp compare $(ABL)/heldout3/paper.h5 $(ABL)/heldout3/safest.h5 --arm both --label "no constraints" \
-	  --label paper --label safest --baseline paper --out $(ABL)/heldout3/compare --overwrite > /dev/null; \
-	cp $(ABL)/heldout3/compare/compare.png docs/figures/ablation-heldout3.png; \
+	$(call compare,paper,paper $(VARIANTS) safest safest_uncapped speed_barrier,$(LABELS)) \
+	$(call compare,fresh,paper $(VARIANTS) safest safest_uncapped speed_barrier,$(LABELS)) \
+	$(call compare,two_obstacles,paper safest safest_uncapped,$(COMBINED)) \
 	$(INCLUDE) docs/ablation.in.md > docs/ablation.md; \
-	echo "make ablation-report: $(ABL)/*/compare/, docs/ablation.md"
+	echo "make ablation-report: $(ABL)/{paper,fresh,two_obstacles}/compare/, docs/ablation.md"
+
+# The combination on three sets held out from the choice of its options (docs/heldout.md): the paper's
+# setup and safest on each, and safest without its velocity limit on the first two.
+heldout: $(STAMP)
+	@set -e; start=$$(date +%s); mkdir -p $(ABL)/heldout $(ABL)/heldout2 $(ABL)/heldout3; \
+	$(call combinations,heldout,uncapped) \
+	$(call combinations,heldout2,uncapped) \
+	$(call combinations,heldout3,) \
+	$(MAKE) --no-print-directory heldout-report; \
+	echo "make heldout: $$(( $$(date +%s) - start )) s -> $(ABL)/heldout*/compare/, docs/heldout.md"
+
+# The compare tables, figures and page of make heldout from its run files (no simulation), with the goals
+# pooled over the held-out sets and over every set that has a comparison (make ablation's too, once run).
+HELDOUT := heldout heldout2 heldout3
+heldout-report: $(STAMP)
+	@set -e; mkdir -p docs/figures; \
+	$(call compare,heldout,paper safest safest_uncapped,$(COMBINED)) \
+	$(call compare,heldout2,paper safest safest_uncapped,$(COMBINED)) \
+	$(call compare,heldout3,paper safest,--label "no constraints" --label paper --label safest) \
+	$(BIN)/safeqp pool $(foreach s,$(HELDOUT),$(ABL)/$(s)/compare/compare.json) --out $(ABL)/pool_heldout \
+	  --overwrite > /dev/null; \
+	$(BIN)/safeqp pool $(wildcard $(foreach s,paper fresh two_obstacles,$(ABL)/$(s)/compare/compare.json)) \
+	  $(foreach s,$(HELDOUT),$(ABL)/$(s)/compare/compare.json) --out $(ABL)/pool_all --overwrite > /dev/null; \
+	$(INCLUDE) docs/heldout.in.md > docs/heldout.md; \
+	echo "make heldout-report: $(ABL)/heldout*/compare/, docs/heldout.md"
 
 # The reproduction (docs/reproduction.md): the paper's study with the correct spring torque (point),
 # with the paper code's (its own scenario search), on a second scenario draw, and the first set with a

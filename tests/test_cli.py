@@ -101,6 +101,7 @@ EXPECTED_DEFAULTS = {
     "run": ["[default: results/scenarios.h5]", "[default: results/run.h5]"],
     "analyze": ["[default: results/analysis]"],
     "compare": ["[default: results/compare]", "[default: with]", "[default: 1000]"],
+    "pool": ["[default: results/pool]"],
     "show": ["[default: both]", "[default: results/show]", "[default: 1.0]", "[default: 20]", "[default: gif]"],
 }
 
@@ -691,6 +692,33 @@ def test_compare_refuses_a_missing_arm_and_bad_options(tmp_path, study, soft_run
     missing = tmp_path / "none.h5"
     assert_usage_error(invoke("compare", study["run"], missing, "-o", tmp_path / "c"), str(missing), "file not found")
     assert not (tmp_path / "c").exists()
+
+
+def test_pool_sums_the_comparisons_of_two_sets(tmp_path, study):
+    """pool reads what compare writes: a comparison and the same with another scenario digest (a second set)."""
+    first = tmp_path / "paper_set" / "compare"
+    assert invoke("compare", study["run"], "--arm", "both", "-o", first, "--resamples", "50").exit_code == 0
+    comparison = json.loads((first / "compare.json").read_text())
+    second = tmp_path / "other" / "compare"
+    second.mkdir(parents=True)
+    (second / "compare.json").write_text(json.dumps({**comparison, "source": {"scenarios_sha256": "another set"}}))
+    out = tmp_path / "pool"
+    result = invoke("pool", first / "compare.json", second / "compare.json", "-o", out)
+    assert result.exit_code == 0, result.text
+    pooled = json.loads((out / "pool.json").read_text())
+    assert pooled["sets"] == ["paper_set", "other"]
+    for pooled_row, row in zip(pooled["rows"], comparison["rows"]):
+        assert pooled_row["label"] == row["label"]
+        assert (pooled_row["scenarios"], pooled_row["goals"]) == (2 * row["scenarios"], 2 * row["goal"]["reached"])
+    assert "paper_set, other" in (out / "pool.md").read_text() and "Pooled over 2 scenario sets" in result.text
+    assert_usage_error(invoke("pool", first / "compare.json", second / "compare.json", "-o", out),
+                       str(out / "pool.md"), "--overwrite")
+    assert_usage_error(invoke("pool", first / "compare.json", first / "compare.json", "-o", tmp_path / "p2"),
+                       "compare the same scenarios")
+    (tmp_path / "bad.json").write_text("{rows")
+    assert_usage_error(invoke("pool", tmp_path / "bad.json", "-o", tmp_path / "p2"), "bad.json", "not JSON")
+    assert_usage_error(invoke("pool", tmp_path / "none.json", "-o", tmp_path / "p2"), "none.json", "cannot read")
+    assert not (tmp_path / "p2").exists()
 
 
 def test_run_refuses_leftover_checkpoints_without_resume_or_overwrite(tmp_path, study, monkeypatch, h5_dump,

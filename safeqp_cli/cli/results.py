@@ -1,4 +1,4 @@
-"""The commands that read run files: analyze, compare and reproduction."""
+"""The commands that read run files and their comparisons: analyze, compare, pool and reproduction."""
 
 from __future__ import annotations
 
@@ -197,6 +197,55 @@ def compare_cmd(
     for note in comparison.get("limits_notes", []):
         out.print(f"note: {note}", soft_wrap=True)
     out.print(f"comparison: {', '.join(str(out_dir / name) for name in COMPARE_OUTPUTS)}")
+
+
+POOL_OUTPUTS = ("pool.md", "pool.json")
+
+
+@app.command("pool")
+def pool_cmd(
+    compare_paths: Annotated[list[Path], typer.Argument(
+        metavar="COMPARE.json", help="compare.json of 'safeqp compare', one per scenario set")],
+    out_dir: Annotated[Path, typer.Option("--out", "-o", help="folder for the pooled table")] = Path("results/pool"),
+    overwrite: OverwriteOpt = False,
+) -> None:
+    """Pool comparisons of different scenario sets: each row label's counts summed over the sets.
+
+    For every label that is in each comparison: scenarios, samples over each limit, slack samples, goals,
+    goals within the limits, and the goals lost and gained against the baseline summed over the sets, with
+    the exact McNemar p of the sums (the sets' scenarios are independent draws). Each set is named by the
+    folder that holds its compare folder. Refuses a scenario set given twice and sets with different
+    baselines. Writes pool.md and pool.json to the output folder and prints the table.
+    """
+    from ..analysis.pool import PoolError, pool_comparisons, pooled_cells, pooled_markdown
+
+    with _user_errors():
+        comparisons = []
+        for path in compare_paths:
+            try:
+                comparisons.append(json.loads(path.read_text()))
+            except OSError as exc:
+                raise UsageError(f"{path}: cannot read it ({exc.strerror})") from None
+            except json.JSONDecodeError as exc:
+                raise UsageError(f"{path}: not JSON ({exc.msg}, line {exc.lineno}); give compare.json files") from None
+        names = [_set_name(p) for p in compare_paths]
+        try:
+            pooled = pool_comparisons(comparisons, names)
+        except PoolError as exc:
+            raise UsageError(str(exc)) from None
+        for name in POOL_OUTPUTS:
+            _check_output(out_dir / name, overwrite, "pooled table")
+        (out_dir / "pool.json").write_text(json.dumps(pooled, indent=2, allow_nan=False) + "\n")
+        (out_dir / "pool.md").write_text(pooled_markdown(pooled))
+    _print_wide_table(f"Pooled over {len(names)} scenario sets (baseline {pooled['baseline']!r})",
+                      *pooled_cells(pooled), label_header="run")
+    out.print(f"pooled: {', '.join(str(out_dir / name) for name in POOL_OUTPUTS)}")
+
+
+def _set_name(path: Path) -> str:
+    """A comparison's set: the folder of its compare folder (results/ablation/fresh/compare/compare.json: fresh)."""
+    folder = path.resolve().parent
+    return folder.parent.name if folder.name == "compare" else folder.name
 
 
 REPRODUCTION_OUTPUTS = ("reproduction.md", "reproduction.json", "reproduction.png")

@@ -1,0 +1,114 @@
+"""Comparisons of several scenario sets pooled: the rows of ``safeqp compare`` outputs summed set by set.
+
+Each ``compare.json`` compares runs on one scenario set. Scenarios of different sets are independent
+draws, so the paired goal counts of a row against its baseline add up over the sets, and the exact
+McNemar test applies to the sums. Shares and intervals do not add up this way; a pooled row gives
+counts only, and the sets' own tables keep the rest.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from .compare import mcnemar_p
+
+#: Counts summed over the sets: (section, key) of a compare.json row, and the pooled name.
+SUMMED = (
+    (("energy", "breach_samples"), "energy_breaches"),
+    (("force", "breach_samples"), "force_breaches"),
+    (("qp", "slack_samples"), "slack_samples"),
+    (("goal", "reached"), "goals"),
+    (("goal", "within_limits"), "goals_within_limits"),
+)
+
+#: The pooled table's columns: (header, pooled key).
+COLUMNS = (
+    ("run", "label"), ("sets", "sets"), ("scenarios", "scenarios"),
+    ("samples > 1.01 E_lim", "energy_breaches"), ("contact samples > 1.01 F_safe", "force_breaches"),
+    ("slack samples", "slack_samples"), ("goals", "goals"), ("goals lost / gained vs baseline", "vs_baseline"),
+    ("goals within the limits", "goals_within_limits"),
+    ("within the limits: lost / gained vs baseline", "within_limits_vs_baseline"),
+)
+
+
+class PoolError(ValueError):
+    """Comparisons that cannot be pooled (the message says which file and why)."""
+
+
+def pool_comparisons(comparisons: Sequence[dict], names: Sequence[str]) -> dict:
+    """The rows of ``comparisons`` (``safeqp compare``'s compare.json, one per scenario set, named by
+    ``names``) pooled by label: for each label in every set, in the first set's order, the counts of
+    ``SUMMED`` summed, and the goals lost and gained against the baseline (all goals, and goals within
+    the limits) summed with the exact McNemar p of the sums.
+
+    Raises ``PoolError`` for a set without rows, one scenario set given twice (the same
+    ``scenarios_sha256``), sets whose baselines differ, or no label common to all."""
+    if not comparisons:
+        raise PoolError("no comparison to pool")
+    by_label = []
+    for comparison, name in zip(comparisons, names):
+        rows = comparison.get("rows") if isinstance(comparison, dict) else None
+        if not rows:
+            raise PoolError(f"{name}: no rows (not a compare.json of 'safeqp compare')")
+        by_label.append({row["label"]: row for row in rows})
+    hashes = [(comparison.get("source") or {}).get("scenarios_sha256") for comparison in comparisons]
+    for i, digest in enumerate(hashes):
+        if digest is not None and digest in hashes[:i]:
+            raise PoolError(f"{names[i]} and {names[hashes.index(digest)]} compare the same scenarios: "
+                            "a pool sums different scenario sets, each once")
+    baselines = {_baseline(rows) for rows in by_label} - {None}  # None: a set of one row, paired with nothing
+    if len(baselines) > 1:
+        listed = ", ".join(f"{n}: {_baseline(r)!r}" for n, r in zip(names, by_label))
+        raise PoolError(f"the comparisons have different baselines ({listed}); compare each set with the same --baseline")
+    labels = [label for label in by_label[0] if all(label in rows for rows in by_label)]
+    if not labels:
+        raise PoolError(f"no row label is in every comparison ({', '.join(names)}); give the runs the same --label")
+    baseline = baselines.pop() if baselines else labels[0]
+    pooled = [_pooled_row(label, [rows[label] for rows in by_label], label == baseline) for label in labels]
+    left_out = sorted({label for rows in by_label for label in rows} - set(labels))
+    return {"sets": list(names), "baseline": baseline, "rows": pooled, "left_out": left_out}
+
+
+def _baseline(rows: dict) -> str | None:
+    for row in rows.values():
+        if row["goal"].get("vs_baseline"):
+            return row["goal"]["vs_baseline"]["baseline"]
+    return None
+
+
+def _pooled_row(label: str, rows: list[dict], is_baseline: bool) -> dict:
+    out = {"label": label, "sets": len(rows), "scenarios": sum(row["scenarios"] for row in rows)}
+    for (section, key), name in SUMMED:
+        out[name] = sum(row[section][key] for row in rows)
+    for key in ("vs_baseline", "within_limits_vs_baseline"):
+        paired = [row["goal"].get(key) for row in rows]
+        if is_baseline or any(p is None for p in paired):
+            out[key] = None  # the baseline itself, or a set where the row was not paired with it
+            continue
+        lost, gained = sum(p["lost"] for p in paired), sum(p["gained"] for p in paired)
+        out[key] = {"lost": lost, "gained": gained, "difference": gained - lost, "mcnemar_p": mcnemar_p(lost, gained)}
+    return out
+
+
+def pooled_cells(pooled: dict) -> tuple[list[str], list[list[str]]]:
+    """Headers and string cells of the pooled table, one row per label."""
+    def cell(row: dict, key: str) -> str:
+        value = row[key]
+        if key.endswith("vs_baseline"):
+            if value is None:
+                return "baseline" if row["label"] == pooled["baseline"] else "-"
+            return f"{value['lost']} / {value['gained']} ({value['difference']:+d}; p {value['mcnemar_p']:.2g})"
+        return str(value)
+    return [h for h, _ in COLUMNS], [[cell(row, key) for _, key in COLUMNS] for row in pooled["rows"]]
+
+
+def pooled_markdown(pooled: dict) -> str:
+    """The pooled table as Markdown, with the sets it sums."""
+    headers, cells = pooled_cells(pooled)
+    lines = [f"Pooled over {len(pooled['sets'])} scenario sets ({', '.join(pooled['sets'])}); baseline "
+             f"{pooled['baseline']!r}; exact McNemar p of the summed lost and gained goals.", "",
+             "| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
+    lines += ["| " + " | ".join(row) + " |" for row in cells]
+    if pooled["left_out"]:
+        lines += ["", f"Rows not in every set, left out: {', '.join(pooled['left_out'])}."]
+    return "\n".join(lines) + "\n"

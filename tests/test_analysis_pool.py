@@ -1,0 +1,77 @@
+"""Comparisons of several scenario sets pooled (safeqp_cli.analysis.pool)."""
+
+from __future__ import annotations
+
+import pytest
+
+from safeqp_cli.analysis.compare import mcnemar_p
+from safeqp_cli.analysis.pool import PoolError, pool_comparisons, pooled_cells, pooled_markdown
+
+
+def row(label, scenarios, goals, within, energy=0, force=0, slack=0, vs=None, within_vs=None):
+    """A compare.json row with the keys a pool reads; ``vs``, ``within_vs``: (lost, gained) or None (baseline)."""
+    paired = lambda p: None if p is None else {"baseline": "paper", "lost": p[0], "gained": p[1],
+                                               "difference": p[1] - p[0], "difference_ci": [0, 0], "mcnemar_p": 1.0}
+    return {"label": label, "scenarios": scenarios, "energy": {"breach_samples": energy},
+            "force": {"breach_samples": force}, "qp": {"slack_samples": slack},
+            "goal": {"reached": goals, "within_limits": within, "vs_baseline": paired(vs),
+                     "within_limits_vs_baseline": paired(within_vs)}}
+
+
+def comparison(digest, *rows):
+    return {"rows": list(rows), "source": {"scenarios_sha256": digest}}
+
+
+SET_A = comparison("a", row("paper", 50, 21, 15, energy=211, force=43, slack=230),
+                   row("safest", 50, 18, 18, slack=0, vs=(5, 2), within_vs=(3, 6)),
+                   row("per_link", 50, 20, 14, vs=(2, 1), within_vs=(1, 0)))
+SET_B = comparison("b", row("paper", 200, 81, 63, energy=500, force=773, slack=90),
+                   row("safest", 200, 70, 70, slack=11, vs=(14, 3), within_vs=(9, 16)))
+
+
+def test_pool_sums_each_label_over_the_sets_with_the_mcnemar_p_of_the_sums():
+    pooled = pool_comparisons([SET_A, SET_B], ["paper_set", "heldout2"])
+    assert pooled["sets"] == ["paper_set", "heldout2"] and pooled["baseline"] == "paper"
+    paper, safest = pooled["rows"]
+    assert paper == {"label": "paper", "sets": 2, "scenarios": 250, "energy_breaches": 711, "force_breaches": 816,
+                     "slack_samples": 320, "goals": 102, "goals_within_limits": 78, "vs_baseline": None,
+                     "within_limits_vs_baseline": None}
+    assert (safest["scenarios"], safest["goals"], safest["goals_within_limits"], safest["slack_samples"]) == (250, 88, 88, 11)
+    # 5 + 14 lost and 2 + 3 gained: the p of the sums, not a combination of the sets' p-values.
+    assert safest["vs_baseline"] == {"lost": 19, "gained": 5, "difference": -14, "mcnemar_p": mcnemar_p(19, 5)}
+    assert safest["vs_baseline"]["mcnemar_p"] < 0.01 < mcnemar_p(5, 2)
+    assert safest["within_limits_vs_baseline"] == {"lost": 12, "gained": 22, "difference": 10,
+                                                   "mcnemar_p": mcnemar_p(12, 22)}
+    assert pooled["left_out"] == ["per_link"]  # in one set only: its sums would mean another set of scenarios
+    # A set of the baseline alone pairs nothing: the other rows are then not paired in every set.
+    alone = pool_comparisons([SET_A, comparison("c", row("paper", 10, 1, 1), row("safest", 10, 1, 1))], ["a", "c"])
+    assert alone["baseline"] == "paper" and alone["rows"][1]["vs_baseline"] is None
+    assert pooled_cells(alone)[1][1][pooled_cells(alone)[0].index("goals lost / gained vs baseline")] == "-"
+
+
+def test_pooled_table_names_the_sets_and_marks_the_baseline():
+    pooled = pool_comparisons([SET_A, SET_B], ["paper_set", "heldout2"])
+    headers, cells = pooled_cells(pooled)
+    assert len(headers) == len(cells[0]) and [c[0] for c in cells] == ["paper", "safest"]
+    assert cells[0][headers.index("goals lost / gained vs baseline")] == "baseline"
+    assert cells[1][headers.index("goals lost / gained vs baseline")] == f"19 / 5 (-14; p {mcnemar_p(19, 5):.2g})"
+    md = pooled_markdown(pooled)
+    assert "paper_set, heldout2" in md and "| safest | 2 | 250 | 0 | 0 | 11 | 88 |" in md
+    assert "left out: per_link" in md
+
+
+def test_pool_refuses_what_it_cannot_sum():
+    with pytest.raises(PoolError, match="heldout2 and paper_set compare the same scenarios"):
+        pool_comparisons([SET_A, SET_A], ["paper_set", "heldout2"])
+    other_baseline = comparison("c", row("safest", 50, 18, 18), row("paper", 50, 21, 15, vs=(2, 5), within_vs=(6, 3)))
+    for row_ in other_baseline["rows"]:
+        if row_["goal"]["vs_baseline"]:
+            row_["goal"]["vs_baseline"]["baseline"] = "safest"
+    with pytest.raises(PoolError, match="different baselines .*'paper'.*'safest'"):
+        pool_comparisons([SET_A, other_baseline], ["a", "c"])
+    with pytest.raises(PoolError, match="no row label is in every comparison"):
+        pool_comparisons([SET_A, comparison("d", row("barrier", 50, 1, 1), row("speed", 50, 1, 1, vs=(0, 0)))], ["a", "d"])
+    with pytest.raises(PoolError, match="d: no rows"):
+        pool_comparisons([SET_A, {"tables": {}}], ["a", "d"])
+    with pytest.raises(PoolError, match="no comparison"):
+        pool_comparisons([], [])
