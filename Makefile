@@ -73,7 +73,7 @@ ablation: $(STAMP)
 	done; \
 	$(call combinations,two_obstacles,uncapped) \
 	$(MAKE) --no-print-directory ablation-report; \
-	echo "make ablation: $$(( $$(date +%s) - start )) s -> $(ABL)/*/compare/, docs/ablation.md"
+	echo "make ablation: $$(( $$(date +%s) - start )) s -> $(ABL)/{paper,fresh,two_obstacles}/compare/, docs/ablation.md"
 
 # The compare tables, figures and page of make ablation from its run files (about a minute; no simulation).
 ablation-report: $(STAMP)
@@ -85,9 +85,14 @@ ablation-report: $(STAMP)
 	echo "make ablation-report: $(ABL)/{paper,fresh,two_obstacles}/compare/, docs/ablation.md"
 
 # The combination on three sets held out from the choice of its options (docs/heldout.md): the paper's
-# setup and safest on each, and safest without its velocity limit on the first two.
+# setup and safest on each, and safest without its velocity limit on the first two. Its page pools
+# these sets with make ablation's, so that runs first.
+ABLATION_COMPARES := $(foreach s,paper fresh two_obstacles,$(ABL)/$(s)/compare/compare.json)
+NEEDS_ABLATION    := for f in $(ABLATION_COMPARES); do test -f $$f || { echo "$$f is missing: run make ablation \
+                     first (docs/heldout.md pools its sets with the held-out ones)" >&2; exit 2; }; done
+
 heldout: $(STAMP)
-	@set -e; start=$$(date +%s); mkdir -p $(ABL)/heldout $(ABL)/heldout2 $(ABL)/heldout3; \
+	@set -e; $(NEEDS_ABLATION); start=$$(date +%s); mkdir -p $(ABL)/heldout $(ABL)/heldout2 $(ABL)/heldout3; \
 	$(call combinations,heldout,uncapped) \
 	$(call combinations,heldout2,uncapped) \
 	$(call combinations,heldout3,) \
@@ -95,17 +100,17 @@ heldout: $(STAMP)
 	echo "make heldout: $$(( $$(date +%s) - start )) s -> $(ABL)/heldout*/compare/, docs/heldout.md"
 
 # The compare tables, figures and page of make heldout from its run files (no simulation), with the goals
-# pooled over the held-out sets and over every set that has a comparison (make ablation's too, once run).
+# pooled over the held-out sets and over these and make ablation's.
 HELDOUT := heldout heldout2 heldout3
 heldout-report: $(STAMP)
-	@set -e; mkdir -p docs/figures; \
+	@set -e; $(NEEDS_ABLATION); mkdir -p docs/figures; \
 	$(call compare,heldout,paper safest safest_uncapped,$(COMBINED)) \
 	$(call compare,heldout2,paper safest safest_uncapped,$(COMBINED)) \
 	$(call compare,heldout3,paper safest,--label "no constraints" --label paper --label safest) \
 	$(BIN)/safeqp pool $(foreach s,$(HELDOUT),$(ABL)/$(s)/compare/compare.json) --out $(ABL)/pool_heldout \
 	  --overwrite > /dev/null; \
-	$(BIN)/safeqp pool $(wildcard $(foreach s,paper fresh two_obstacles,$(ABL)/$(s)/compare/compare.json)) \
-	  $(foreach s,$(HELDOUT),$(ABL)/$(s)/compare/compare.json) --out $(ABL)/pool_all --overwrite > /dev/null; \
+	$(BIN)/safeqp pool $(ABLATION_COMPARES) $(foreach s,$(HELDOUT),$(ABL)/$(s)/compare/compare.json) \
+	  --out $(ABL)/pool_all --overwrite > /dev/null; \
 	$(INCLUDE) docs/heldout.in.md > docs/heldout.md; \
 	echo "make heldout-report: $(ABL)/heldout*/compare/, docs/heldout.md"
 

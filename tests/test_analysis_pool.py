@@ -22,17 +22,21 @@ def comparison(digest, *rows):
     return {"rows": list(rows), "source": {"scenarios_sha256": digest}}
 
 
-SET_A = comparison("a", row("paper", 50, 21, 15, energy=211, force=43, slack=230),
+# As make ablation orders them: the baseline is not the first row.
+SET_A = comparison("a", row("no constraints", 50, 25, 10, energy=900, force=500, vs=(1, 5), within_vs=(6, 1)),
+                   row("paper", 50, 21, 15, energy=211, force=43, slack=230),
                    row("safest", 50, 18, 18, slack=0, vs=(5, 2), within_vs=(3, 6)),
                    row("per_link", 50, 20, 14, vs=(2, 1), within_vs=(1, 0)))
-SET_B = comparison("b", row("paper", 200, 81, 63, energy=500, force=773, slack=90),
+SET_B = comparison("b", row("no constraints", 200, 110, 40, energy=3000, force=900, vs=(2, 31), within_vs=(30, 7)),
+                   row("paper", 200, 81, 63, energy=500, force=773, slack=90),
                    row("safest", 200, 70, 70, slack=11, vs=(14, 3), within_vs=(9, 16)))
 
 
 def test_pool_sums_each_label_over_the_sets_with_the_mcnemar_p_of_the_sums():
     pooled = pool_comparisons([SET_A, SET_B], ["paper_set", "heldout2"])
     assert pooled["sets"] == ["paper_set", "heldout2"] and pooled["baseline"] == "paper"
-    paper, safest = pooled["rows"]
+    free, paper, safest = pooled["rows"]
+    assert free["label"] == "no constraints" and free["vs_baseline"]["lost"] == 3 and free["goals"] == 135
     assert paper == {"label": "paper", "sets": 2, "scenarios": 250, "energy_breaches": 711, "force_breaches": 816,
                      "slack_samples": 320, "goals": 102, "goals_within_limits": 78, "vs_baseline": None,
                      "within_limits_vs_baseline": None}
@@ -45,16 +49,18 @@ def test_pool_sums_each_label_over_the_sets_with_the_mcnemar_p_of_the_sums():
     assert pooled["left_out"] == ["per_link"]  # in one set only: its sums would mean another set of scenarios
     # A set of the baseline alone pairs nothing: the other rows are then not paired in every set.
     alone = pool_comparisons([SET_A, comparison("c", row("paper", 10, 1, 1), row("safest", 10, 1, 1))], ["a", "c"])
-    assert alone["baseline"] == "paper" and alone["rows"][1]["vs_baseline"] is None
+    assert alone["baseline"] == "paper" and [r["label"] for r in alone["rows"]] == ["paper", "safest"]
+    assert alone["rows"][1]["vs_baseline"] is None
     assert pooled_cells(alone)[1][1][pooled_cells(alone)[0].index("goals lost / gained vs baseline")] == "-"
 
 
 def test_pooled_table_names_the_sets_and_marks_the_baseline():
     pooled = pool_comparisons([SET_A, SET_B], ["paper_set", "heldout2"])
     headers, cells = pooled_cells(pooled)
-    assert len(headers) == len(cells[0]) and [c[0] for c in cells] == ["paper", "safest"]
-    assert cells[0][headers.index("goals lost / gained vs baseline")] == "baseline"
-    assert cells[1][headers.index("goals lost / gained vs baseline")] == f"19 / 5 (-14; p {mcnemar_p(19, 5):.2g})"
+    assert len(headers) == len(cells[0]) and [c[0] for c in cells] == ["no constraints", "paper", "safest"]
+    column = headers.index("goals lost / gained vs baseline")
+    assert cells[0][column] == f"3 / 36 (+33; p {mcnemar_p(3, 36):.2g})" and cells[1][column] == "baseline"
+    assert cells[2][column] == f"19 / 5 (-14; p {mcnemar_p(19, 5):.2g})"
     md = pooled_markdown(pooled)
     assert "paper_set, heldout2" in md and "| safest | 2 | 250 | 0 | 0 | 11 | 88 |" in md
     assert "left out: per_link" in md
@@ -71,7 +77,15 @@ def test_pool_refuses_what_it_cannot_sum():
         pool_comparisons([SET_A, other_baseline], ["a", "c"])
     with pytest.raises(PoolError, match="no row label is in every comparison"):
         pool_comparisons([SET_A, comparison("d", row("barrier", 50, 1, 1), row("speed", 50, 1, 1, vs=(0, 0)))], ["a", "d"])
-    with pytest.raises(PoolError, match="d: no rows"):
-        pool_comparisons([SET_A, {"tables": {}}], ["a", "d"])
+    for not_rows in ({"tables": {}}, {"rows": [1]}, {"rows": [{"label": "paper", "goal": {}}]}):
+        with pytest.raises(PoolError, match="d: not a compare.json"):
+            pool_comparisons([SET_A, not_rows], ["a", "d"])
+    twice = comparison("e", row("paper", 50, 21, 15), row("paper", 50, 20, 15, vs=(1, 0), within_vs=(0, 0)))
+    with pytest.raises(PoolError, match="e: two rows are labelled 'paper'"):
+        pool_comparisons([SET_A, twice], ["a", "e"])
+    with pytest.raises(PoolError, match="both named 'heldout'"):
+        pool_comparisons([SET_A, SET_B], ["heldout", "heldout"])
+    unknown = [comparison("", *SET_A["rows"]), comparison("", *SET_B["rows"])]  # no digest: not taken for one set
+    assert pool_comparisons(unknown, ["a", "b"])["rows"][2]["vs_baseline"]["lost"] == 19
     with pytest.raises(PoolError, match="no comparison"):
         pool_comparisons([], [])

@@ -707,6 +707,8 @@ def test_pool_sums_the_comparisons_of_two_sets(tmp_path, study):
     assert result.exit_code == 0, result.text
     pooled = json.loads((out / "pool.json").read_text())
     assert pooled["sets"] == ["paper_set", "other"]
+    assert [c["scenarios_sha256"] for c in pooled["source"]["comparisons"]] == \
+        [comparison["source"]["scenarios_sha256"], "another set"] and "analysis" in pooled["source"]
     for pooled_row, row in zip(pooled["rows"], comparison["rows"]):
         assert pooled_row["label"] == row["label"]
         assert (pooled_row["scenarios"], pooled_row["goals"]) == (2 * row["scenarios"], 2 * row["goal"]["reached"])
@@ -714,7 +716,13 @@ def test_pool_sums_the_comparisons_of_two_sets(tmp_path, study):
     assert_usage_error(invoke("pool", first / "compare.json", second / "compare.json", "-o", out),
                        str(out / "pool.md"), "--overwrite")
     assert_usage_error(invoke("pool", first / "compare.json", first / "compare.json", "-o", tmp_path / "p2"),
+                       "given twice")
+    copy = tmp_path / "copy" / "compare"
+    shutil.copytree(first, copy)
+    assert_usage_error(invoke("pool", first / "compare.json", copy / "compare.json", "-o", tmp_path / "p2"),
                        "compare the same scenarios")
+    assert_usage_error(invoke("pool", out / "pool.json", "-o", tmp_path / "p2"), "pool.json", "not a compare.json")
+    assert_usage_error(invoke("pool", study["run"], "-o", tmp_path / "p2"), "not JSON")
     (tmp_path / "bad.json").write_text("{rows")
     assert_usage_error(invoke("pool", tmp_path / "bad.json", "-o", tmp_path / "p2"), "bad.json", "not JSON")
     assert_usage_error(invoke("pool", tmp_path / "none.json", "-o", tmp_path / "p2"), "none.json", "cannot read")

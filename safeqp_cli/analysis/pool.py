@@ -45,15 +45,24 @@ def pool_comparisons(comparisons: Sequence[dict], names: Sequence[str]) -> dict:
     ``scenarios_sha256``), sets whose baselines differ, or no label common to all."""
     if not comparisons:
         raise PoolError("no comparison to pool")
+    if len(names) != len(comparisons):
+        raise ValueError(f"{len(comparisons)} comparisons and {len(names)} names")
+    for i, name in enumerate(names):
+        if name in names[:i]:
+            raise PoolError(f"two comparisons are both named {name!r}: each set's name must be its own")
     by_label = []
     for comparison, name in zip(comparisons, names):
-        rows = comparison.get("rows") if isinstance(comparison, dict) else None
-        if not rows:
-            raise PoolError(f"{name}: no rows (not a compare.json of 'safeqp compare')")
-        by_label.append({row["label"]: row for row in rows})
+        if not is_comparison(comparison):
+            raise PoolError(f"{name}: {NOT_A_COMPARISON}")
+        rows = comparison["rows"]
+        labels = [row["label"] for row in rows]
+        for i, label in enumerate(labels):
+            if label in labels[:i]:
+                raise PoolError(f"{name}: two rows are labelled {label!r}; label each row once (--label)")
+        by_label.append(dict(zip(labels, rows)))
     hashes = [(comparison.get("source") or {}).get("scenarios_sha256") for comparison in comparisons]
     for i, digest in enumerate(hashes):
-        if digest is not None and digest in hashes[:i]:
+        if digest and digest in hashes[:i]:  # "" or None: the digest is unknown
             raise PoolError(f"{names[i]} and {names[hashes.index(digest)]} compare the same scenarios: "
                             "a pool sums different scenario sets, each once")
     baselines = {_baseline(rows) for rows in by_label} - {None}  # None: a set of one row, paired with nothing
@@ -67,6 +76,24 @@ def pool_comparisons(comparisons: Sequence[dict], names: Sequence[str]) -> dict:
     pooled = [_pooled_row(label, [rows[label] for rows in by_label], label == baseline) for label in labels]
     left_out = sorted({label for rows in by_label for label in rows} - set(labels))
     return {"sets": list(names), "baseline": baseline, "rows": pooled, "left_out": left_out}
+
+
+#: Why a document is refused as a comparison.
+NOT_A_COMPARISON = "not a compare.json of 'safeqp compare' (rows with label, scenarios, energy, force, qp and goal counts)"
+
+
+def is_comparison(document) -> bool:
+    """Whether ``document`` (parsed JSON) has the rows a pool sums."""
+    rows = document.get("rows") if isinstance(document, dict) else None
+    return isinstance(rows, list) and bool(rows) and all(_is_row(row) for row in rows)
+
+
+def _is_row(row) -> bool:
+    try:
+        return isinstance(row["label"], str) and all(
+            isinstance(row[section][key], int) for (section, key), _ in SUMMED) and isinstance(row["scenarios"], int)
+    except (KeyError, TypeError):
+        return False
 
 
 def _baseline(rows: dict) -> str | None:

@@ -214,20 +214,28 @@ def pool_cmd(
     For every label that is in each comparison: scenarios, samples over each limit, slack samples, goals,
     goals within the limits, and the goals lost and gained against the baseline summed over the sets, with
     the exact McNemar p of the sums (the sets' scenarios are independent draws). Each set is named by the
-    folder that holds its compare folder. Refuses a scenario set given twice and sets with different
-    baselines. Writes pool.md and pool.json to the output folder and prints the table.
+    folder that holds its compare folder (results/ablation/fresh/compare/compare.json: fresh), or else by
+    the file's own folder. Refuses a scenario set given twice, two sets of one name and sets with
+    different baselines. Writes pool.md and pool.json to the output folder and prints the table.
     """
-    from ..analysis.pool import PoolError, pool_comparisons, pooled_cells, pooled_markdown
+    from ..analysis.pool import NOT_A_COMPARISON, PoolError, is_comparison, pool_comparisons, pooled_cells, \
+        pooled_markdown
+    from ..store import provenance
 
     with _user_errors():
+        resolved = [p.resolve() for p in compare_paths]
         comparisons = []
-        for path in compare_paths:
+        for i, path in enumerate(compare_paths):
+            if resolved[i] in resolved[:i]:
+                raise UsageError(f"{path}: given twice")
             try:
                 comparisons.append(json.loads(path.read_text()))
             except OSError as exc:
                 raise UsageError(f"{path}: cannot read it ({exc.strerror})") from None
-            except json.JSONDecodeError as exc:
-                raise UsageError(f"{path}: not JSON ({exc.msg}, line {exc.lineno}); give compare.json files") from None
+            except (json.JSONDecodeError, UnicodeDecodeError):
+                raise UsageError(f"{path}: not JSON; give the compare.json files of 'safeqp compare'") from None
+            if not is_comparison(comparisons[-1]):
+                raise UsageError(f"{path}: {NOT_A_COMPARISON}")
         names = [_set_name(p) for p in compare_paths]
         try:
             pooled = pool_comparisons(comparisons, names)
@@ -235,6 +243,11 @@ def pool_cmd(
             raise UsageError(str(exc)) from None
         for name in POOL_OUTPUTS:
             _check_output(out_dir / name, overwrite, "pooled table")
+        pooled["source"] = {
+            "comparisons": [{"file": str(p), "scenarios_sha256": (c.get("source") or {}).get("scenarios_sha256")}
+                            for p, c in zip(resolved, comparisons)],
+            "analysis": provenance(),
+        }
         (out_dir / "pool.json").write_text(json.dumps(pooled, indent=2, allow_nan=False) + "\n")
         (out_dir / "pool.md").write_text(pooled_markdown(pooled))
     _print_wide_table(f"Pooled over {len(names)} scenario sets (baseline {pooled['baseline']!r})",
