@@ -85,8 +85,11 @@ ablation-report: $(STAMP)
 	echo "make ablation-report: $(ABL)/{paper,fresh,two_obstacles}/compare/, docs/ablation.md"
 
 # The combination on three sets held out from the choice of its options (docs/heldout.md): the paper's
-# setup and safest on each, and safest without its velocity limit on the first two. Its page pools
-# these sets with make ablation's, so that runs first.
+# setup and safest on each, and safest without its velocity limit on the first two; on the second,
+# safest with each other option taken back in turn. Its page pools these sets with make ablation's, so
+# that runs first.
+WITHOUT := energy_margin per_link predict axis_limit force_margin precontact force_pose normal_guard torque_box \
+           prediction_passes
 ABLATION_COMPARES := $(foreach s,paper fresh two_obstacles,$(ABL)/$(s)/compare/compare.json)
 NEEDS_ABLATION    := for f in $(ABLATION_COMPARES); do test -f $$f || { echo "$$f is missing: run make ablation \
                      first (docs/heldout.md pools its sets with the held-out ones)" >&2; exit 2; }; done
@@ -95,6 +98,9 @@ heldout: $(STAMP)
 	@set -e; $(NEEDS_ABLATION); start=$$(date +%s); mkdir -p $(ABL)/heldout $(ABL)/heldout2 $(ABL)/heldout3; \
 	$(call combinations,heldout,uncapped) \
 	$(call combinations,heldout2,uncapped) \
+	for v in $(WITHOUT); do \
+	  $(RUN) -s $(ABL)/heldout2/scenarios.h5 -c configs/ablation/safest_without/$$v.yaml -o $(ABL)/heldout2/without_$$v.h5; \
+	done; \
 	$(call combinations,heldout3,) \
 	$(MAKE) --no-print-directory heldout-report; \
 	echo "make heldout: $$(( $$(date +%s) - start )) s -> $(ABL)/heldout*/compare/, docs/heldout.md"
@@ -107,6 +113,10 @@ heldout-report: $(STAMP)
 	$(call compare,heldout,paper safest safest_uncapped,$(COMBINED)) \
 	$(call compare,heldout2,paper safest safest_uncapped,$(COMBINED)) \
 	$(call compare,heldout3,paper safest,--label "no constraints" --label paper --label safest) \
+	$(BIN)/safeqp compare $(ABL)/heldout2/safest.h5 $(ABL)/heldout2/safest_uncapped.h5 \
+	  $(foreach v,$(WITHOUT),$(ABL)/heldout2/without_$(v).h5) --label safest --label "without joint_velocity" \
+	  $(foreach v,$(WITHOUT),--label "without $(v)") --out $(ABL)/heldout2/without --overwrite > /dev/null; \
+	cp $(ABL)/heldout2/without/compare.png docs/figures/heldout2-without.png; \
 	$(BIN)/safeqp pool $(foreach s,$(HELDOUT),$(ABL)/$(s)/compare/compare.json) --out $(ABL)/pool_heldout \
 	  --overwrite > /dev/null; \
 	$(BIN)/safeqp pool $(ABLATION_COMPARES) $(foreach s,$(HELDOUT),$(ABL)/$(s)/compare/compare.json) \
