@@ -1,9 +1,9 @@
-# configs/safest.yaml without the force rows' 2 % margin, everything else as there: what that option adds to the
-# combination (docs/heldout.md, "Each option taken back"). Keys not given keep the paper's values.
+# configs/safest.yaml without the force rows' 2 % margin, everything else as there: what that option
+# adds to the combination (docs/heldout.md, "Each option taken back, second held-out set"); keys not
+# given are safest.yaml's.
+extends: ../../safest.yaml
 constraints:
-  torque_limit: qp                  # |tau| <= tau_max inside the QP; rows softened only if they cannot hold
-  prediction_passes: 3              # rows at the pose the applied torque leads to [-]
-  safety:
+  safety:                          # a list is replaced whole, not merged: all of safest.yaml's rows
     - type: impact_energy
       per_link: true                # a row at every link: the approaching point may jump between links
       predict: true                 # distance, direction, Jacobian and mass of the next sample

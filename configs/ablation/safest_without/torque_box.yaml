@@ -1,18 +1,6 @@
-# configs/safest.yaml without the torque limits inside the QP, everything else as there: what that option adds to the
-# combination (docs/heldout.md, "Each option taken back"). Keys not given keep the paper's values.
+# configs/safest.yaml without the torque limits inside the QP, everything else as there: what that
+# option adds to the combination (docs/heldout.md, "Each option taken back, second held-out set");
+# keys not given are safest.yaml's.
+extends: ../../safest.yaml
 constraints:
   torque_limit: clip                # the QP's torque clipped to +-tau_max after it, as the paper
-  prediction_passes: 3              # rows at the pose the applied torque leads to [-]
-  safety:
-    - type: impact_energy
-      per_link: true                # a row at every link: the approaching point may jump between links
-      predict: true                 # distance, direction, Jacobian and mass of the next sample
-      margin: 0.02                  # E_imp <= 0.98 E_lim [-]
-      axis_limit: true              # a point on a joint axis (J_ap = 0) gets its neighbours' row
-    - type: contact_force
-      activation_distance: 0.002    # rows 2 mm before contact: the first contact sample is limited [m]
-      pose: both                    # contact points and Jacobians of now and of the next sample
-      margin: 0.02                  # F <= 0.98 F_safe [-]
-      normal_guard: 0.002           # within 2 mm of the obstacle's centre bound the whole force [m]
-    - type: joint_velocity
-      limit: 6.0                    # |dq_k+1| <= 6 rad/s: caps runaway joints (docs/ablation.md) [rad/s]
