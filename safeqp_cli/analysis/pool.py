@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from .compare import mcnemar_p
+from .tables import markdown_table
 
 #: Counts summed over the sets: (section, key) of a compare.json row, and the pooled name.
 SUMMED = (
@@ -134,8 +135,7 @@ def pooled_markdown(pooled: dict) -> str:
     headers, cells = pooled_cells(pooled)
     lines = [f"Pooled over {len(pooled['sets'])} scenario sets ({', '.join(pooled['sets'])}); baseline "
              f"{pooled['baseline']!r}; exact McNemar p of the summed lost and gained goals.", "",
-             "| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
-    lines += ["| " + " | ".join(row) + " |" for row in cells]
+             *markdown_table(headers, cells)]
     if pooled["left_out"]:
         lines += ["", f"Rows not in every set, left out: {', '.join(pooled['left_out'])}."]
     return "\n".join(lines) + "\n"
