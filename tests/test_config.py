@@ -9,6 +9,7 @@ import pytest
 import yaml
 
 from safeqp_cli import Config, ConfigError, load_config
+from safeqp_cli.analysis.compare import flatten
 from safeqp_cli.config import DEFAULT_URDF, ContactForceConfig, ImpactEnergyConfig
 
 
@@ -133,22 +134,16 @@ def test_shipped_configs_load():
 def test_safest_without_configs_take_back_one_option_each():
     """configs/ablation/safest_without/NAME.yaml is safest.yaml with the one option its name says changed:
     kept in step with safest.yaml, so that each row of docs/heldout.md measures that option alone."""
-    def flat(value, key=""):
-        if isinstance(value, dict):
-            return {k: v for name, item in value.items() for k, v in flat(item, f"{key}.{name}").items()}
-        if isinstance(value, (list, tuple)):
-            return {k: v for i, item in enumerate(value) for k, v in flat(item, f"{key}.{i}").items()}
-        return {key: value}
-    safest = flat(load_config(CONFIG_DIR / "safest.yaml").model_dump())
-    changed = {"energy_margin": ".constraints.safety.0.margin", "per_link": ".constraints.safety.0.per_link",
-               "predict": ".constraints.safety.0.predict", "axis_limit": ".constraints.safety.0.axis_limit",
-               "force_margin": ".constraints.safety.1.margin", "precontact": ".constraints.safety.1.activation_distance",
-               "force_pose": ".constraints.safety.1.pose", "normal_guard": ".constraints.safety.1.normal_guard",
-               "torque_box": ".constraints.torque_limit", "prediction_passes": ".constraints.prediction_passes"}
+    safest = flatten(load_config(CONFIG_DIR / "safest.yaml").model_dump())
+    changed = {"energy_margin": "constraints.safety.0.margin", "per_link": "constraints.safety.0.per_link",
+               "predict": "constraints.safety.0.predict", "axis_limit": "constraints.safety.0.axis_limit",
+               "force_margin": "constraints.safety.1.margin", "precontact": "constraints.safety.1.activation_distance",
+               "force_pose": "constraints.safety.1.pose", "normal_guard": "constraints.safety.1.normal_guard",
+               "torque_box": "constraints.torque_limit", "prediction_passes": "constraints.prediction_passes"}
     files = sorted((CONFIG_DIR / "ablation" / "safest_without").glob("*.yaml"))
     assert sorted(p.stem for p in files) == sorted(changed)
     for path in files:
-        variant = flat(load_config(path).model_dump())
+        variant = flatten(load_config(path).model_dump())
         assert variant.keys() == safest.keys()
         assert [k for k in safest if variant[k] != safest[k]] == [changed[path.stem]], path.name
 

@@ -236,7 +236,7 @@ def pool_cmd(
                 raise UsageError(f"{path}: not JSON; give the compare.json files of 'safeqp compare'") from None
             if not is_comparison(comparisons[-1]):
                 raise UsageError(f"{path}: {NOT_A_COMPARISON}")
-        names = [_set_name(p) for p in compare_paths]
+        names = [_set_name(p) for p in resolved]
         try:
             pooled = pool_comparisons(comparisons, names)
         except PoolError as exc:
@@ -255,9 +255,10 @@ def pool_cmd(
     out.print(f"pooled: {', '.join(str(out_dir / name) for name in POOL_OUTPUTS)}")
 
 
-def _set_name(path: Path) -> str:
-    """A comparison's set: the folder of its compare folder (results/ablation/fresh/compare/compare.json: fresh)."""
-    folder = path.resolve().parent
+def _set_name(resolved: Path) -> str:
+    """A comparison's set, from its resolved path: the folder of its compare folder
+    (results/ablation/fresh/compare/compare.json: fresh)."""
+    folder = resolved.parent
     return folder.parent.name if folder.name == "compare" else folder.name
 
 
