@@ -3,7 +3,9 @@
 #   make paper   create .venv if needed, install, run the paper's whole study
 #   make ablation  the constraint variants on three scenario sets -> results/ablation/, docs/ablation.md
 #   make heldout   the combination that holds the limits on three held-out sets -> docs/heldout.md
-#                (make ablation-report, heldout-report, robots-report, human-report: pages again from the run files)
+#   make horizon   the paper's constraints and the combination judged at 5 to 8 s -> docs/horizon.md
+#                (make ablation-report, heldout-report, horizon-report, robots-report, human-report: pages again
+#                from the run files)
 #   make reproduction  the paper's tables beside safeqp's, four columns -> results/reproduction/, docs/reproduction.md
 #   make robots  the paper's study on a UR5 and a Franka Panda -> results/robots/, docs/robots.md
 #   make human   ISO/TS 15066 body regions, a human of body parts, walking humans -> results/human/, docs/human.md
@@ -12,7 +14,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: test paper ablation ablation-report heldout heldout-report reproduction robots robots-report human human-report bench install clean
+.PHONY: test paper ablation ablation-report heldout heldout-report horizon horizon-report reproduction robots robots-report human human-report bench install clean
 
 # Writes a page from its .in.md: each line <!-- include FILE --> is replaced by FILE's content.
 INCLUDE := awk '/^<!-- include .* -->$$/ { f = $$3; while ((getline line < f) > 0) print line; close(f); next } { print }'
@@ -123,6 +125,39 @@ heldout-report: $(STAMP)
 	  --out $(ABL)/pool_all --overwrite > /dev/null; \
 	$(INCLUDE) docs/heldout.in.md > docs/heldout.md; \
 	echo "make heldout-report: $(ABL)/heldout*/compare/, docs/heldout.md"
+
+# Goals against the horizon (docs/horizon.md): the paper's constraints and safest simulated for 8 s instead
+# of 5 s on the six sets of make ablation and make heldout, and judged at 5 to 8 s (safeqp compare --until):
+# when the goals arrive that the 5-s success test misses. Needs those targets' scenario files.
+HORIZON_SETS := paper fresh two_obstacles heldout heldout2 heldout3
+HORIZONS     := 5 6 7 8
+HOR          := $(ABL)/horizon
+NEEDS_SETS   := for s in $(HORIZON_SETS); do test -f $(ABL)/$$s/scenarios.h5 || { echo "$(ABL)/$$s/scenarios.h5 is \
+                missing: run make ablation and make heldout first (make horizon reruns their scenario sets)" >&2; \
+                exit 2; }; done
+
+horizon: $(STAMP)
+	@set -e; $(NEEDS_SETS); start=$$(date +%s); \
+	for s in $(HORIZON_SETS); do for r in paper safest; do \
+	  $(RUN) -s $(ABL)/$$s/scenarios.h5 -c configs/ablation/horizon/$$r.yaml -o $(ABL)/$$s/horizon_$$r.h5; \
+	done; done; \
+	$(MAKE) --no-print-directory horizon-report; \
+	echo "make horizon: $$(( $$(date +%s) - start )) s -> $(HOR)/, docs/horizon.md"
+
+# The comparisons at each horizon, pooled over the six sets, and docs/horizon.md (no simulation).
+horizon-report: $(STAMP)
+	@set -e; mkdir -p docs/figures; \
+	for t in $(HORIZONS); do \
+	  for s in $(HORIZON_SETS); do \
+	    $(BIN)/safeqp compare $(ABL)/$$s/horizon_paper.h5 $(ABL)/$$s/horizon_safest.h5 --until $$t --label paper \
+	      --label safest --out $(HOR)/until_$$t/$$s/compare --overwrite > /dev/null; \
+	  done; \
+	  $(BIN)/safeqp pool $(foreach s,$(HORIZON_SETS),$(HOR)/until_$$t/$(s)/compare/compare.json) \
+	    --out $(HOR)/until_$$t/pool --overwrite > /dev/null; \
+	done; \
+	cp $(HOR)/until_8/heldout2/compare/compare.png docs/figures/horizon-heldout2.png; \
+	$(INCLUDE) docs/horizon.in.md > docs/horizon.md; \
+	echo "make horizon-report: $(HOR)/, docs/horizon.md"
 
 # The reproduction (docs/reproduction.md): the paper's study with the correct spring torque (point),
 # with the paper code's (its own scenario search), on a second scenario draw, and the first set with a

@@ -557,8 +557,10 @@ def test_compare_writes_one_row_per_run_labelled_by_the_differing_key(tmp_path, 
     assert sorted(p.name for p in out.iterdir()) == COMPARE_OUTPUTS
     assert (out / "compare.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     comparison = json.loads((out / "compare.json").read_text())
-    assert set(comparison) == {"scenarios", "scenario_indices", "excluded_degenerate", "bootstrap", "rows", "source"}
+    assert set(comparison) == {"scenarios", "scenario_indices", "excluded_degenerate", "bootstrap", "rows", "source",
+                               "until_s"}
     assert comparison["scenarios"] == 3 and comparison["bootstrap"]["resamples"] == 200
+    assert comparison["until_s"] is None  # the whole runs
     rows = comparison["rows"]
     assert [r["label"] for r in rows] == ["limits.force_safe=150.0", "limits.force_safe=120.0"]
     assert [(r["file"], r["arm"]) for r in rows] == [(str(Path(p).resolve()), "with") for p in (study["run"], soft_run)]
@@ -613,6 +615,7 @@ def test_compare_reads_every_field_its_numbers_need(tmp_path, study, soft_run):
     for row in written["rows"]:
         del row["file"], row["arm"]
     del written["source"]
+    assert written.pop("until_s") is None  # recorded by the command, which judged the whole runs
     assert written == json.loads(json.dumps(whole))
 
 
@@ -692,6 +695,40 @@ def test_compare_refuses_a_missing_arm_and_bad_options(tmp_path, study, soft_run
     missing = tmp_path / "none.h5"
     assert_usage_error(invoke("compare", study["run"], missing, "-o", tmp_path / "c"), str(missing), "file not found")
     assert not (tmp_path / "c").exists()
+
+
+def test_compare_until_judges_longer_runs_as_the_runs_of_that_duration(tmp_path, study, write_config):
+    # The study's 0.3-s run, judged over its first 0.2 s, against a 0.2-s run of the same scenarios: the same
+    # comparison in every number but the step cost (wall time), the files and the horizon.
+    short_config = write_config(tmp_path / "short.yaml", duration=0.2, explicit=study["explicit"], seed=STUDY_SEED)
+    short = tmp_path / "short.h5"
+    assert invoke("run", "-s", study["scenarios"], "-c", short_config, "-o", short, "-j", "1").exit_code == 0
+    labels = ("--label", "free", "--label", "paper", "--resamples", "100")
+    judged = invoke("compare", study["run"], "--arm", "both", "--until", "0.2", "-o", tmp_path / "judged", *labels)
+    assert judged.exit_code == 0, judged.text
+    assert "judged over 0 <= t <= 0.2 s" in judged.text
+    whole = invoke("compare", short, "--arm", "both", "-o", tmp_path / "whole", *labels)
+    assert whole.exit_code == 0, whole.text
+
+    def numbers(folder):
+        comparison = json.loads((folder / "compare.json").read_text())
+        for row in comparison["rows"]:
+            assert row["qp"].pop("step_cost_us") > 0
+            del row["file"]
+        return {k: v for k, v in comparison.items() if k not in ("source", "until_s")}, comparison["until_s"]
+
+    (a, until), (b, none) = numbers(tmp_path / "judged"), numbers(tmp_path / "whole")
+    assert a == b and (until, none) == (0.2, None)
+    assert a["rows"][0]["force"]["contact_seconds"] > 0  # the horizon keeps contacts to compare
+    assert "Every run judged over 0 <= t <= 0.2 s only" in (tmp_path / "judged" / "compare.md").read_text()
+    # ... and the whole 0.3 s differ from them.
+    assert invoke("compare", study["run"], "--arm", "both", "-o", tmp_path / "long", *labels).exit_code == 0
+    assert numbers(tmp_path / "long")[0] != a
+    for until, message in (("0.4", "beyond the run's simulated 0.3 s"), ("0.2001", "not a whole number"),
+                           ("0", "must be positive")):
+        result = invoke("compare", study["run"], "--until", until, "-o", tmp_path / "bad")
+        assert_usage_error(result, "--until", str(study["run"]), message)
+    assert not (tmp_path / "bad").exists()
 
 
 def test_pool_sums_the_comparisons_of_two_sets(tmp_path, study):

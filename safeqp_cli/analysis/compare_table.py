@@ -84,7 +84,9 @@ def comparison_markdown(comparison: dict) -> str:
     elif notes:
         out += ["**Note:** the limits of these runs:", ""] + [f"- {note}" for note in notes] + [""]
     out += markdown_table(headers, [[cell.replace("|", "\\|") for cell in row] for row in rows])
-    out += ["", f"{comparison['scenarios']} scenarios. Brackets: {100 * b['level']:g} % percentile interval of a "
+    until = comparison.get("until_s")
+    judged = "" if until is None else f" Every run judged over 0 <= t <= {until:g} s only, as a run of that duration."
+    out += ["", f"{comparison['scenarios']} scenarios.{judged} Brackets: {100 * b['level']:g} % percentile interval of a "
             f"bootstrap over scenarios ({b['resamples']} resamples, seed {b['seed']}, the same draws for every row). "
             "Energy over Table I's samples, force over Table II's per-link contact samples; excess = value - limit "
             "where positive, worst = largest value - limit. After slack: the step into the sample could not hold "

@@ -40,10 +40,11 @@ def pool_comparisons(comparisons: Sequence[dict], names: Sequence[str]) -> dict:
     """The rows of ``comparisons`` (``safeqp compare``'s compare.json, one per scenario set, named by
     ``names``) pooled by label: for each label in every set, in the first set's order, the counts of
     ``SUMMED`` summed, and the goals lost and gained against the baseline (all goals, and goals within
-    the limits) summed with the exact McNemar p of the sums.
+    the limits) summed with the exact McNemar p of the sums; ``until_s``, the horizon all sets were
+    judged at (``safeqp compare --until``; None: the whole runs).
 
     Raises ``PoolError`` for a set without rows, one scenario set given twice (the same
-    ``scenarios_sha256``), sets whose baselines differ, or no label common to all."""
+    ``scenarios_sha256``), sets whose baselines or horizons differ, or no label common to all."""
     if not comparisons:
         raise PoolError("no comparison to pool")
     if len(names) != len(comparisons):
@@ -66,6 +67,11 @@ def pool_comparisons(comparisons: Sequence[dict], names: Sequence[str]) -> dict:
         if digest and digest in hashes[:i]:  # "" or None: the digest is unknown
             raise PoolError(f"{names[i]} and {names[hashes.index(digest)]} compare the same scenarios: "
                             "a pool sums different scenario sets, each once")
+    horizons = [comparison.get("until_s") for comparison in comparisons]  # None: the whole runs
+    if len(set(horizons)) > 1:
+        listed = ", ".join(f"{n}: {'whole runs' if h is None else f'{h:g} s'}" for n, h in zip(names, horizons))
+        raise PoolError(f"the comparisons judge their runs at different horizons ({listed}); compare each set "
+                        "with the same --until")
     baselines = {_baseline(rows) for rows in by_label} - {None}  # None: a set of one row, paired with nothing
     if len(baselines) > 1:
         listed = ", ".join(f"{n}: {_baseline(r)!r}" for n, r in zip(names, by_label))
@@ -76,7 +82,7 @@ def pool_comparisons(comparisons: Sequence[dict], names: Sequence[str]) -> dict:
     baseline = baselines.pop() if baselines else labels[0]
     pooled = [_pooled_row(label, [rows[label] for rows in by_label], label == baseline) for label in labels]
     left_out = sorted({label for rows in by_label for label in rows} - set(labels))
-    return {"sets": list(names), "baseline": baseline, "rows": pooled, "left_out": left_out}
+    return {"sets": list(names), "baseline": baseline, "rows": pooled, "left_out": left_out, "until_s": horizons[0]}
 
 
 #: Why a document is refused as a comparison.
@@ -133,8 +139,10 @@ def pooled_cells(pooled: dict) -> tuple[list[str], list[list[str]]]:
 def pooled_markdown(pooled: dict) -> str:
     """The pooled table as Markdown, with the sets it sums."""
     headers, cells = pooled_cells(pooled)
+    until = pooled.get("until_s")
+    judged = "" if until is None else f"; every run judged over 0 <= t <= {until:g} s"
     lines = [f"Pooled over {len(pooled['sets'])} scenario sets ({', '.join(pooled['sets'])}); baseline "
-             f"{pooled['baseline']!r}; exact McNemar p of the summed lost and gained goals.", "",
+             f"{pooled['baseline']!r}{judged}; exact McNemar p of the summed lost and gained goals.", "",
              *markdown_table(headers, cells)]
     if pooled["left_out"]:
         lines += ["", f"Rows not in every set, left out: {', '.join(pooled['left_out'])}."]

@@ -89,23 +89,39 @@ def analyze_cmd(
 COMPARE_OUTPUTS = ("compare.md", "compare.json", "compare.png")
 
 
-def _compare_rows(run_paths: list[Path], runs: list, arm: str) -> list[tuple[str, str, dict, Config]]:
-    """(file, arm, {scenario index: trace}, config) per row; the files must hold the same scenarios and the arm."""
+def _compare_rows(run_paths: list[Path], runs: list, arm: str, until: float | None) -> list[tuple[str, str, dict, Config]]:
+    """(file, arm, {scenario index: trace}, config) per row; the files must hold the same scenarios and the arm,
+    and each must reach the horizon ``until`` [s] (None: the whole run)."""
     if len({r.scenarios_sha256 for r in runs}) > 1:
         detail = ", ".join(f"{p} ({r.scenarios_sha256[:12] or 'none'})" for p, r in zip(run_paths, runs))
         raise UsageError(f"run files of different scenario sets (scenarios_sha256 differ): {detail}; "
                          "compare runs of the same scenarios file")
     rows = []
     for path, run in zip(run_paths, runs):
-        rows += [(str(path), a, dict(zip(run.indices[a], run.arms[a])), run.config)
-                 for a in _arms_asked(path, run, arm)]
+        for a in _arms_asked(path, run, arm):
+            rows.append((str(path), a, dict(zip(run.indices[a], _judged(path, run.arms[a], run.config, until))),
+                         run.config))
     return rows
 
 
-def _summaries(rows: list, labels: list[str], common: list[int], excluded: list[int], sha256: str) -> list:
+def _judged(path: Path | str, traces: list, config: Config, until: float | None) -> list:
+    """``traces`` of the run file ``path`` judged over 0 <= t <= ``until`` (``analysis.horizon``)."""
+    from ..analysis.horizon import judged_at
+
+    if until is None:
+        return traces
+    try:
+        return judged_at(traces, config, until)
+    except ValueError as exc:
+        raise UsageError(f"--until: {path}: {exc}") from None
+
+
+def _summaries(rows: list, labels: list[str], common: list[int], excluded: list[int], sha256: str,
+               until: float | None) -> list:
     """``compare.summarize_run`` of every row (in the rows' order), reading one run file at a time with the
     trace fields the comparison needs: the traces of one file are held at a time, whatever the number of rows.
-    A file whose scenarios changed since its index was read (``sha256``) is refused."""
+    Each trace is judged up to ``until`` [s] (None: whole). A file whose scenarios changed since its index was
+    read (``sha256``) is refused."""
     from ..analysis.compare import COMPARE_FIELDS, summarize_run
     from ..store import read_run
 
@@ -117,7 +133,7 @@ def _summaries(rows: list, labels: list[str], common: list[int], excluded: list[
             raise UsageError(f"{path}: rewritten while it was compared (its scenarios_sha256 changed); compare again")
         for j in mine:
             _, arm, _, config = rows[j]
-            traces = dict(zip(run.indices[arm], run.arms[arm]))
+            traces = dict(zip(run.indices[arm], _judged(path, run.arms[arm], config, until)))
             summaries[j] = summarize_run(labels[j], [traces[i] for i in common], config, excluded)
         del run, traces  # before the next file is read
     return summaries
@@ -138,6 +154,9 @@ def compare_cmd(
     baseline: Annotated[Optional[str], typer.Option(
         "--baseline", metavar="LABEL", help="the row whose goals every other row's are set against, scenario by "
         "scenario [default: the first row]")] = None,
+    until: Annotated[Optional[float], typer.Option(
+        "--until", metavar="SECONDS", help="judge every run over 0 <= t <= SECONDS only, as a run of that "
+        "duration [s]: limits, contacts and the success test at SECONDS [default: each run's whole duration]")] = None,
     overwrite: OverwriteOpt = False,
 ) -> None:
     """Compare runs of the same scenarios: one row per (run file, arm), with 95 % bootstrap intervals.
@@ -161,7 +180,7 @@ def compare_cmd(
                 raise UsageError(f"{run_paths[i]}: given twice")
         # First the index of each file (its scenarios, config and degenerate contacts), then one file at a time.
         runs = [read_run(p, fields=EXCLUSION_FIELDS) for p in run_paths]
-        rows = _compare_rows(run_paths, runs, arm)
+        rows = _compare_rows(run_paths, runs, arm, until)
         common = sorted(set.intersection(*(set(r[2]) for r in rows)))
         if not common:
             raise UsageError(f"{', '.join(map(str, run_paths))}: no scenario is finished in every run compared; "
@@ -179,11 +198,12 @@ def compare_cmd(
         if any(len(r[2]) > len(common) for r in rows):
             console.print(f"[yellow]note:[/] comparing the {len(common)} scenarios finished in every run", soft_wrap=True)
         excluded = excluded_scenarios([[r[2][i] for i in common] for r in rows])
-        summaries = _summaries(rows, labels, common, excluded, runs[0].scenarios_sha256)
+        summaries = _summaries(rows, labels, common, excluded, runs[0].scenarios_sha256, until)
         comparison = compare_summaries(summaries, seed=seed, resamples=resamples, scenario_ids=common,
                                        baseline=0 if baseline is None else labels.index(baseline))
         for row, r in zip(comparison["rows"], rows):
             row.update(file=str(Path(r[0]).resolve()), arm=r[1])
+        comparison["until_s"] = until
         comparison["source"] = {
             "scenarios_sha256": runs[0].scenarios_sha256, "differing_keys": differing,
             "runs": [{"run_file": str(p), "run_complete": r.complete, "run": r.provenance} for p, r in zip(resolved, runs)],
@@ -192,7 +212,8 @@ def compare_cmd(
         (out_dir / "compare.json").write_text(json.dumps(comparison, indent=2, allow_nan=False) + "\n")
         (out_dir / "compare.md").write_text(comparison_markdown(comparison))
         comparison_figure(summaries, out_dir / "compare.png")
-    title = f"Comparison over {len(common)} scenarios [95 % bootstrap interval]"
+    judged = "" if until is None else f", judged over 0 <= t <= {until:g} s"
+    title = f"Comparison over {len(common)} scenarios{judged} [95 % bootstrap interval]"
     _print_wide_table(title, *comparison_cells(comparison), label_header="run")
     for note in comparison.get("limits_notes", []):
         out.print(f"note: {note}", soft_wrap=True)
