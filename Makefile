@@ -92,6 +92,8 @@ ablation-report: $(STAMP)
 # that runs first.
 WITHOUT := energy_margin per_link predict axis_limit force_margin precontact force_pose normal_guard torque_box \
            prediction_passes
+# Stops with a message naming the first of the files $(1) that is missing and the target $(2) that makes it.
+needs = for f in $(1); do test -f $$f || { echo "$$f is missing: run make $(2) first" >&2; exit 2; }; done
 ABLATION_COMPARES := $(foreach s,paper fresh two_obstacles,$(ABL)/$(s)/compare/compare.json)
 NEEDS_ABLATION    := for f in $(ABLATION_COMPARES); do test -f $$f || { echo "$$f is missing: run make ablation \
                      first (docs/heldout.md pools its sets with the held-out ones)" >&2; exit 2; }; done
@@ -111,7 +113,10 @@ heldout: $(STAMP)
 # pooled over the held-out sets and over these and make ablation's.
 HELDOUT := heldout heldout2 heldout3
 heldout-report: $(STAMP)
-	@set -e; $(NEEDS_ABLATION); mkdir -p docs/figures; \
+	@set -e; $(NEEDS_ABLATION); \
+	$(call needs,$(foreach r,paper safest safest_uncapped,$(ABL)/heldout/$(r).h5 $(ABL)/heldout2/$(r).h5) \
+	  $(foreach v,$(WITHOUT),$(ABL)/heldout2/without_$(v).h5) $(ABL)/heldout3/paper.h5 $(ABL)/heldout3/safest.h5,heldout); \
+	mkdir -p docs/figures; \
 	$(call compare,heldout,paper safest safest_uncapped,$(COMBINED)) \
 	$(call compare,heldout2,paper safest safest_uncapped,$(COMBINED)) \
 	$(call compare,heldout3,paper safest,--label "no constraints" --label paper --label safest) \
@@ -144,9 +149,11 @@ horizon: $(STAMP)
 	$(MAKE) --no-print-directory horizon-report; \
 	echo "make horizon: $$(( $$(date +%s) - start )) s -> $(HOR)/, docs/horizon.md"
 
-# The comparisons at each horizon, pooled over the six sets, and docs/horizon.md (no simulation).
+# The comparisons at each horizon, pooled over the six sets, the goals against the horizon (safeqp horizon)
+# and docs/horizon.md (no simulation).
 horizon-report: $(STAMP)
-	@set -e; mkdir -p docs/figures; \
+	@set -e; $(call needs,$(foreach s,$(HORIZON_SETS),$(ABL)/$(s)/horizon_paper.h5 $(ABL)/$(s)/horizon_safest.h5),horizon); \
+	mkdir -p docs/figures; \
 	for t in $(HORIZONS); do \
 	  for s in $(HORIZON_SETS); do \
 	    $(BIN)/safeqp compare $(ABL)/$$s/horizon_paper.h5 $(ABL)/$$s/horizon_safest.h5 --until $$t --label paper \
@@ -155,7 +162,9 @@ horizon-report: $(STAMP)
 	  $(BIN)/safeqp pool $(foreach s,$(HORIZON_SETS),$(HOR)/until_$$t/$(s)/compare/compare.json) \
 	    --out $(HOR)/until_$$t/pool --overwrite > /dev/null; \
 	done; \
-	cp $(HOR)/until_8/heldout2/compare/compare.png docs/figures/horizon-heldout2.png; \
+	$(BIN)/safeqp horizon $(foreach s,$(HORIZON_SETS),$(ABL)/$(s)/horizon_paper.h5 $(ABL)/$(s)/horizon_safest.h5 \
+	  --label paper --label safest) --out $(HOR)/goals --overwrite > /dev/null; \
+	cp $(HOR)/goals/horizon.png docs/figures/horizon.png; \
 	$(INCLUDE) docs/horizon.in.md > docs/horizon.md; \
 	echo "make horizon-report: $(HOR)/, docs/horizon.md"
 

@@ -200,6 +200,10 @@ class ControllerConfig(_Section):
     )
 
 
+#: |T / dt - round(T / dt)| above which a time T [s] is not a whole number of time steps dt.
+STEP_TOL = 1e-6
+
+
 class SimulationConfig(_Section):
     """Explicit time stepping (paper eq. 19-21)."""
 
@@ -217,7 +221,7 @@ class SimulationConfig(_Section):
         dt = info.data.get("dt")
         if dt is not None and duration < dt:
             raise ValueError(f"duration must be at least one time step dt = {dt}")
-        if dt is not None and abs(duration / dt - round(duration / dt)) > 1e-6:
+        if dt is not None and abs(duration / dt - round(duration / dt)) > STEP_TOL:
             raise ValueError(f"duration must be a whole number of time steps dt = {dt}")
         return duration
 

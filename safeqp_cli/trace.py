@@ -134,19 +134,19 @@ def reached_goal(goal_error: np.ndarray, goal_velocity: np.ndarray, tolerance: f
 def truncated(trace: Trace, samples: int, tolerance: float, velocity: float, success_samples: int) -> Trace:
     """``trace`` judged over its first ``samples`` samples, as a run of that duration records it.
 
-    A step depends only on the steps before it, so the first samples of a longer run are those of the
-    shorter run, bit for bit (for a human at rest or moving at constant velocity; the path of one who
-    walks up and stops is sampled from its end point, which the duration moves). A divergence after
-    the kept samples is dropped, as the shorter run never saw it (nor judges its last sample's step),
-    and the success test (``reached_goal`` with ``tolerance`` [m], ``velocity`` [m/s] and
+    A step depends only on the steps before it and on the human's path, which the scenario stores, so
+    the first samples of a longer run are those of the shorter run, bit for bit. A divergence after the
+    kept samples is dropped, as the shorter run never saw it (nor judges its last sample's step), and
+    the success test (``reached_goal`` with ``tolerance`` [m], ``velocity`` [m/s] and
     ``success_samples``) is taken again at the new last samples; a trace read without goal_error and
     goal_velocity keeps goal_reached False. The arrays are views of ``trace``'s.
     """
     if not 1 <= samples <= trace.samples:
         raise ValueError(f"cannot keep {samples} samples of a trace of {trace.samples}")
     arrays = {name: value[:samples] for name, value in trace.arrays.items()}
-    diverged_before = trace.status == "diverged" and not np.isfinite(arrays["t"][-1])
-    status, message = (trace.status, trace.message) if diverged_before or trace.status != "diverged" else ("completed", "")
+    status, message = trace.status, trace.message
+    if status == "diverged" and np.isfinite(arrays["t"][-1]):  # it diverged after the kept samples
+        status, message = "completed", ""
     goal = status == "completed" and "goal_error" in arrays and "goal_velocity" in arrays and reached_goal(
         arrays["goal_error"], arrays["goal_velocity"], tolerance, velocity, success_samples)
     return Trace(arrays, status, message, goal, dict(trace.extra), trace.fields)

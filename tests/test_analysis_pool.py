@@ -47,7 +47,7 @@ def test_pool_sums_each_label_over_the_sets_with_the_mcnemar_p_of_the_sums():
     assert safest["within_limits_vs_baseline"] == {"lost": 12, "gained": 22, "difference": 10,
                                                    "mcnemar_p": mcnemar_p(12, 22)}
     assert pooled["left_out"] == ["per_link"]  # in one set only: its sums would mean another set of scenarios
-    assert pooled["until_s"] is None  # comparisons of the whole runs
+    assert pooled["horizon_s"] is None  # comparisons without a horizon recorded
     # A set of the baseline alone pairs nothing: the other rows are then not paired in every set.
     alone = pool_comparisons([SET_A, comparison("c", row("paper", 10, 1, 1), row("safest", 10, 1, 1))], ["a", "c"])
     assert alone["baseline"] == "paper" and [r["label"] for r in alone["rows"]] == ["paper", "safest"]
@@ -93,12 +93,12 @@ def test_pool_refuses_what_it_cannot_sum():
 
 
 def test_pool_sums_sets_judged_at_one_horizon_only():
-    at = lambda c, seconds: {**c, "until_s": seconds}
+    at = lambda c, seconds: {**c, "horizon_s": seconds}
     pooled = pool_comparisons([at(SET_A, 6.0), at(SET_B, 6.0)], ["paper_set", "heldout2"])
-    assert pooled["until_s"] == 6.0 and "every run judged over 0 <= t <= 6 s" in pooled_markdown(pooled)
+    assert pooled["horizon_s"] == 6.0 and "every run judged over 0 <= t <= 6 s" in pooled_markdown(pooled)
     assert pooled["rows"] == pool_comparisons([SET_A, SET_B], ["paper_set", "heldout2"])["rows"]
     # A set judged at 5 s pooled with one judged at 8 s would count goals of different tests.
     with pytest.raises(PoolError, match=r"different horizons \(a: 5 s, b: 8 s\).*same --until"):
         pool_comparisons([at(SET_A, 5.0), at(SET_B, 8.0)], ["a", "b"])
-    with pytest.raises(PoolError, match=r"different horizons \(a: whole runs, b: 8 s\)"):
+    with pytest.raises(PoolError, match=r"different horizons \(a: unknown, b: 8 s\)"):
         pool_comparisons([SET_A, at(SET_B, 8.0)], ["a", "b"])

@@ -558,9 +558,9 @@ def test_compare_writes_one_row_per_run_labelled_by_the_differing_key(tmp_path, 
     assert (out / "compare.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     comparison = json.loads((out / "compare.json").read_text())
     assert set(comparison) == {"scenarios", "scenario_indices", "excluded_degenerate", "bootstrap", "rows", "source",
-                               "until_s"}
+                               "until_s", "horizon_s"}
     assert comparison["scenarios"] == 3 and comparison["bootstrap"]["resamples"] == 200
-    assert comparison["until_s"] is None  # the whole runs
+    assert (comparison["until_s"], comparison["horizon_s"]) == (None, 0.3)  # the whole runs, of 0.3 s
     rows = comparison["rows"]
     assert [r["label"] for r in rows] == ["limits.force_safe=150.0", "limits.force_safe=120.0"]
     assert [(r["file"], r["arm"]) for r in rows] == [(str(Path(p).resolve()), "with") for p in (study["run"], soft_run)]
@@ -615,7 +615,8 @@ def test_compare_reads_every_field_its_numbers_need(tmp_path, study, soft_run):
     for row in written["rows"]:
         del row["file"], row["arm"]
     del written["source"]
-    assert written.pop("until_s") is None  # recorded by the command, which judged the whole runs
+    # Recorded by the command, which judged the whole runs.
+    assert (written.pop("until_s"), written.pop("horizon_s")) == (None, 0.3)
     assert written == json.loads(json.dumps(whole))
 
 
@@ -715,19 +716,70 @@ def test_compare_until_judges_longer_runs_as_the_runs_of_that_duration(tmp_path,
         for row in comparison["rows"]:
             assert row["qp"].pop("step_cost_us") > 0
             del row["file"]
-        return {k: v for k, v in comparison.items() if k not in ("source", "until_s")}, comparison["until_s"]
+        horizon = comparison.pop("horizon_s")
+        return {k: v for k, v in comparison.items() if k not in ("source", "until_s")}, comparison["until_s"], horizon
 
-    (a, until), (b, none) = numbers(tmp_path / "judged"), numbers(tmp_path / "whole")
-    assert a == b and (until, none) == (0.2, None)
+    (a, until, judged_at), (b, none, whole_at) = numbers(tmp_path / "judged"), numbers(tmp_path / "whole")
+    assert a == b and (until, none) == (0.2, None) and judged_at == whole_at == 0.2  # pooled alike
     assert a["rows"][0]["force"]["contact_seconds"] > 0  # the horizon keeps contacts to compare
     assert "Every run judged over 0 <= t <= 0.2 s only" in (tmp_path / "judged" / "compare.md").read_text()
     # ... and the whole 0.3 s differ from them.
     assert invoke("compare", study["run"], "--arm", "both", "-o", tmp_path / "long", *labels).exit_code == 0
     assert numbers(tmp_path / "long")[0] != a
     for until, message in (("0.4", "beyond the run's simulated 0.3 s"), ("0.2001", "not a whole number"),
-                           ("0", "must be positive")):
+                           ("0", "must be a positive number"), ("inf", "must be a positive number"),
+                           ("nan", "must be a positive number")):
         result = invoke("compare", study["run"], "--until", until, "-o", tmp_path / "bad")
         assert_usage_error(result, "--until", str(study["run"]), message)
+    assert not (tmp_path / "bad").exists()
+
+
+def _arriving_copy(study, path, sha256: str | None, at_goal: slice | None) -> Path:
+    """The study's run copied to ``path``, its 'with' arm's scenario 0 at the goal over the samples
+    ``at_goal`` (None: as run), and its scenarios renamed ``sha256`` (None: kept): another scenario set."""
+    shutil.copy(study["run"], path)
+    with h5py.File(path, "r+") as f:
+        if at_goal is not None:
+            f["with/s000/goal_error"][at_goal] = 0.005
+            f["with/s000/goal_velocity"][at_goal] = 0.0
+        if sha256 is not None:
+            f.attrs["scenarios_sha256"] = sha256
+    return path
+
+
+def test_horizon_counts_the_goals_of_each_label_at_every_horizon(tmp_path, study):
+    # Two scenario sets (the study's, and the same renamed), each with a run whose scenario 0 reaches the
+    # goal over samples 100-149 and the study's own run, where nothing does in 0.3 s.
+    other = "e" * 64
+    arriving = [_arriving_copy(study, tmp_path / f"arriving_{i}.h5", sha, slice(100, 150)) for i, sha in enumerate((None, other))]
+    plain = [study["run"], _arriving_copy(study, tmp_path / "plain_1.h5", other, None)]
+    labels = ("--label", "plain", "--label", "arriving") * 2
+    out = tmp_path / "horizon"
+    files = [plain[0], arriving[0], plain[1], arriving[1]]
+    result = invoke("horizon", *files, *labels, "-o", out)
+    assert result.exit_code == 0, result.text
+    assert sorted(p.name for p in out.iterdir()) == ["horizon.json", "horizon.md", "horizon.png"]
+    document = json.loads((out / "horizon.json").read_text())
+    (free, arrived) = document["curves"]
+    assert (free["label"], arrived["label"], arrived["scenarios"]) == ("plain", "arriving", 6)
+    assert arrived["files"] == [str(p.resolve()) for p in arriving]
+    goals = np.array(arrived["goals"])
+    # The success test needs the 10 samples ending at T at the goal: T = 109 dt .. 149 dt, in both sets.
+    assert np.flatnonzero(goals).tolist() == list(range(109, 150)) and set(goals[109:150]) == {2}
+    assert not any(free["goals"])
+    # The same count as compare --until at one of those horizons.
+    assert invoke("compare", arriving[0], "--until", "0.24", "-o", tmp_path / "cmp", "--resamples", "20").exit_code == 0
+    assert json.loads((tmp_path / "cmp" / "compare.json").read_text())["rows"][0]["goal"]["reached"] == goals[120] // 2
+    md = (out / "horizon.md").read_text()
+    assert "| arriving | 6 | 0 (+0) |" in md and "goals at 0.3 s" in md
+    assert "Goals reached against the horizon" in result.text
+    assert_usage_error(invoke("horizon", *files, *labels, "-o", out), str(out / "horizon.md"), "--overwrite")
+    assert_usage_error(invoke("horizon", *files, "--label", "one", "-o", tmp_path / "bad"), "--label given 1 times for 4")
+    assert_usage_error(invoke("horizon", plain[0], arriving[0], "--label", "x", "--label", "x", "-o", tmp_path / "bad"),
+                       str(arriving[0]), "--label 'x' already has a file of these scenarios")
+    assert_usage_error(invoke("horizon", *files[:3], "--label", "plain", "--label", "arriving", "--label", "plain",
+                              "-o", tmp_path / "bad"), "the labels cover different scenario sets")
+    assert_usage_error(invoke("horizon", plain[0], "--arm", "both", "-o", tmp_path / "bad"), "--arm", "'both'")
     assert not (tmp_path / "bad").exists()
 
 

@@ -58,6 +58,9 @@ def test_truncated_judges_the_success_test_at_its_new_last_samples():
     assert short.fields == trace.fields and short.status == "completed"
     with pytest.raises(ValueError, match="cannot keep 21 samples of a trace of 20"):
         truncated(trace, 21, **SUCCESS)
+    # A trace read without its goal fields (store.read_run(fields=...)) cannot pass the test.
+    bare = Trace({n: v for n, v in trace.arrays.items() if n not in ("goal_error", "goal_velocity")})
+    assert not truncated(bare, 10, **SUCCESS).goal_reached and truncated(bare, 10, **SUCCESS).samples == 10
 
 
 def test_truncated_keeps_a_divergence_only_if_it_happened_within_the_kept_samples():

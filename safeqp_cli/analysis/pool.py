@@ -40,8 +40,9 @@ def pool_comparisons(comparisons: Sequence[dict], names: Sequence[str]) -> dict:
     """The rows of ``comparisons`` (``safeqp compare``'s compare.json, one per scenario set, named by
     ``names``) pooled by label: for each label in every set, in the first set's order, the counts of
     ``SUMMED`` summed, and the goals lost and gained against the baseline (all goals, and goals within
-    the limits) summed with the exact McNemar p of the sums; ``until_s``, the horizon all sets were
-    judged at (``safeqp compare --until``; None: the whole runs).
+    the limits) summed with the exact McNemar p of the sums; ``horizon_s``, the time [s] every set's runs
+    are judged up to (compare.json's ``horizon_s``: ``safeqp compare --until`` or the runs' duration;
+    None: not known).
 
     Raises ``PoolError`` for a set without rows, one scenario set given twice (the same
     ``scenarios_sha256``), sets whose baselines or horizons differ, or no label common to all."""
@@ -67,9 +68,10 @@ def pool_comparisons(comparisons: Sequence[dict], names: Sequence[str]) -> dict:
         if digest and digest in hashes[:i]:  # "" or None: the digest is unknown
             raise PoolError(f"{names[i]} and {names[hashes.index(digest)]} compare the same scenarios: "
                             "a pool sums different scenario sets, each once")
-    horizons = [comparison.get("until_s") for comparison in comparisons]  # None: the whole runs
+    # Goals of a 5-s test and of an 8-s one are not the same count: the sets must share the horizon.
+    horizons = [comparison.get("horizon_s") for comparison in comparisons]  # None: not known, or mixed
     if len(set(horizons)) > 1:
-        listed = ", ".join(f"{n}: {'whole runs' if h is None else f'{h:g} s'}" for n, h in zip(names, horizons))
+        listed = ", ".join(f"{n}: {'unknown' if h is None else f'{h:g} s'}" for n, h in zip(names, horizons))
         raise PoolError(f"the comparisons judge their runs at different horizons ({listed}); compare each set "
                         "with the same --until")
     baselines = {_baseline(rows) for rows in by_label} - {None}  # None: a set of one row, paired with nothing
@@ -82,7 +84,7 @@ def pool_comparisons(comparisons: Sequence[dict], names: Sequence[str]) -> dict:
     baseline = baselines.pop() if baselines else labels[0]
     pooled = [_pooled_row(label, [rows[label] for rows in by_label], label == baseline) for label in labels]
     left_out = sorted({label for rows in by_label for label in rows} - set(labels))
-    return {"sets": list(names), "baseline": baseline, "rows": pooled, "left_out": left_out, "until_s": horizons[0]}
+    return {"sets": list(names), "baseline": baseline, "rows": pooled, "left_out": left_out, "horizon_s": horizons[0]}
 
 
 #: Why a document is refused as a comparison.
@@ -139,8 +141,8 @@ def pooled_cells(pooled: dict) -> tuple[list[str], list[list[str]]]:
 def pooled_markdown(pooled: dict) -> str:
     """The pooled table as Markdown, with the sets it sums."""
     headers, cells = pooled_cells(pooled)
-    until = pooled.get("until_s")
-    judged = "" if until is None else f"; every run judged over 0 <= t <= {until:g} s"
+    horizon = pooled.get("horizon_s")
+    judged = "" if horizon is None else f"; every run judged over 0 <= t <= {horizon:g} s"
     lines = [f"Pooled over {len(pooled['sets'])} scenario sets ({', '.join(pooled['sets'])}); baseline "
              f"{pooled['baseline']!r}{judged}; exact McNemar p of the summed lost and gained goals.", "",
              *markdown_table(headers, cells)]

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 # Each module registers its commands on app; --help lists them in this order, the order of a study.
 from . import study  # noqa: F401, I001  (find-scenarios, run)
-from . import results  # noqa: F401  (analyze, compare, reproduction)
+from . import results  # noqa: F401  (analyze, compare, pool, reproduction)
+from . import horizon  # noqa: F401
 from . import show  # noqa: F401
 from . import bench  # noqa: F401
 from .common import EXIT_USAGE, UsageError, app, console, out

@@ -155,8 +155,8 @@ def compare_cmd(
         "--baseline", metavar="LABEL", help="the row whose goals every other row's are set against, scenario by "
         "scenario [default: the first row]")] = None,
     until: Annotated[Optional[float], typer.Option(
-        "--until", metavar="SECONDS", help="judge every run over 0 <= t <= SECONDS only, as a run of that "
-        "duration [s]: limits, contacts and the success test at SECONDS [default: each run's whole duration]")] = None,
+        "--until", metavar="SECONDS", help="judge every run as a run of SECONDS [s]: limits and contacts over "
+        "0 <= t <= SECONDS, the success test at SECONDS [default: each run's whole duration]")] = None,
     overwrite: OverwriteOpt = False,
 ) -> None:
     """Compare runs of the same scenarios: one row per (run file, arm), with 95 % bootstrap intervals.
@@ -204,6 +204,9 @@ def compare_cmd(
         for row, r in zip(comparison["rows"], rows):
             row.update(file=str(Path(r[0]).resolve()), arm=r[1])
         comparison["until_s"] = until
+        # The time every row is judged up to, which the pool checks: --until, or the rows' one duration.
+        durations = {r[3].simulation.duration for r in rows}
+        comparison["horizon_s"] = until if until is not None else durations.pop() if len(durations) == 1 else None
         comparison["source"] = {
             "scenarios_sha256": runs[0].scenarios_sha256, "differing_keys": differing,
             "runs": [{"run_file": str(p), "run_complete": r.complete, "run": r.provenance} for p, r in zip(resolved, runs)],
@@ -237,7 +240,8 @@ def pool_cmd(
     the exact McNemar p of the sums (the sets' scenarios are independent draws). Each set is named by the
     folder that holds its compare folder (results/ablation/fresh/compare/compare.json: fresh), or else by
     the file's own folder. Refuses a scenario set given twice, two sets of one name and sets with
-    different baselines. Writes pool.md and pool.json to the output folder and prints the table.
+    different baselines or judged at different horizons (run durations, or compare --until). Writes
+    pool.md and pool.json to the output folder and prints the table.
     """
     from ..analysis.pool import NOT_A_COMPARISON, PoolError, is_comparison, pool_comparisons, pooled_cells, \
         pooled_markdown
@@ -271,7 +275,8 @@ def pool_cmd(
         }
         (out_dir / "pool.json").write_text(json.dumps(pooled, indent=2, allow_nan=False) + "\n")
         (out_dir / "pool.md").write_text(pooled_markdown(pooled))
-    _print_wide_table(f"Pooled over {len(names)} scenario sets (baseline {pooled['baseline']!r})",
+    horizon = "" if pooled["horizon_s"] is None else f", judged over 0 <= t <= {pooled['horizon_s']:g} s"
+    _print_wide_table(f"Pooled over {len(names)} scenario sets (baseline {pooled['baseline']!r}{horizon})",
                       *pooled_cells(pooled), label_header="run")
     out.print(f"pooled: {', '.join(str(out_dir / name) for name in POOL_OUTPUTS)}")
 

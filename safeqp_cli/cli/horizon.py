@@ -1,0 +1,86 @@
+"""The ``horizon`` command: the goals runs reach against the horizon of the success test."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from .common import UsageError, _check_choice, _check_output, _print_wide_table, _user_errors, app, out, \
+    OverwriteOpt
+
+HORIZON_OUTPUTS = ("horizon.md", "horizon.json", "horizon.png")
+#: The trace fields the success test reads.
+GOAL_FIELDS = ("t", "goal_error", "goal_velocity")
+
+
+@app.command("horizon")
+def horizon_cmd(
+    run_paths: Annotated[list[Path], typer.Argument(metavar="RUN.h5", help="run files, of one or more scenario sets")],
+    label: Annotated[Optional[list[str]], typer.Option(
+        "--label", help="name of each file's curve, once per file in order; files of one label are summed, one "
+        "scenario set each [default: one curve per file, named by it]")] = None,
+    arm: Annotated[str, typer.Option("--arm", help="arm of each file: 'with' or 'without'")] = "with",
+    out_dir: Annotated[Path, typer.Option("--out", "-o", help="folder for the curves")] = Path("results/horizon"),
+    overwrite: OverwriteOpt = False,
+) -> None:
+    """Goals reached against the horizon T: each run judged at every sample time T as if it ended there.
+
+    A scenario counts at T when its success test passes at the samples ending at T (what 'safeqp compare
+    --until T' counts), so one run longer than the paper's 5 s shows when its goals arrive and whether
+    they stay. Files given one --label are summed into one curve (different scenario sets, e.g. the six
+    sets of make horizon); every label must cover the same sets, each file the same time step and duration.
+    Writes horizon.md (goals at each whole second), horizon.json (every sample) and horizon.png to the
+    output folder and prints the table.
+    """
+    from ..analysis.horizon import horizon_curve, horizon_figure, horizon_table, table_horizons
+    from ..analysis.tables import markdown_table
+    from ..store import provenance, read_run
+
+    with _user_errors():
+        _check_choice("--arm", arm, ("with", "without"))
+        labels = list(label) if label else [str(p) for p in run_paths]
+        if len(labels) != len(run_paths):
+            raise UsageError(f"--label given {len(labels)} times for {len(run_paths)} run files (one per file)")
+        resolved = [p.resolve() for p in run_paths]
+        for i, p in enumerate(resolved):
+            if p in resolved[:i]:
+                raise UsageError(f"{run_paths[i]}: given twice")
+        groups: dict[str, list] = {}
+        sets: dict[str, list[str]] = {}
+        for path, name in zip(run_paths, labels):
+            run = read_run(path, arms=(arm,), fields=GOAL_FIELDS)
+            if not run.arms.get(arm):
+                raise UsageError(f"{path}: has no arm {arm!r}")
+            if run.scenarios_sha256 in sets.setdefault(name, []):
+                raise UsageError(f"{path}: --label {name!r} already has a file of these scenarios; a label sums "
+                                 "different scenario sets, each once")
+            sets[name].append(run.scenarios_sha256)
+            groups.setdefault(name, []).append((str(path), run.arms[arm], run.config))
+        covered = {name: sorted(s) for name, s in sets.items()}
+        if len({tuple(s) for s in covered.values()}) > 1:
+            raise UsageError("the labels cover different scenario sets (" + ", ".join(
+                f"{n}: {len(s)} set(s)" for n, s in covered.items()) + "); give every label the same sets")
+        try:
+            curves = [horizon_curve(name, runs) for name, runs in groups.items()]
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+        for name in HORIZON_OUTPUTS:
+            _check_output(out_dir / name, overwrite, "horizon output")
+        headers, rows = horizon_table(curves, table_horizons(curves))
+        document = {
+            "arm": arm, "dt": float(curves[0].t[1] - curves[0].t[0]) if len(curves[0].t) > 1 else None,
+            "curves": [{"label": c.label, "files": [str(Path(f).resolve()) for f in c.files], "scenarios": c.scenarios,
+                        "goals": c.goals.tolist()} for c in curves],
+            "source": {"analysis": provenance()},
+        }
+        out_dir.mkdir(parents=True, exist_ok=True)
+        (out_dir / "horizon.json").write_text(json.dumps(document, indent=2, allow_nan=False) + "\n")
+        note = (f"Goals reached when each run is judged at the horizon T (its success test at the samples ending "
+                f"at T), arm '{arm}'; in brackets the difference to {curves[0].label!r}.")
+        (out_dir / "horizon.md").write_text("\n".join([note, "", *markdown_table(headers, rows)]) + "\n")
+        horizon_figure(curves, out_dir / "horizon.png")
+    _print_wide_table("Goals reached against the horizon", headers, rows, label_header="run")
+    out.print(f"horizon: {', '.join(str(out_dir / name) for name in HORIZON_OUTPUTS)}")
