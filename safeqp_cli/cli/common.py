@@ -52,6 +52,15 @@ def _user_errors() -> Iterator[None]:
         raise typer.Exit(EXIT_USAGE) from None
 
 
+def _distinct(paths: list[Path]) -> list[Path]:
+    """The resolved ``paths``; a file given twice (under any name) is refused."""
+    resolved = [p.resolve() for p in paths]
+    for i, p in enumerate(resolved):
+        if p in resolved[:i]:
+            raise UsageError(f"{paths[i]}: given twice")
+    return resolved
+
+
 def _check_output(path: Path, overwrite: bool, what: str = "output file") -> None:
     """Refuse an existing file without --overwrite; make sure its folder is writable now."""
     if path.exists() and not overwrite:

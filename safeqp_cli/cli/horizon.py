@@ -8,7 +8,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from .common import UsageError, _check_choice, _check_output, _print_wide_table, _user_errors, app, out, \
+from .common import UsageError, _check_choice, _check_output, _distinct, _print_wide_table, _user_errors, app, out, \
     OverwriteOpt
 
 HORIZON_OUTPUTS = ("horizon.md", "horizon.json", "horizon.png")
@@ -44,10 +44,7 @@ def horizon_cmd(
         labels = list(label) if label else [str(p) for p in run_paths]
         if len(labels) != len(run_paths):
             raise UsageError(f"--label given {len(labels)} times for {len(run_paths)} run files (one per file)")
-        resolved = [p.resolve() for p in run_paths]
-        for i, p in enumerate(resolved):
-            if p in resolved[:i]:
-                raise UsageError(f"{run_paths[i]}: given twice")
+        _distinct(run_paths)
         groups: dict[str, list] = {}
         sets: dict[str, list[str]] = {}
         for path, name in zip(run_paths, labels):

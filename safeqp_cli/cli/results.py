@@ -11,7 +11,7 @@ import typer
 from ..config import Config
 
 from .common import (
-    app, ARM_CHOICES, _arms_asked, _check_choice, _check_output, console, out, OverwriteOpt, _print_wide_table,
+    app, ARM_CHOICES, _arms_asked, _check_choice, _check_output, _distinct, console, out, OverwriteOpt, _print_wide_table,
     _table, UsageError, _user_errors,
 )
 
@@ -174,10 +174,7 @@ def compare_cmd(
 
     with _user_errors():
         _check_choice("--arm", arm, ARM_CHOICES)
-        resolved = [p.resolve() for p in run_paths]
-        for i, p in enumerate(resolved):
-            if p in resolved[:i]:
-                raise UsageError(f"{run_paths[i]}: given twice")
+        resolved = _distinct(run_paths)
         # First the index of each file (its scenarios, config and degenerate contacts), then one file at a time.
         runs = [read_run(p, fields=EXCLUSION_FIELDS) for p in run_paths]
         rows = _compare_rows(run_paths, runs, arm, until)
@@ -248,11 +245,9 @@ def pool_cmd(
     from ..store import provenance
 
     with _user_errors():
-        resolved = [p.resolve() for p in compare_paths]
+        resolved = _distinct(compare_paths)
         comparisons = []
-        for i, path in enumerate(compare_paths):
-            if resolved[i] in resolved[:i]:
-                raise UsageError(f"{path}: given twice")
+        for path in compare_paths:
             try:
                 comparisons.append(json.loads(path.read_text()))
             except OSError as exc:
