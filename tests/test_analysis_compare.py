@@ -19,6 +19,7 @@ from safeqp_cli.analysis.compare import (
     flatten,
     goal_share,
     goal_time,
+    paired_times,
     ratio_intervals,
     resample_weights,
     row_labels,
@@ -135,7 +136,20 @@ def test_time_to_goal_is_the_start_of_the_last_stretch_that_passes_the_test():
     # Scenarios that do not reach the goal have no time: the mean is undefined without any.
     row = build_comparison([("none", [make_trace()], CONFIG)], resamples=10)["rows"][0]
     assert row["goal"] == {"reached": 0, "mean_time": None, "mean_time_ci": None, "within_limits": 0,
-                           "vs_baseline": None, "within_limits_vs_baseline": None}
+                           "vs_baseline": None, "within_limits_vs_baseline": None, "time_vs_baseline": None}
+
+
+def test_time_to_goal_vs_baseline_pairs_the_scenarios_both_reach():
+    # Scenario 0: 0.1 s against the baseline's 0.2 s; 1: both at 0.3 s; 2: the baseline's only; 3: neither.
+    run = {"time": np.array([0.1, 0.3, 0.0, 0.0]), "timed": np.array([1.0, 1.0, 0.0, 0.0])}
+    base = {"time": np.array([0.2, 0.3, 0.1, 0.0]), "timed": np.array([1.0, 1.0, 1.0, 0.0])}
+    paired = paired_times(run, base, resample_weights(4, 200, 0))
+    assert paired["both_reached"] == 2
+    assert paired["delay_mean"] == pytest.approx(-0.05, abs=1e-12) and paired["delay_median"] == pytest.approx(-0.05, abs=1e-12)
+    lo, hi = paired["delay_mean_ci"]
+    assert -0.1 - 1e-12 <= lo <= paired["delay_mean"] <= hi <= 1e-12  # resamples of -0.1 and 0 only
+    assert paired_times(run, {"time": np.zeros(4), "timed": np.zeros(4)}, resample_weights(4, 10, 0)) == {
+        "both_reached": 0, "delay_mean": None, "delay_mean_ci": None, "delay_median": None}
 
 
 def test_goals_within_the_limits_leave_out_scenarios_with_a_breach_of_either_limit():
@@ -385,7 +399,9 @@ def test_markdown_and_cells_show_intervals_and_na():
     result = build_comparison([("known", known_runs(), CONFIG), ("empty", [make_trace(), make_trace()], CONFIG)],
                               resamples=100)
     headers, rows = comparison_cells(result)
-    assert len(headers) == len(rows[0]) == 20 and rows[0][0] == "known" and rows[1][0] == "empty"
+    assert len(headers) == len(rows[0]) == 21 and rows[0][0] == "known" and rows[1][0] == "empty"
+    later = headers.index("time to goal vs baseline [s]: mean; median (scenarios both reach)")
+    assert (rows[0][later], rows[1][later]) == ("baseline", "n/a")  # "empty" reaches no goal
     assert rows[0][headers.index("E > 1.01 E_lim: samples (after slack; near an axis; in a start in contact)")] == \
         "3 (0; 0; 0)"
     assert rows[0][headers.index("F > 1.01 F_safe: samples (after slack; in a start in contact)")] == "2 (0; 0)"

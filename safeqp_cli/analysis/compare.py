@@ -171,6 +171,20 @@ def paired_goals(reached: np.ndarray, baseline: np.ndarray, weights: np.ndarray)
             "difference_ci": percentile_interval(weights @ change), "mcnemar_p": _number(mcnemar_p(lost, gained))}
 
 
+def paired_times(goal: dict, baseline: dict, weights: np.ndarray) -> dict:
+    """A run's time to the goal against the baseline's, over the scenarios both reach (``goal`` and
+    ``baseline``: a row's per-scenario goal sums, "time" [s] and "timed" 1/0): their count ``both_reached``,
+    the mean of the paired difference run - baseline [s] (> 0: later) with its percentile interval over the
+    resamples of ``weights``, and its median [s]; None where no scenario is reached by both."""
+    both = np.asarray(goal["timed"], float) * np.asarray(baseline["timed"], float)
+    if not both.any():
+        return {"both_reached": 0, "delay_mean": None, "delay_mean_ci": None, "delay_median": None}
+    delay = (np.asarray(goal["time"], float) - np.asarray(baseline["time"], float)) * both
+    return {"both_reached": int(both.sum()), "delay_mean": _number(delay.sum() / both.sum()),
+            "delay_mean_ci": ratio_intervals(delay[None], both[None], weights)[0],
+            "delay_median": _number(float(np.median(delay[both > 0])))}
+
+
 def mcnemar_p(lost: int, gained: int) -> float:
     """Two-sided exact McNemar p-value of ``lost`` against ``gained`` discordant scenarios: the binomial
     probability, at 1/2 each, of a split at least as uneven (1 without any discordant scenario)."""
@@ -390,6 +404,9 @@ def compare_summaries(summaries: Sequence[RunSummary], seed: int = 0, resamples:
         for i, (row, found) in enumerate(zip(rows, sums)):
             row["goal"][paired] = None if i == baseline else \
                 {"baseline": rows[baseline]["label"], **paired_goals(found["goal"][key], base, weights)}
+    for i, (row, found) in enumerate(zip(rows, sums)):
+        row["goal"]["time_vs_baseline"] = None if i == baseline else \
+            paired_times(found["goal"], sums[baseline]["goal"], weights)
     for row in rows:
         for block in ("energy", "force"):
             if row[block]["worst_scenario"] is not None:

@@ -32,6 +32,15 @@ def _paired(vs: dict | None) -> str:
     return f"{vs['lost']} / {vs['gained']} ({difference}; p {vs['mcnemar_p']:.2g})"
 
 
+def _later(vs: dict | None) -> str:
+    if vs is None:
+        return "baseline"
+    if vs["delay_mean"] is None:
+        return "n/a"
+    mean = _with_ci(vs["delay_mean"], vs["delay_mean_ci"])
+    return f"{mean}; {format_value(vs['delay_median'])} ({vs['both_reached']})"
+
+
 def _within(count: int, scenarios: int, vs: dict | None) -> str:
     return f"{count}/{scenarios}" + ("" if vs is None else f" ({_paired(vs)})")
 
@@ -43,6 +52,7 @@ HEADERS = (
     "F > 1.01 F_safe: samples (after slack; in a start in contact)",
     "scenarios with contact", "contact [s]", "goals reached", "goals lost / gained vs baseline (difference; McNemar p)",
     "goals within the limits (lost / gained vs baseline)", "mean time to goal [s]",
+    "time to goal vs baseline [s]: mean; median (scenarios both reach)",
     "QP fallbacks", "slack samples", "step cost [us]",
 )  # fmt: skip
 
@@ -62,7 +72,7 @@ def comparison_cells(comparison: dict) -> tuple[list[str], list[list[str]]]:
             format_value(f["scenarios_with_contact"]), format_value(f["contact_seconds"]),
             f"{g['reached']}/{r['scenarios']}", _paired(g["vs_baseline"]),
             _within(g["within_limits"], r["scenarios"], g["within_limits_vs_baseline"]),
-            _with_ci(g["mean_time"], g["mean_time_ci"]),
+            _with_ci(g["mean_time"], g["mean_time_ci"]), _later(g["time_vs_baseline"]),
             format_value(qp["fallback_samples"]), format_value(qp["slack_samples"]), format_value(qp["step_cost_us"]),
         ])  # fmt: skip
     return list(HEADERS), rows
@@ -99,7 +109,9 @@ def comparison_markdown(comparison: dict) -> str:
             "more readily than the test). "
             f"Goals within the limits: goals reached in scenarios without a sample more than {100 * BREACH:g} % over "
             "either limit (as the two breach columns count them), paired with the baseline's the same way. "
-            "Mean time to goal over the scenarios that reach it. "
+            "Mean time to goal over the scenarios that reach it; time to goal vs baseline: this row's minus the "
+            "baseline's, scenario by scenario, over the scenarios both reach (> 0: later), mean with its "
+            "interval and median. "
             "n/a: undefined or not recorded.",
             "", "Left out of the force and contact columns (degenerate contact Jacobian): "
             + (", ".join(f"scenario {i}" for i in excluded) if excluded else "none.")]  # fmt: skip
