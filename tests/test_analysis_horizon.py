@@ -12,6 +12,7 @@ from safeqp_cli.analysis.horizon import (
     HorizonCurve,
     goals_by_horizon,
     horizon_curve,
+    horizon_curves,
     horizon_samples,
     horizon_table,
     judged_at,
@@ -116,8 +117,14 @@ def test_horizon_curves_sum_the_sets_of_a_label_and_refuse_other_time_grids(rng)
     np.testing.assert_allclose(curve.t, np.arange(200) * 0.002)
     assert curve.at(0.2) == curve.goals[100] and curve.at(0.2009) == curve.goals[100]
     other = with_overrides(config, "simulation", duration=0.2)
-    with pytest.raises(ValueError, match="paper: runs of different time steps or durations.*b.h5 \\(dt 0.002 s, 0.2 s\\)"):
+    with pytest.raises(ValueError, match="paper: cannot be summed: runs of different time steps or durations.*"
+                                         "b.h5 \\(dt 0.002 s, 0.2 s\\)"):
         horizon_curve("paper", [("a.h5", first, config), ("b.h5", first, other)])
+    # Two labels, each on a grid of its own: their curves could not be set against each other.
+    with pytest.raises(ValueError, match="the curves cannot be compared: .*c.h5 \\(dt 0.002 s, 0.2 s\\)"):
+        horizon_curves({"paper": [("a.h5", first, config)], "safest": [("c.h5", first, other)]})
+    assert [c.label for c in horizon_curves({"paper": [("a.h5", first, config)], "safest": [("c.h5", second, config)]})] \
+        == ["paper", "safest"]
     # The table: goals at each whole second with a goal, then the end; differences to the first curve.
     late = HorizonCurve("late", ("c.h5",), 4, np.arange(5) * 1.0, np.array([0, 0, 1, 3, 2]))
     early = HorizonCurve("early", ("d.h5",), 4, np.arange(5) * 1.0, np.array([0, 1, 2, 4, 4]))

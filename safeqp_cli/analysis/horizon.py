@@ -86,23 +86,39 @@ class HorizonCurve:
         return int(self.goals[int(np.argmin(np.abs(self.t - seconds)))])
 
 
+def _one_grid(runs: Sequence[tuple[str, Sequence[Trace], Config]], what: str) -> tuple[float, int]:
+    """(dt [s], samples) shared by every run of ``runs``; ValueError naming each file's otherwise."""
+    grids = {(config.simulation.dt, config.simulation.samples) for _, _, config in runs}
+    if len(grids) != 1:
+        listed = ", ".join(f"{f} (dt {c.simulation.dt:g} s, {c.simulation.duration:g} s)" for f, _, c in runs)
+        raise ValueError(f"{what}: runs of different time steps or durations: {listed}")
+    return grids.pop()
+
+
 def horizon_curve(label: str, runs: Sequence[tuple[str, Sequence[Trace], Config]]) -> HorizonCurve:
     """The ``HorizonCurve`` of ``runs`` = (file, traces, config) of one label, summed over the files.
 
     Raises:
         ValueError: the runs have different time steps or durations, so their horizons differ.
     """
-    grids = {(config.simulation.dt, config.simulation.samples) for _, _, config in runs}
-    if len(grids) != 1:
-        listed = ", ".join(f"{f} (dt {c.simulation.dt:g} s, {c.simulation.duration:g} s)" for f, _, c in runs)
-        raise ValueError(f"{label}: runs of different time steps or durations cannot be summed: {listed}")
-    (dt, samples), = grids
+    dt, samples = _one_grid(runs, f"{label}: cannot be summed")
     goals = np.zeros(samples, dtype=int)
     for _, traces, config in runs:
         for trace in traces:
             goals += goals_by_horizon(trace, config)
     return HorizonCurve(label, tuple(f for f, _, _ in runs), sum(len(traces) for _, traces, _ in runs),
                         np.arange(samples) * dt, goals)
+
+
+def horizon_curves(groups: dict[str, Sequence[tuple[str, Sequence[Trace], Config]]]) -> list[HorizonCurve]:
+    """A ``horizon_curve`` per label of ``groups`` (label -> its runs), all on one time grid so that they
+    can be set against each other.
+
+    Raises:
+        ValueError: two runs, of one label or of two, have different time steps or durations.
+    """
+    _one_grid([run for runs in groups.values() for run in runs], "the curves cannot be compared")
+    return [horizon_curve(label, runs) for label, runs in groups.items()]
 
 
 def horizon_table(curves: Sequence[HorizonCurve], horizons: Sequence[float]) -> tuple[list[str], list[list[str]]]:

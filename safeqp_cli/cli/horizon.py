@@ -35,7 +35,7 @@ def horizon_cmd(
     Writes horizon.md (goals at each whole second), horizon.json (every sample) and horizon.png to the
     output folder and prints the table.
     """
-    from ..analysis.horizon import horizon_curve, horizon_figure, horizon_table, table_horizons
+    from ..analysis.horizon import horizon_curves, horizon_figure, horizon_table, table_horizons
     from ..analysis.tables import markdown_table
     from ..store import provenance, read_run
 
@@ -61,7 +61,7 @@ def horizon_cmd(
             raise UsageError("the labels cover different scenario sets (" + ", ".join(
                 f"{n}: {len(s)} set(s)" for n, s in covered.items()) + "); give every label the same sets")
         try:
-            curves = [horizon_curve(name, runs) for name, runs in groups.items()]
+            curves = horizon_curves(groups)
         except ValueError as exc:
             raise UsageError(str(exc)) from None
         for name in HORIZON_OUTPUTS:
