@@ -32,8 +32,8 @@ def horizon_cmd(
     --until T' counts), so one run longer than the paper's 5 s shows when its goals arrive and whether
     they stay. Files given one --label are summed into one curve (different scenario sets, e.g. the six
     sets of make horizon); every label must cover the same sets, each file the same time step and duration.
-    Writes horizon.md (goals at each whole second), horizon.json (every sample) and horizon.png to the
-    output folder and prints the table.
+    Writes horizon.md (the goals at each whole second with a goal, and at the end), horizon.json (every
+    sample) and horizon.png to the output folder and prints the table.
     """
     from ..analysis.horizon import horizon_curves, horizon_figure, horizon_table, table_horizons
     from ..analysis.tables import markdown_table
