@@ -92,11 +92,12 @@ ablation-report: $(STAMP)
 # that runs first.
 WITHOUT := energy_margin per_link predict axis_limit force_margin precontact force_pose normal_guard torque_box \
            prediction_passes
-# Stops with a message naming the first of the files $(1) that is missing and the target $(2) that makes it.
-needs = for f in $(1); do test -f $$f || { echo "$$f is missing: run make $(2) first" >&2; exit 2; }; done
+# Stops with a message naming the first of the files $(1) that is missing, the target $(2) that makes it
+# and, if given, why it is needed ($(3)).
+needs = for f in $(1); do test -f $$f || { echo "$$f is missing: run make $(2) first$(if $(3), ($(3)))" >&2; \
+        exit 2; }; done
 ABLATION_COMPARES := $(foreach s,paper fresh two_obstacles,$(ABL)/$(s)/compare/compare.json)
-NEEDS_ABLATION    := for f in $(ABLATION_COMPARES); do test -f $$f || { echo "$$f is missing: run make ablation \
-                     first (docs/heldout.md pools its sets with the held-out ones)" >&2; exit 2; }; done
+NEEDS_ABLATION     = $(call needs,$(ABLATION_COMPARES),ablation,docs/heldout.md pools its sets with the held-out ones)
 
 heldout: $(STAMP)
 	@set -e; $(NEEDS_ABLATION); start=$$(date +%s); mkdir -p $(ABL)/heldout $(ABL)/heldout2 $(ABL)/heldout3; \
@@ -137,9 +138,8 @@ heldout-report: $(STAMP)
 HORIZON_SETS := paper fresh two_obstacles heldout heldout2 heldout3
 HORIZONS     := 5 6 7 8
 HOR          := $(ABL)/horizon
-NEEDS_SETS   := for s in $(HORIZON_SETS); do test -f $(ABL)/$$s/scenarios.h5 || { echo "$(ABL)/$$s/scenarios.h5 is \
-                missing: run make ablation and make heldout first (make horizon reruns their scenario sets)" >&2; \
-                exit 2; }; done
+NEEDS_SETS    = $(call needs,$(foreach s,$(HORIZON_SETS),$(ABL)/$(s)/scenarios.h5),ablation and make heldout,make \
+                horizon reruns their scenario sets)
 
 horizon: $(STAMP)
 	@set -e; $(NEEDS_SETS); start=$$(date +%s); \
