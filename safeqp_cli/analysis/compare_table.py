@@ -4,6 +4,7 @@ as Markdown, each value with its [95 % interval], and the note on what the colum
 from __future__ import annotations
 
 from .compare import BREACH, NEAR_AXIS_JACOBIAN
+from .horizon import judged_over
 from .tables import format_value, markdown_table
 
 
@@ -95,7 +96,7 @@ def comparison_markdown(comparison: dict) -> str:
         out += ["**Note:** the limits of these runs:", ""] + [f"- {note}" for note in notes] + [""]
     out += markdown_table(headers, [[cell.replace("|", "\\|") for cell in row] for row in rows])
     until = comparison.get("until_s")
-    judged = "" if until is None else f" Every run judged over 0 <= t <= {until:g} s only, as a run of that duration."
+    judged = "" if until is None else f" Every run {judged_over(until)} only, as a run of that duration."
     out += ["", f"{comparison['scenarios']} scenarios.{judged} Brackets: {100 * b['level']:g} % percentile interval of a "
             f"bootstrap over scenarios ({b['resamples']} resamples, seed {b['seed']}, the same draws for every row). "
             "Energy over Table I's samples, force over Table II's per-link contact samples; excess = value - limit "

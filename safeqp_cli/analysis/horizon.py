@@ -20,6 +20,11 @@ from ..trace import Trace, truncated
 from .compare import at_goal
 
 
+def judged_over(seconds: float | None) -> str:
+    """What a table of runs judged up to ``seconds`` [s] says of them ("" for None: the whole runs)."""
+    return "" if seconds is None else f"judged over 0 <= t <= {seconds:g} s"
+
+
 def horizon_samples(config: Config, seconds: float) -> int:
     """Samples t = k dt with t <= ``seconds`` [s] of a run of ``config``.
 

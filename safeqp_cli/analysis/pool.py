@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from .compare import mcnemar_p
+from .horizon import judged_over
 from .tables import markdown_table
 
 #: Counts summed over the sets: (section, key) of a compare.json row, and the pooled name.
@@ -142,7 +143,7 @@ def pooled_markdown(pooled: dict) -> str:
     """The pooled table as Markdown, with the sets it sums."""
     headers, cells = pooled_cells(pooled)
     horizon = pooled.get("horizon_s")
-    judged = "" if horizon is None else f"; every run judged over 0 <= t <= {horizon:g} s"
+    judged = "" if horizon is None else f"; every run {judged_over(horizon)}"
     lines = [f"Pooled over {len(pooled['sets'])} scenario sets ({', '.join(pooled['sets'])}); baseline "
              f"{pooled['baseline']!r}{judged}; exact McNemar p of the summed lost and gained goals.", "",
              *markdown_table(headers, cells)]

@@ -170,6 +170,7 @@ def compare_cmd(
     from ..analysis.compare import EXCLUSION_FIELDS, compare_summaries, excluded_scenarios, row_labels
     from ..analysis.compare_table import comparison_cells, comparison_markdown
     from ..analysis.compare_figure import comparison_figure
+    from ..analysis.horizon import judged_over
     from ..store import provenance, read_run
 
     with _user_errors():
@@ -212,7 +213,7 @@ def compare_cmd(
         (out_dir / "compare.json").write_text(json.dumps(comparison, indent=2, allow_nan=False) + "\n")
         (out_dir / "compare.md").write_text(comparison_markdown(comparison))
         comparison_figure(summaries, out_dir / "compare.png")
-    judged = "" if until is None else f", judged over 0 <= t <= {until:g} s"
+    judged = "" if until is None else f", {judged_over(until)}"
     title = f"Comparison over {len(common)} scenarios{judged} [95 % bootstrap interval]"
     _print_wide_table(title, *comparison_cells(comparison), label_header="run")
     for note in comparison.get("limits_notes", []):
@@ -240,6 +241,7 @@ def pool_cmd(
     different baselines or judged at different horizons (run durations, or compare --until). Writes
     pool.md and pool.json to the output folder and prints the table.
     """
+    from ..analysis.horizon import judged_over
     from ..analysis.pool import NOT_A_COMPARISON, PoolError, is_comparison, pool_comparisons, pooled_cells, \
         pooled_markdown
     from ..store import provenance
@@ -270,7 +272,7 @@ def pool_cmd(
         }
         (out_dir / "pool.json").write_text(json.dumps(pooled, indent=2, allow_nan=False) + "\n")
         (out_dir / "pool.md").write_text(pooled_markdown(pooled))
-    horizon = "" if pooled["horizon_s"] is None else f", judged over 0 <= t <= {pooled['horizon_s']:g} s"
+    horizon = "" if pooled["horizon_s"] is None else f", {judged_over(pooled['horizon_s'])}"
     _print_wide_table(f"Pooled over {len(names)} scenario sets (baseline {pooled['baseline']!r}{horizon})",
                       *pooled_cells(pooled), label_header="run")
     out.print(f"pooled: {', '.join(str(out_dir / name) for name in POOL_OUTPUTS)}")
