@@ -124,11 +124,16 @@ class Trace:
         return len(self.arrays["t"])
 
 
+def goal_condition(goal_error: np.ndarray, goal_velocity: np.ndarray, tolerance: float, velocity: float) -> np.ndarray:
+    """The success test's condition at each sample: the end-effector within ``tolerance`` [m] of the goal,
+    moving toward it at most ``velocity`` [m/s]; False where nothing was recorded (NaN)."""
+    return (goal_error <= tolerance) & (goal_velocity <= velocity)
+
+
 def reached_goal(goal_error: np.ndarray, goal_velocity: np.ndarray, tolerance: float, velocity: float, samples: int) -> bool:
-    """Success test: at each of the last ``samples`` samples the end-effector is within
-    ``tolerance`` [m] of the goal and moves toward it at most ``velocity`` [m/s]."""
-    err, vel = goal_error[-samples:], goal_velocity[-samples:]
-    return bool(len(err) == samples and np.all(err <= tolerance) and np.all(vel <= velocity))
+    """Success test: ``goal_condition`` at each of the last ``samples`` samples."""
+    held = goal_condition(goal_error[-samples:], goal_velocity[-samples:], tolerance, velocity)
+    return bool(len(held) == samples and held.all())
 
 
 def truncated(trace: Trace, samples: int, tolerance: float, velocity: float, success_samples: int) -> Trace:

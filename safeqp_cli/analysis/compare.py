@@ -27,7 +27,7 @@ import numpy as np
 
 from ..config import Config
 from ..obstacles import design_note, part_table
-from ..trace import Trace
+from ..trace import Trace, goal_condition
 from .samples import Samples, contact_samples, from_start_contact, recorded, start_contact_samples
 from .tables import _number, contact_time, degenerate_scenarios, positive_error_stats
 from .tables import qp_report, table1_samples
@@ -90,10 +90,9 @@ def row_labels(configs: Sequence[Config], arms: Sequence[str], names: Sequence[s
 
 
 def at_goal(trace: Trace, tolerance: float, velocity: float) -> np.ndarray:
-    """Per sample, the success test's condition (``trace.reached_goal``): goal_error <= tolerance [m] and
+    """Per sample, the success test's condition (``trace.goal_condition``): goal_error <= tolerance [m] and
     goal_velocity <= velocity [m/s]; False where nothing was simulated (NaN), (S,)."""
-    a = trace.arrays
-    return (a["goal_error"] <= tolerance) & (a["goal_velocity"] <= velocity)
+    return goal_condition(trace.arrays["goal_error"], trace.arrays["goal_velocity"], tolerance, velocity)
 
 
 def goal_time(trace: Trace, tolerance: float, velocity: float) -> float | None:
