@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from safeqp_cli.analysis.compare import mcnemar_p
-from safeqp_cli.analysis.pool import PoolError, pool_comparisons, pooled_cells, pooled_markdown
+from safeqp_cli.analysis.pool import PoolError, per_set_cells, pool_comparisons, pooled_cells, pooled_markdown
 
 
 def row(label, scenarios, goals, within, energy=0, force=0, slack=0, vs=None, within_vs=None):
@@ -65,6 +65,20 @@ def test_pooled_table_names_the_sets_and_marks_the_baseline():
     md = pooled_markdown(pooled)
     assert "paper_set, heldout2" in md and "| safest | 2 | 250 | 0 | 0 | 11 | 88 |" in md
     assert "left out: per_link" in md
+
+
+def test_goals_per_set_are_each_sets_own_with_its_lost_and_gained():
+    pooled = pool_comparisons([SET_A, SET_B], ["paper_set", "heldout2"])
+    assert pooled["per_set"][1] == {"set": "heldout2", "scenarios": 200, "goals": {
+        "no constraints": {"reached": 110, "lost": 2, "gained": 31}, "paper": {"reached": 81, "lost": None, "gained": None},
+        "safest": {"reached": 70, "lost": 14, "gained": 3}}}
+    # The per-set goals add up to the pooled rows: one source for both tables.
+    for row in pooled["rows"]:
+        assert sum(entry["goals"][row["label"]]["reached"] for entry in pooled["per_set"]) == row["goals"]
+    headers, cells = per_set_cells(pooled)
+    assert headers == ["set", "scenarios", "no constraints", "paper", "safest"]
+    assert cells == [["paper_set", "50", "25 (1 / 5)", "21", "18 (5 / 2)"], ["heldout2", "200", "110 (2 / 31)", "81", "70 (14 / 3)"]]
+    assert "| heldout2 | 200 | 110 (2 / 31) | 81 | 70 (14 / 3) |" in pooled_markdown(pooled)
 
 
 def test_pool_refuses_what_it_cannot_sum():

@@ -802,6 +802,7 @@ def test_pool_sums_the_comparisons_of_two_sets(tmp_path, study):
         assert pooled_row["label"] == row["label"]
         assert (pooled_row["scenarios"], pooled_row["goals"]) == (2 * row["scenarios"], 2 * row["goal"]["reached"])
     assert "paper_set, other" in (out / "pool.md").read_text() and "Pooled over 2 scenario sets" in result.text
+    assert [entry["set"] for entry in pooled["per_set"]] == ["paper_set", "other"] and "Goals per set" in result.text
     assert_usage_error(invoke("pool", first / "compare.json", second / "compare.json", "-o", out),
                        str(out / "pool.md"), "--overwrite")
     assert_usage_error(invoke("pool", first / "compare.json", first / "compare.json", "-o", tmp_path / "p2"),

@@ -41,7 +41,8 @@ def pool_comparisons(comparisons: Sequence[dict], names: Sequence[str]) -> dict:
     """The rows of ``comparisons`` (``safeqp compare``'s compare.json, one per scenario set, named by
     ``names``) pooled by label: for each label in every set, in the first set's order, the counts of
     ``SUMMED`` summed, and the goals lost and gained against the baseline (all goals, and goals within
-    the limits) summed with the exact McNemar p of the sums; ``horizon_s``, the time [s] every set's runs
+    the limits) summed with the exact McNemar p of the sums; ``per_set``, each set's goals of those labels
+    with their goals lost and gained against the baseline; ``horizon_s``, the time [s] every set's runs
     are judged up to (compare.json's ``horizon_s``: ``safeqp compare --until`` or the runs' duration;
     None: not known).
 
@@ -85,7 +86,9 @@ def pool_comparisons(comparisons: Sequence[dict], names: Sequence[str]) -> dict:
     baseline = baselines.pop() if baselines else labels[0]
     pooled = [_pooled_row(label, [rows[label] for rows in by_label], label == baseline) for label in labels]
     left_out = sorted({label for rows in by_label for label in rows} - set(labels))
-    return {"sets": list(names), "baseline": baseline, "rows": pooled, "left_out": left_out, "horizon_s": horizons[0]}
+    per_set = [_set_goals(name, rows, labels) for name, rows in zip(names, by_label)]
+    return {"sets": list(names), "baseline": baseline, "rows": pooled, "per_set": per_set, "left_out": left_out,
+            "horizon_s": horizons[0]}
 
 
 #: Why a document is refused as a comparison.
@@ -111,6 +114,16 @@ def _baseline(rows: dict) -> str | None:
         if row["goal"].get("vs_baseline"):
             return row["goal"]["vs_baseline"]["baseline"]
     return None
+
+
+def _set_goals(name: str, rows: dict, labels: list[str]) -> dict:
+    """One set's goals per pooled label, with the goals lost and gained against the baseline (None: the
+    baseline, or a row not paired with it)."""
+    def goals(row: dict) -> dict:
+        paired = row["goal"].get("vs_baseline")
+        return {"reached": row["goal"]["reached"], "lost": paired["lost"] if paired else None,
+                "gained": paired["gained"] if paired else None}
+    return {"set": name, "scenarios": rows[labels[0]]["scenarios"], "goals": {label: goals(rows[label]) for label in labels}}
 
 
 def _pooled_row(label: str, rows: list[dict], is_baseline: bool) -> dict:
@@ -139,6 +152,19 @@ def pooled_cells(pooled: dict) -> tuple[list[str], list[list[str]]]:
     return [h for h, _ in COLUMNS], [[cell(row, key) for _, key in COLUMNS] for row in pooled["rows"]]
 
 
+def per_set_cells(pooled: dict) -> tuple[list[str], list[list[str]]]:
+    """Headers and string cells of the goals per set, one row per set and a column per pooled label:
+    the goals reached, and after a paired row's the goals it lost / gained against the baseline."""
+    labels = [row["label"] for row in pooled["rows"]]
+
+    def cell(goals: dict) -> str:
+        return str(goals["reached"]) if goals["lost"] is None else \
+            f"{goals['reached']} ({goals['lost']} / {goals['gained']})"
+    return (["set", "scenarios", *labels],
+            [[entry["set"], str(entry["scenarios"]), *(cell(entry["goals"][label]) for label in labels)]
+             for entry in pooled["per_set"]])
+
+
 def pooled_markdown(pooled: dict) -> str:
     """The pooled table as Markdown, with the sets it sums."""
     headers, cells = pooled_cells(pooled)
@@ -149,4 +175,5 @@ def pooled_markdown(pooled: dict) -> str:
              *markdown_table(headers, cells)]
     if pooled["left_out"]:
         lines += ["", f"Rows not in every set, left out: {', '.join(pooled['left_out'])}."]
+    lines += ["", "Goals per set (and the goals lost / gained vs baseline):", "", *markdown_table(*per_set_cells(pooled))]
     return "\n".join(lines) + "\n"

@@ -239,11 +239,11 @@ def pool_cmd(
     folder that holds its compare folder (results/ablation/fresh/compare/compare.json: fresh), or else by
     the file's own folder. Refuses a scenario set given twice, two sets of one name and sets with
     different baselines or judged at different horizons (run durations, or compare --until). Writes
-    pool.md and pool.json to the output folder and prints the table.
+    pool.md and pool.json to the output folder and prints the table, and each set's goals beside it.
     """
     from ..analysis.horizon import judged_over
-    from ..analysis.pool import NOT_A_COMPARISON, PoolError, is_comparison, pool_comparisons, pooled_cells, \
-        pooled_markdown
+    from ..analysis.pool import NOT_A_COMPARISON, PoolError, is_comparison, per_set_cells, pool_comparisons, \
+        pooled_cells, pooled_markdown
     from ..store import provenance
 
     with _user_errors():
@@ -275,6 +275,7 @@ def pool_cmd(
     horizon = "" if pooled["horizon_s"] is None else f", {judged_over(pooled['horizon_s'])}"
     _print_wide_table(f"Pooled over {len(names)} scenario sets (baseline {pooled['baseline']!r}{horizon})",
                       *pooled_cells(pooled), label_header="run")
+    _print_wide_table("Goals per set (lost / gained vs baseline)", *per_set_cells(pooled), label_header="set")
     out.print(f"pooled: {', '.join(str(out_dir / name) for name in POOL_OUTPUTS)}")
 
 
