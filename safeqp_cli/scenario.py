@@ -55,6 +55,11 @@ class Scenario:
         """Whether any obstacle has a path."""
         return any(p is not None for p in self._waypoints(self.paths))
 
+    def path_end(self) -> float | None:
+        """Time [s] of the last waypoint of its obstacles' paths, after which they stand (None: all at rest)."""
+        ends = [float(p[-1, 0]) for p in self._waypoints(self.paths) if p is not None]
+        return max(ends) if ends else None
+
     def obstacle_paths(self) -> tuple[np.ndarray | None, ...]:
         """Each obstacle's waypoints (W, 4) without padding, or None for an obstacle at rest."""
         return tuple(self._waypoints(self.paths))

@@ -356,6 +356,21 @@ def test_run_refuses_a_run_file_of_other_scenarios(tmp_path, study):
     assert _bytes(tmp_path / "r2.h5") == before
 
 
+def test_run_notes_a_walk_that_ends_before_a_longer_run(tmp_path, write_config, wire_scenarios):
+    """A path stored up to the scenarios' duration is cut there: a longer run says that the human then stands."""
+    walking = [{**wire_scenarios[0], "velocities": [[0.0, 0.1, 0.0]]}, wire_scenarios[2]]
+    config = write_config(tmp_path / "walk.yaml", explicit=walking)
+    scen, drawn = tmp_path / "scenarios.h5", load_config(config).simulation.duration
+    assert invoke("find-scenarios", config, "--out", scen).exit_code == 0
+    longer = write_config(tmp_path / "longer.yaml", duration=2 * drawn, explicit=walking)
+    result = invoke("run", "-s", scen, "-c", longer, "--without-constraints", "-o", tmp_path / "longer.h5")
+    assert result.exit_code == 0, result.text
+    text = " ".join(result.text.split())
+    assert f"walks up to t = {drawn:g} s in 1 of 2 scenarios" in text and f"lasts {2 * drawn:g} s" in text
+    same = invoke("run", "-s", scen, "--without-constraints", "-o", tmp_path / "same.h5")
+    assert same.exit_code == 0 and "walks up to" not in same.text
+
+
 def test_run_missing_scenarios_file(tmp_path):
     missing = tmp_path / "none.h5"
     assert_usage_error(invoke("run", "-s", missing, "-o", tmp_path / "run.h5"), str(missing), "file not found")

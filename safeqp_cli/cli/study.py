@@ -98,8 +98,12 @@ def find_scenarios_cmd(
     )
 
 
-def _note_human(config, robot, scenarios) -> None:
-    """Say what makes a run's human model or motion read differently from the paper's point human."""
+def _note_human(config, robot, scenarios, drawn_duration: float) -> None:
+    """Say what makes a run's human model or motion read differently from the paper's point human.
+
+    ``drawn_duration`` [s] is the duration of the config the scenarios were drawn (or given) with: their
+    paths go on to that time and no further."""
+    from ..config import STEP_TOL
     from ..scenarios import starts_in_contact
 
     if config.human.model is not None:
@@ -113,6 +117,14 @@ def _note_human(config, robot, scenarios) -> None:
         console.print("[yellow]note:[/] the human moves and limits.mass_model is robot: at stiff robot points "
                       "(J_ap near 0) E_imp = 1/2 m_ap v^2 grows without bound; limits.mass_model: reduced bounds "
                       "it by the human's mass", soft_wrap=True)
+    duration = config.simulation.duration
+    if duration > drawn_duration + STEP_TOL:
+        # A path that lasts to the drawing duration was cut there (a walk through, a constant velocity).
+        cut = [i for i, s in enumerate(scenarios) if s.moving and s.path_end() >= drawn_duration - STEP_TOL]
+        if cut:
+            console.print(f"[yellow]note:[/] the human walks up to t = {drawn_duration:g} s in {len(cut)} of "
+                          f"{len(scenarios)} scenarios, where their stored paths end (the scenarios' own duration); "
+                          f"this run lasts {duration:g} s, and there the human stands for the rest", soft_wrap=True)
 
 
 @app.command("run")
@@ -158,7 +170,7 @@ def run_cmd(
         robot = _load_robot(config, str(config_path) if config_path else f"{scenarios_path}:/config",
                             stored=config_path is None)
         check_scenarios(sset.scenarios, robot, source=str(scenarios_path))
-        _note_human(config, robot, sset.scenarios)
+        _note_human(config, robot, sset.scenarios, stored_config.simulation.duration)
         _check_folder(out_path.parent)
         writer = RunWriter(out_path, sset, digest, config, arms)
         jobs = _executor(executor, workers, scheduler)
