@@ -15,7 +15,7 @@ from typing import Annotated, Literal, Union
 import yaml
 from pydantic import Field, ValidationInfo, field_validator, model_validator
 
-from .config_base import ConfigError, _Options, _Section
+from .config_base import ConfigError, _Options, _Section, not_utf8, read_text_file
 from .config_constraints import (
     ConstraintsConfig,
     ContactForceConfig,
@@ -204,6 +204,11 @@ class ControllerConfig(_Section):
 STEP_TOL = 1e-6
 
 
+#: Steps of one simulation at most: a trace holds every sample (some 100 values each), so 1e7 steps are
+#: about 8 GB per scenario, far beyond any study here (the paper's runs have 2500).
+MAX_STEPS = 10_000_000
+
+
 class SimulationConfig(_Section):
     """Explicit time stepping (paper eq. 19-21)."""
 
@@ -223,6 +228,9 @@ class SimulationConfig(_Section):
             raise ValueError(f"duration must be at least one time step dt = {dt}")
         if dt is not None and abs(duration / dt - round(duration / dt)) > STEP_TOL:
             raise ValueError(f"duration must be a whole number of time steps dt = {dt}")
+        if dt is not None and duration / dt > MAX_STEPS:
+            raise ValueError(f"duration / dt = {duration / dt:.3g} steps; at most {MAX_STEPS:.0e} (every sample of a "
+                             "trace is stored)")
         return duration
 
     @property
@@ -235,7 +243,7 @@ class SolverConfig(_Section):
     """QP solver."""
 
     name: Literal["clarabel", "daqp"] = Field("clarabel", description="QP solver")
-    max_iter: int = Field(200, ge=1, description="iteration cap of the solver")
+    max_iter: int = Field(200, ge=1, le=2**31 - 1, description="iteration cap of the solver")
     tolerance: float = Field(1e-8, gt=0, description="feasibility and gap tolerance of the solver")
 
 
@@ -270,7 +278,8 @@ class ScenariosConfig(_Section):
     """Randomized scenario search (paper Sec. VII-A, SPEC section 7)."""
 
     count: int = Field(50, ge=1, description="scenarios to find")
-    seed: int = Field(0, ge=0, description="root seed; try i draws from SeedSequence(seed).spawn child i")
+    seed: int = Field(0, ge=0, le=2**63 - 1, description="root seed; try i draws from SeedSequence(seed).spawn child i "
+                      "(stored as a 64-bit attribute)")
     max_tries: int = Field(1_000_000, ge=1, description="give up after this many tries")
     goal_box_xy: float = Field(2.5, gt=0, description="goal x, y uniform in [-a, a] [m]")
     goal_box_z: tuple[float, float] = Field((0.0, 2.5), description="goal z uniform in [lo, hi] [m]")
@@ -317,6 +326,13 @@ class ScenariosConfig(_Section):
     def _radius_band(cls, v: tuple[float, float]) -> tuple[float, float]:
         if not 0 <= v[0] < v[1]:
             raise ValueError("needs 0 <= lo < hi (no goal lies in an empty band)")
+        return v
+
+    @field_validator("goal_box_z")
+    @classmethod
+    def _height_range(cls, v: tuple[float, float]) -> tuple[float, float]:
+        if not v[0] <= v[1]:
+            raise ValueError("needs lo <= hi")
         return v
 
     @field_validator("obstacle_links")
@@ -415,11 +431,13 @@ def _merged(below: dict, above: dict) -> dict:
     return out
 
 
-def _raw_config(text: str, source: str, base: Path | None, seen: tuple[Path, ...] = ()) -> dict:
+def _raw_config(text: str, source: str, base: Path | None, seen: tuple[Path, ...] = (),
+                origins: dict[tuple, str] | None = None) -> dict:
     """The YAML mapping of ``text``, its paths resolved against ``base`` and its ``extends`` files merged below it.
 
     ``extends: FILE`` (or a list of files, merged in order) names configs, relative to ``base``, whose keys
     this one overrides: ``extends: [ur5.yaml, safest.yaml]`` is the UR5 with the constraints of safest.yaml.
+    ``origins``, if given, receives the file each key's value comes from, by key path (section, key, ...).
     """
     try:
         raw = yaml.safe_load(text)
@@ -433,7 +451,7 @@ def _raw_config(text: str, source: str, base: Path | None, seen: tuple[Path, ...
         raise ConfigError(f"{source}: expected a mapping of sections at the top level, got {type(raw).__name__}")
     if base is not None:
         raw = _resolve_paths(raw, base)
-    raw = read_model(raw, base, source)
+    raw, model_file = read_model(raw, base, source)
     parents = raw.pop("extends", [])
     parents = [parents] if isinstance(parents, str) else parents
     if not isinstance(parents, list) or not all(isinstance(p, str) for p in parents):
@@ -443,26 +461,57 @@ def _raw_config(text: str, source: str, base: Path | None, seen: tuple[Path, ...
         path = ((base or Path.cwd()) / name).resolve()
         if path in seen:
             raise ConfigError(f"{source}: extends: {name} extends itself (through {' -> '.join(map(str, seen))})")
-        try:
-            parent_text = path.read_text()
-        except OSError as exc:
-            raise ConfigError(f"{source}: extends: cannot read {path} ({exc.strerror})") from None
-        below = _merged(below, _raw_config(parent_text, str(path), path.parent, (*seen, path)))
+        parent_text = read_text_file(path, f"{source}: extends: ")
+        below = _merged(below, _raw_config(parent_text, str(path), path.parent, (*seen, path), origins))
+    if origins is not None:
+        _record_origins(raw, source, (), origins)
+        if model_file is not None:  # the parts of a human model come from its own file
+            origins[("human", "model")] = str(model_file)
+            if isinstance(raw["human"]["model"], dict):
+                _record_origins(raw["human"]["model"], str(model_file), ("human", "model"), origins)
     return _merged(below, raw)
+
+
+def _record_origins(raw: dict, source: str, prefix: tuple, origins: dict[tuple, str]) -> None:
+    for key, value in raw.items():
+        origins[(*prefix, key)] = source
+        if isinstance(value, dict):
+            _record_origins(value, source, (*prefix, key), origins)
+
+
+def _origin(loc: tuple, origins: dict[tuple, str]) -> str | None:
+    """The file that set the key at ``loc`` (a validation error's location), or its nearest enclosing one."""
+    for end in range(len(loc), 0, -1):
+        if tuple(loc[:end]) in origins:
+            return origins[tuple(loc[:end])]
+    return None
+
+
+#: Characters of an offending value that an error message repeats at most.
+ECHO_CHARS = 200
+
+
+def _echo(value: object) -> str:
+    text = repr(value)
+    return text if len(text) <= ECHO_CHARS else text[:ECHO_CHARS] + f"... ({len(text)} characters)"
 
 
 def config_from_text(text: str, source: str = "<string>", base: Path | None = None) -> Config:
     """Parse YAML ``text`` into a Config; ``base`` resolves relative paths and ``extends`` files."""
     from pydantic import ValidationError
 
-    raw = _raw_config(text, source, base, () if base is None or source == "<string>" else (Path(source).resolve(),))
+    origins: dict[tuple, str] = {}
+    raw = _raw_config(text, source, base, () if base is None or source == "<string>" else (Path(source).resolve(),),
+                      origins)
     try:
         return Config.model_validate(raw)
     except ValidationError as exc:
         lines = []
         for err in exc.errors():
             key = ".".join(str(p) for p in err["loc"]) or "(top level)"
-            lines.append(f"  {key}: {err['msg']} (got {err.get('input')!r})")
+            origin = _origin(err["loc"], origins)
+            where = "" if origin in (None, source) else f", set in {origin}"
+            lines.append(f"  {key}: {err['msg']} (got {_echo(err.get('input'))}){where}")
         raise ConfigError(f"{source}: invalid configuration\n" + "\n".join(lines)) from None
 
 
@@ -470,9 +519,11 @@ def load_config(path: str | Path) -> Config:
     """Read a YAML config; its keys override the paper's defaults."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read config file ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(not_utf8(path, exc)) from None
     return config_from_text(text, source=str(path), base=path.resolve().parent)
 
 
@@ -487,4 +538,4 @@ def with_overrides(config: Config, section: str, **values: object) -> Config:
     except ValidationError as exc:
         err = exc.errors()[0]
         key = ".".join(str(p) for p in err["loc"])
-        raise ConfigError(f"{key}: {err['msg']} (got {err.get('input')!r})") from None
+        raise ConfigError(f"{key}: {err['msg']} (got {_echo(err.get('input'))})") from None

@@ -5,6 +5,8 @@ Also ``ConfigError``, the one error of a config that cannot be used, and the che
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from pydantic import BaseModel, ConfigDict, ValidationInfo, field_validator, model_validator
 
 from .body_regions import REGION_TABLE, load_regions
@@ -12,6 +14,22 @@ from .body_regions import REGION_TABLE, load_regions
 
 class ConfigError(ValueError):
     """A configuration file could not be used; the message says where and why."""
+
+
+def not_utf8(path: Path, exc: UnicodeDecodeError) -> str:
+    """The message for a file that is not UTF-8 text."""
+    return f"{path} is not UTF-8 text (undecodable byte at offset {exc.start}); a config is a YAML text file"
+
+
+def read_text_file(path: Path, where: str) -> str:
+    """The UTF-8 text of ``path``; a ``ConfigError`` starting with ``where`` (the file and key that name it)
+    if it cannot be read or decoded."""
+    try:
+        return path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"{where}cannot read {path} ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(where + not_utf8(path, exc)) from None
 
 
 def _check_region(name: str | None) -> str | None:

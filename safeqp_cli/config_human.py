@@ -14,7 +14,7 @@ import yaml
 from pydantic import BaseModel, Field, field_validator, model_validator
 
 from .body_regions import load_regions, region_limits
-from .config_base import ConfigError, _check_region, _Section
+from .config_base import ConfigError, _check_region, _Section, read_text_file
 
 
 class BodyPartConfig(_Section):
@@ -162,17 +162,19 @@ def resolve_human(raw: object) -> object:
     return _resolve_parts(_resolve_body_region(raw))
 
 
-def read_model(raw: dict, base: Path | None, source: str) -> dict:
-    """``human.model: FILE`` replaced by the file's content (relative to ``base``), so that it is stored resolved."""
+def read_model(raw: dict, base: Path | None, source: str) -> tuple[dict, Path | None]:
+    """``human.model: FILE`` replaced by the file's content (relative to ``base``), so that it is stored resolved;
+    and the file read (None: no model file named)."""
     human = raw.get("human")
     if not isinstance(human, dict) or not isinstance(human.get("model"), str):
-        return raw
+        return raw, None
     path = Path(human["model"])
     path = path if path.is_absolute() else (base or Path.cwd()) / path
+    text = read_text_file(path, f"{source}: human.model: ")
     try:
-        model = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise ConfigError(f"{source}: human.model: cannot read {path} ({exc.strerror})") from None
+        model = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise ConfigError(f"{source}: human.model: {path} is not valid YAML ({exc})") from None
-    return {**raw, "human": {**human, "model": model}}
+    if model is None:
+        raise ConfigError(f"{source}: human.model: {path} is empty; give the parts of the human (configs/humans/)")
+    return {**raw, "human": {**human, "model": model}}, path

@@ -156,6 +156,10 @@ def _dask_call(fn: Callable, config_text: str, context: Any, item: Any):
     return fn(config, robot, context, item)
 
 
+class SchedulerUnreachable(ConnectionError):
+    """The Dask scheduler of ``Executor.scheduler`` cannot be reached; the message names it."""
+
+
 def _map_dask(fn: Callable, config: Config, items: Iterable[Any], executor: Executor, context: Any) -> Iterator:
     try:
         from dask.distributed import Client
@@ -163,7 +167,10 @@ def _map_dask(fn: Callable, config: Config, items: Iterable[Any], executor: Exec
         raise RuntimeError("the dask executor needs the cluster extra: pip install 'safeqp[cluster]'") from None
     if not executor.scheduler:
         raise ValueError("the dask executor needs a scheduler address (--scheduler tcp://HOST:PORT)")
-    client = Client(executor.scheduler, set_as_default=False)
+    try:
+        client = Client(executor.scheduler, set_as_default=False)
+    except (OSError, TimeoutError) as exc:  # no scheduler there, or it does not answer
+        raise SchedulerUnreachable(f"--scheduler {executor.scheduler}: cannot connect ({exc})") from None
     try:
         text = config.to_yaml()
         shared = client.scatter(context, broadcast=True) if context is not None else None

@@ -328,12 +328,16 @@ def explicit_scenarios(config) -> ScenarioSet:
 
 
 def check_scenarios(scenarios: list[Scenario], robot, source: str, key: str = "scenarios") -> None:
-    """Raise ``ConfigError`` naming ``source`` and ``key.i.q0`` if a start does not fit the robot."""
+    """Raise ``ConfigError`` naming ``source`` and ``key.i.q0`` if a start does not fit the robot, or
+    ``key.i.NAME`` if a start, goal or obstacle is not finite."""
     from .config import ConfigError
 
     for i, scenario in enumerate(scenarios):
         if len(scenario.q0) != robot.nv:
             raise ConfigError(f"{source}: {key}.{i}.q0 has {len(scenario.q0)} values, the robot has {robot.nv} joints")
+        for name in ("q0", "goal", "obstacles"):
+            if not np.all(np.isfinite(getattr(scenario, name))):
+                raise ConfigError(f"{source}: {key}.{i}.{name} holds a value that is not a finite number")
 
 
 #: Tries per task: their free motions are stepped in lockstep, which shares the per-step

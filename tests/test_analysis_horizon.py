@@ -16,6 +16,7 @@ from safeqp_cli.analysis.horizon import (
     horizon_samples,
     horizon_table,
     judged_at,
+    on_grid,
     table_horizons,
 )
 from safeqp_cli.config import Config, with_overrides
@@ -33,9 +34,12 @@ def test_horizon_samples_counts_the_samples_up_to_the_horizon_and_refuses_the_ot
     for seconds, message in ((0.0, "must be a positive number"), (-1.0, "must be a positive number"),
                              (float("inf"), "must be a positive number"), (float("nan"), "must be a positive number"),
                              (1.001, "not a whole number of the run's time steps \\(dt = 0.002 s\\)"),
-                             (5.002, "beyond the run's simulated 5 s")):
+                             (5.002, "beyond the run's simulated 5 s"),
+                             (1e-9, "shorter than the run's time step")):
         with pytest.raises(ValueError, match=message):
             horizon_samples(paper, seconds)
+    # A horizon within round-off of the grid is recorded as the grid's time.
+    assert (on_grid(paper, 1.4999999999), on_grid(paper, 4.0), on_grid(paper, 0.002)) == (1.5, 4.0, 0.002)
 
 
 def _simulated(config, scenarios, with_constraints, robot, duration):

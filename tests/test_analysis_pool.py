@@ -116,3 +116,5 @@ def test_pool_sums_sets_judged_at_one_horizon_only():
         pool_comparisons([at(SET_A, 5.0), at(SET_B, 8.0)], ["a", "b"])
     with pytest.raises(PoolError, match=r"different horizons \(a: unknown, b: 8 s\)"):
         pool_comparisons([SET_A, at(SET_B, 8.0)], ["a", "b"])
+    with pytest.raises(PoolError, match="b: horizon_s is 'abc', not a number of seconds"):
+        pool_comparisons([at(SET_A, 5.0), at(SET_B, "abc")], ["a", "b"])

@@ -181,6 +181,8 @@ def test_find_scenarios_search_seed_and_count_overrides(tmp_path, write_config):
     result = invoke("find-scenarios", cfg, "--out", out, "--seed", "42", "--count", "2", "-j", "1")
     assert result.exit_code == 0, result.text
     assert "2 scenarios from 2 tries" in result.text
+    # 0.2 s ends before the spring end reaches the goal (T* = 2.5 s): only this loose test passes, and it says so.
+    assert "before the spring end reaches the goal" in " ".join(result.text.split())
     with h5py.File(out) as f:
         assert (f.attrs["seed"], f.attrs["tries"], f.attrs["accepted"]) == (42, 2, 2)
         stored = config_from_text(f["config"][()].decode())
@@ -676,7 +678,9 @@ def test_compare_baseline_names_the_row_the_goals_are_paired_with(tmp_path, stud
     assert not (tmp_path / "bad").exists()
     result = invoke("compare", study["run"], "--arm", "both", "-o", tmp_path / "bad", "--label", "paper",
                     "--label", "paper", "--baseline", "paper")
-    assert_usage_error(result, "--baseline 'paper': more than one row has that label")
+    assert_usage_error(result, "--label 'paper' given twice")
+    result = invoke("compare", study["run"], "--arm", "both", "-o", tmp_path / "bad", "--label", "free", "--label", " ")
+    assert_usage_error(result, "--label number 2 is empty")
 
 
 def test_compare_of_an_interrupted_run_uses_the_scenarios_finished_in_every_run(tmp_path, study):
@@ -793,9 +797,20 @@ def test_horizon_counts_the_goals_of_each_label_at_every_horizon(tmp_path, study
     assert_usage_error(invoke("horizon", plain[0], arriving[0], "--label", "x", "--label", "x", "-o", tmp_path / "bad"),
                        str(arriving[0]), "--label 'x' already has a file of these scenarios")
     assert_usage_error(invoke("horizon", *files[:3], "--label", "plain", "--label", "arriving", "--label", "plain",
-                              "-o", tmp_path / "bad"), "the labels cover different scenario sets")
+                              "-o", tmp_path / "bad"), "--label 'arriving' and 'plain' cover different scenario sets",
+                       f"({files[2]} in one only)")
     assert_usage_error(invoke("horizon", plain[0], "--arm", "both", "-o", tmp_path / "bad"), "--arm", "'both'")
     assert not (tmp_path / "bad").exists()
+    # An interrupted run of one set: every file of that set is counted over the scenarios finished in all.
+    cut = tmp_path / "cut.h5"
+    shutil.copy(arriving[0], cut)
+    with h5py.File(cut, "r+") as f:
+        del f["with/s001"]
+    result = invoke("horizon", plain[0], cut, "--label", "plain", "--label", "cut", "-o", tmp_path / "partial")
+    assert result.exit_code == 0, result.text
+    assert "counting the 2 scenarios finished in every file" in " ".join(result.text.split())
+    curves = json.loads((tmp_path / "partial" / "horizon.json").read_text())["curves"]
+    assert [c["scenarios"] for c in curves] == [2, 2]
 
 
 def test_pool_sums_the_comparisons_of_two_sets(tmp_path, study):
@@ -917,10 +932,14 @@ def test_find_scenarios_interrupted_then_resumed(tmp_path, write_config, monkeyp
 
 
 def test_reproduction_sets_each_run_beside_the_paper(tmp_path, study):
-    out = tmp_path / "rep"
-    result = invoke("reproduction", study["run"], study["run"], "--label", "a", "--label", "b",
+    out, again = tmp_path / "rep", tmp_path / "again.h5"
+    shutil.copy(study["run"], again)  # a second column of the same numbers, under another name
+    result = invoke("reproduction", study["run"], again, "--label", "a", "--label", "b",
                     "--scenario50", study["run"], "--out", out, "--resamples", "50")
     assert result.exit_code == 0, result.text
+    assert_usage_error(invoke("reproduction", study["run"], study["run"], "--out", tmp_path / "bad"), "given twice")
+    assert_usage_error(invoke("reproduction", study["run"], again, "--label", "a", "--label", "a", "--out",
+                              tmp_path / "bad"), "--label 'a' given twice")
     assert sorted(p.name for p in out.iterdir()) == ["reproduction.json", "reproduction.md", "reproduction.png"]
     report = json.loads((out / "reproduction.json").read_text())
     tables = json.loads((study["analysis"] / "tables.json").read_text())
@@ -1013,8 +1032,13 @@ def test_show_refuses_unknown_scenarios_arms_and_playback(tmp_path, study, soft_
     assert_usage_error(_show(study, out, "--scenario", 0, "--video", "avi"), "--video", "'avi'")
     assert_usage_error(invoke("show", study["run"], "--scenario", 0, "--speed", 0.001, "--out", out),
                        "--speed 0.001", "the smallest speed is fps * dt = 0.04")
-    assert_usage_error(invoke("show", study["run"], "--scenario", 0, "--speed", 0, "--out", out), "speed must be > 0")
+    assert_usage_error(invoke("show", study["run"], "--scenario", 0, "--speed", 0, "--out", out),
+                       "speed must be a finite number > 0")
+    assert_usage_error(invoke("show", study["run"], "--scenario", 0, "--speed", "inf", "--out", out),
+                       "speed must be a finite number > 0")
     assert_usage_error(invoke("show", study["run"], "--scenario", 0, "--fps", 0, "--out", out), "fps must be > 0")
+    assert_usage_error(invoke("show", study["run"], "--scenario", 0, "--fps", -5, "--video", "none", "--out", out),
+                       "fps must be > 0")  # checked without a video too
     assert not out.exists()
 
 

@@ -173,6 +173,29 @@ def test_extends_merges_files_below_this_one(tmp_path):
         load_config(tmp_path / "bad.yaml")
 
 
+def test_an_error_names_the_file_that_set_the_key(tmp_path):
+    """A bad value from an extends parent or a human model file is reported with that file; a long value is cut."""
+    (tmp_path / "parent.yaml").write_text("simulation: {duration: abc}\nlimits: {energy_saf: 3}\n")
+    (tmp_path / "child.yaml").write_text("extends: parent.yaml\nlimits: {force_safe: -1}\n")
+    with pytest.raises(ConfigError) as caught:
+        load_config(tmp_path / "child.yaml")
+    lines = str(caught.value).splitlines()
+    parent = str((tmp_path / "parent.yaml").resolve())
+    assert lines[0] == f"{tmp_path / 'child.yaml'}: invalid configuration"
+    by_key = {line.split(":")[0].strip(): line for line in lines[1:]}
+    assert sorted(by_key) == ["limits.energy_saf", "limits.force_safe", "simulation.duration"]
+    assert by_key["simulation.duration"].endswith(f", set in {parent}") and by_key["limits.energy_saf"].endswith(parent)
+    assert "set in" not in by_key["limits.force_safe"]  # the child's own key
+    (tmp_path / "body.yaml").write_text("parts:\n  - {name: head, region: skul, center: [0, 0, 1.6], radius: 0.1}\n")
+    (tmp_path / "human.yaml").write_text("human: {model: body.yaml}\n")
+    with pytest.raises(ConfigError, match=r"human.model.parts.0.region: .*\(got 'skul'\), set in .*body.yaml"):
+        load_config(tmp_path / "human.yaml")
+    (tmp_path / "long.yaml").write_text(yaml.safe_dump({"limits": {"energy_saf": "x" * 5000}}))
+    with pytest.raises(ConfigError) as caught:
+        load_config(tmp_path / "long.yaml")
+    assert len(str(caught.value)) < 500 and "(5002 characters)" in str(caught.value)
+
+
 def test_controller_tasks(tmp_path):
     """controller.tasks: a list of entries chosen by their type, with their defaults and units; written into
     Config.to_yaml and read back, and left out of it when empty, so that a study without tasks writes the config

@@ -144,6 +144,10 @@ BAD_CONFIGS = [
     ("gravity-bool", "robot: {gravity: [0, 0, true]}\n", ["robot.gravity", "true/false"]),
     ("goal-box-z-of-3", "scenarios: {goal_box_z: [0, 1, 2]}\n", ["scenarios.goal_box_z", "at most 2 items"]),
     ("goal-radius-reversed", "scenarios: {goal_radius: [2.5, 1.5]}\n", ["scenarios.goal_radius", "lo < hi"]),
+    ("goal-box-z-reversed", "scenarios: {goal_box_z: [2.5, 0.0]}\n", ["scenarios.goal_box_z", "lo <= hi"]),
+    ("duration-beyond-storage", "simulation: {duration: 1.0e+12}\n", ["simulation.duration", "at most 1e+07"]),
+    ("seed-beyond-64-bits", "scenarios: {seed: 100000000000000000000000}\n", ["scenarios.seed", "less than or equal"]),
+    ("max-iter-beyond-int", "solver: {max_iter: 100000000000000000000000}\n", ["solver.max_iter", "less than or equal"]),
     ("obstacle-link-0", "scenarios: {obstacle_links: [0, 6]}\n", ["scenarios.obstacle_links"]),
     ("obstacle-link-past-robot", "scenarios: {obstacle_links: [2, 9]}\n", ["scenarios.obstacle_links", "6 links"]),
     ("friction-of-3", "robot: {friction: {viscous: [0.1, 0.1, 0.1]}}\n",
@@ -189,6 +193,28 @@ def test_bad_config(tmp_path, no_simulation, text, fragments):
     result = invoke("find-scenarios", cfg, "--out", out)
     assert_usage_error(result, str(cfg), *fragments)
     assert sorted(p.name for p in tmp_path.iterdir()) == ([] if text is None else ["bad.yaml"])  # nothing written
+
+
+#: Config files that are not text a config can be read from: (id, files {name: bytes}, fragments). The study
+#: reads bad.yaml; the fragments name the file to fix.
+BAD_CONFIG_FILES = [
+    ("not-utf8", {"bad.yaml": b"simulation:\n  duration: 1.5 # \xe9\xff\n"}, ["bad.yaml is not UTF-8 text"]),
+    ("extends-not-utf8", {"bad.yaml": b"extends: parent.yaml\n", "parent.yaml": b"\x89HDF\r\n\x1a\n\x00\xff"},
+     ["bad.yaml: extends:", "parent.yaml is not UTF-8 text"]),
+    ("model-not-utf8", {"bad.yaml": b"human:\n  model: body.yaml\n", "body.yaml": b"parts: \xff\n"},
+     ["bad.yaml: human.model:", "body.yaml is not UTF-8 text"]),
+    ("model-empty", {"bad.yaml": b"human:\n  model: body.yaml\n", "body.yaml": b""},
+     ["bad.yaml: human.model:", "body.yaml is empty"]),
+]
+
+
+@pytest.mark.parametrize("files, fragments", [c[1:] for c in BAD_CONFIG_FILES], ids=[c[0] for c in BAD_CONFIG_FILES])
+def test_bad_config_file(tmp_path, no_simulation, files, fragments):
+    for name, data in files.items():
+        (tmp_path / name).write_bytes(data)
+    result = invoke("find-scenarios", tmp_path / "bad.yaml", "--out", tmp_path / "s.h5")
+    assert_usage_error(result, *fragments)
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(files)
 
 
 def test_yaml_1_1_exponent_without_a_dot_is_read_as_a_number(tmp_path):
@@ -323,6 +349,31 @@ def _bad_h5(kind: str, real: Path, path: Path) -> Path:
         with h5py.File(path, "a") as f:
             del f["config"]
             f["config"] = "limits: {energy_saf: 3}\n"
+    elif kind == "config-not-text":  # a config dataset that is no UTF-8 text
+        shutil.copy(real, path)
+        with h5py.File(path, "a") as f:
+            del f["config"]
+            f["config"] = np.void(b"\xff\xfe binary")
+    elif kind == "mismatched-rows":  # a scenarios group whose datasets disagree on the count
+        shutil.copy(real, path)
+        with h5py.File(path, "a") as f:
+            goal = f["scenarios/goal"][()]
+            del f["scenarios/goal"]
+            f["scenarios/goal"] = goal[:-1]
+    elif kind == "short-trace":  # one field of a trace cut short
+        shutil.copy(real, path)
+        with h5py.File(path, "a") as f:
+            t = f["with/s000/t"][()]
+            del f["with/s000/t"]
+            f["with/s000/t"] = t[:10]
+    elif kind == "stray-group":  # a group in an arm that is no scenario
+        shutil.copy(real, path)
+        with h5py.File(path, "a") as f:
+            f.create_group("with/notes")
+    elif kind == "not-finite":  # a start that is not a number
+        shutil.copy(real, path)
+        with h5py.File(path, "a") as f:
+            f["scenarios/q0"][0, 0] = np.nan
     elif kind == "damaged":  # the header opens, the compressed chunks in the middle do not
         data = bytearray(real.read_bytes())
         data[len(data) // 4: 3 * len(data) // 4] = b"\xff" * (3 * len(data) // 4 - len(data) // 4)
@@ -339,6 +390,11 @@ HDF5_CASES = [
     ("analyze", "truncated", ["not a readable HDF5 file", "truncated file"]),
     ("analyze", "foreign", ["not a safeqp-run file", "no 'kind' attribute"]),
     ("analyze", "damaged", []),
+    ("run", "config-not-text", ["'config' dataset is not the YAML text of a config"]),
+    ("run", "mismatched-rows", ["datasets do not fit together", "2 goal"]),
+    ("run", "not-finite", ["scenarios.0.q0", "not a finite number"]),
+    ("analyze", "short-trace", ["/with/s000", "different sample counts"]),
+    ("analyze", "stray-group", ["/with", "'notes' is not a scenario group"]),
     ("find-scenarios --resume", "foreign", ["not a safeqp-scenarios file", "no 'kind' attribute"]),
     ("find-scenarios --resume", "truncated", ["not a readable HDF5 file"]),
 ]
@@ -482,6 +538,40 @@ def test_output_folder_that_cannot_be_created(tmp_path, study, write_config, no_
     result = invoke(*args)
     assert_usage_error(result, str(blocker / "results"), "cannot write there")
     assert listing(tmp_path) == before
+
+
+@pytest.mark.parametrize("where", ["folder", "pipe", "long-name", "the-scenarios"])
+def test_output_that_cannot_be_a_file_is_refused_even_with_overwrite(tmp_path, study, no_simulation, where):
+    """--overwrite replaces a result file only: never a folder or a device or pipe (as root, /dev/null)."""
+    (scen,) = _copy(study, tmp_path, "scenarios")
+    target = tmp_path / {"folder": "out", "pipe": "out.h5", "long-name": "x" * 300 + ".h5", "the-scenarios": "s"}[where]
+    if where == "folder":
+        target.mkdir()
+    elif where == "pipe":
+        os.mkfifo(target)
+    elif where == "the-scenarios":
+        target = scen
+    fragment = {"folder": "a folder", "pipe": "not a regular file", "long-name": "cannot write there",
+                "the-scenarios": "the scenarios file itself"}[where]
+    for args in (["find-scenarios", study["config"], "-o", target, "--overwrite"],
+                 ["run", "-s", scen, "-o", target, "-j", "1", "--overwrite"]):
+        if where == "the-scenarios" and args[0] == "find-scenarios":
+            continue  # rewriting one's own scenarios file is what --overwrite is for
+        before = listing(tmp_path)
+        assert_usage_error(invoke(*args), fragment)
+        assert listing(tmp_path) == before
+    if where == "pipe":
+        assert target.is_fifo()
+
+
+def test_executor_options_that_cannot_work_are_refused_before_any_work(tmp_path, study, no_simulation):
+    (scen,) = _copy(study, tmp_path, "scenarios")
+    assert_usage_error(invoke("run", "-s", scen, "-o", tmp_path / "r.h5", "--workers", "100000"),
+                       "--workers 100000", "local worker processes")
+    pytest.importorskip("distributed")
+    assert_usage_error(invoke("run", "-s", scen, "-o", tmp_path / "r.h5", "--executor", "dask", "--scheduler",
+                              "notaurl"), "--scheduler 'notaurl'", "tcp://HOST:PORT")
+    assert not (tmp_path / "r.h5").exists()
 
 
 # ----------------------------------------------------------------------------- interruptions (real processes)

@@ -61,8 +61,9 @@ def test_check_playback_refuses_a_speed_that_shows_a_sample_twice():
     check_playback(20, 0.04, DT)  # exactly one sample per frame
     with pytest.raises(PlaybackError, match=r"the smallest speed is fps \* dt = 0.04"):
         check_playback(20, 0.039, DT)
-    with pytest.raises(PlaybackError, match="speed must be > 0"):
-        check_playback(20, 0.0, DT)
+    for speed in (0.0, -1.0, math.inf, math.nan):
+        with pytest.raises(PlaybackError, match="speed must be a finite number > 0"):
+            check_playback(20, speed, DT)
     with pytest.raises(PlaybackError, match="fps must be > 0"):
         check_playback(-1, 1.0, DT)
 

@@ -29,8 +29,8 @@ def horizon_samples(config: Config, seconds: float) -> int:
     """Samples t = k dt with t <= ``seconds`` [s] of a run of ``config``.
 
     Raises:
-        ValueError: ``seconds`` is not a positive finite number, not a whole number of the run's steps, or
-            beyond its duration.
+        ValueError: ``seconds`` is not a positive finite number, not a whole number of the run's steps, shorter
+            than one step, or beyond its duration.
     """
     sim = config.simulation
     if not (math.isfinite(seconds) and seconds > 0):
@@ -38,9 +38,17 @@ def horizon_samples(config: Config, seconds: float) -> int:
     steps = seconds / sim.dt
     if abs(steps - round(steps)) > STEP_TOL:
         raise ValueError(f"{seconds:g} s is not a whole number of the run's time steps (dt = {sim.dt:g} s)")
+    if round(steps) < 1:
+        raise ValueError(f"{seconds:g} s is shorter than the run's time step (dt = {sim.dt:g} s)")
     if round(steps) + 1 > sim.samples:
         raise ValueError(f"{seconds:g} s is beyond the run's simulated {sim.duration:g} s")
     return int(round(steps)) + 1
+
+
+def on_grid(config: Config, seconds: float) -> float:
+    """``seconds`` [s] as the time of the last sample ``horizon_samples`` keeps, k dt (to 1e-9 s): a horizon
+    within round-off of the grid is recorded as the grid's time."""
+    return round((horizon_samples(config, seconds) - 1) * config.simulation.dt, 9)
 
 
 def judged_at(traces: Sequence[Trace], config: Config, seconds: float) -> list[Trace]:

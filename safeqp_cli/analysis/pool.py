@@ -72,6 +72,9 @@ def pool_comparisons(comparisons: Sequence[dict], names: Sequence[str]) -> dict:
                             "a pool sums different scenario sets, each once")
     # Goals of a 5-s test and of an 8-s one are not the same count: the sets must share the horizon.
     horizons = [comparison.get("horizon_s") for comparison in comparisons]  # None: not known, or mixed
+    for name, horizon in zip(names, horizons):
+        if horizon is not None and (isinstance(horizon, bool) or not isinstance(horizon, (int, float))):
+            raise PoolError(f"{name}: horizon_s is {horizon!r}, not a number of seconds: {NOT_A_COMPARISON}")
     if len(set(horizons)) > 1:
         listed = ", ".join(f"{n}: {'unknown' if h is None else f'{h:g} s'}" for n, h in zip(names, horizons))
         raise PoolError(f"the comparisons judge their runs at different horizons ({listed}); compare each set "

@@ -254,8 +254,9 @@ def reproduction_figure(report: dict, path: str | Path) -> Path:
             else:
                 cells = [columns[j - 1]["arms"][arm][key] for arm in ARMS]
                 values = [np.nan if c["value"] is None else c["value"] for c in cells]
-                err = np.array([[v - c["ci"][0], c["ci"][1] - v] if c["ci"] and None not in c["ci"] else [0.0, 0.0]
-                                for v, c in zip(values, cells)]).T
+                # With few resamples the value can lie outside its percentile interval: no bar below zero length.
+                err = np.maximum(np.array([[v - c["ci"][0], c["ci"][1] - v] if c["ci"] and None not in c["ci"]
+                                           else [0.0, 0.0] for v, c in zip(values, cells)]).T, 0.0)
             ax.bar(x, values, width, yerr=err, color=colors[j], label=name, capsize=2, gid=f"{name}:{key}")
         ax.set_xticks(range(len(ARMS)), [f"{arm} constraints" for arm in ARMS])
         ax.set_title(title, fontsize=9)

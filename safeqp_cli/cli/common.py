@@ -43,11 +43,12 @@ class UsageError(Exception):
 
 @contextmanager
 def _user_errors() -> Iterator[None]:
+    from ..parallel import SchedulerUnreachable
     from ..store import StoreError
 
     try:
         yield
-    except (ConfigError, StoreError, RobotModelError, UsageError) as exc:
+    except (ConfigError, StoreError, RobotModelError, UsageError, SchedulerUnreachable) as exc:
         console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
         raise typer.Exit(EXIT_USAGE) from None
 
@@ -61,11 +62,35 @@ def _distinct(paths: list[Path]) -> list[Path]:
     return resolved
 
 
+def _check_labels(labels: list[str], distinct: bool = True) -> None:
+    """Refuse an empty --label, and (``distinct``) one given to two rows: tables and pools find rows by label."""
+    for i, name in enumerate(labels):
+        if not name.strip():
+            raise UsageError(f"--label number {i + 1} is empty; give every row a name")
+        if distinct and name in labels[:i]:
+            raise UsageError(f"--label {name!r} given twice; each row needs a name of its own")
+
+
 def _check_output(path: Path, overwrite: bool, what: str = "output file") -> None:
-    """Refuse an existing file without --overwrite; make sure its folder is writable now."""
-    if path.exists() and not overwrite:
+    """Refuse an existing file without --overwrite, and a path that cannot be a file (``_check_writable``);
+    make sure its folder is writable now."""
+    if _check_writable(path) and not overwrite:
         raise UsageError(f"{path}: {what} exists; pass --overwrite to replace it, or choose another --out")
     _check_folder(path.parent)
+
+
+def _check_writable(path: Path) -> bool:
+    """Whether a regular file is at ``path``; refuse a path that no file can be written to: a name the system
+    rejects, or a folder, device or pipe there (--overwrite must never replace those)."""
+    try:
+        if not (path.exists() or path.is_symlink()):
+            return False
+    except OSError as exc:  # e.g. a name too long
+        raise UsageError(f"{path}: cannot write there ({exc.strerror})") from None
+    if not path.is_file():
+        kind = "a folder" if path.is_dir() else "not a regular file (a device, pipe or broken link)"
+        raise UsageError(f"{path}: {kind}; choose another --out")
+    return True
 
 
 def _check_folder(folder: Path) -> None:
@@ -136,10 +161,22 @@ def _executor(kind: str, workers: int | None, scheduler: str | None):
         raise UsageError("--executor dask needs --scheduler tcp://HOST:PORT")
     if kind == "dask":
         try:
-            import dask.distributed  # noqa: F401
+            from distributed.comm.addressing import parse_address, parse_host_port
         except ImportError:
             raise UsageError("--executor dask needs the cluster extra: pip install 'safeqp[cluster]'") from None
+        try:
+            parse_host_port(parse_address(scheduler)[1])
+        except ValueError as exc:  # checked here: a client given a bad address does not end its own threads
+            raise UsageError(f"--scheduler {scheduler!r}: {exc}; give the scheduler as tcp://HOST:PORT") from None
+    most = LOCAL_WORKERS_PER_CORE * default_workers()
+    if kind == "local" and workers is not None and workers > most:
+        raise UsageError(f"--workers {workers}: at most {most} local worker processes on this machine "
+                         f"({LOCAL_WORKERS_PER_CORE} per core); a cluster takes --executor dask")
     return Executor(kind, workers or default_workers(), scheduler)
+
+
+#: Local worker processes per core at most: more only wait for the cores, each holding a robot model.
+LOCAL_WORKERS_PER_CORE = 4
 
 
 

@@ -8,8 +8,8 @@ from typing import Annotated, Optional
 
 import typer
 
-from .common import UsageError, _check_choice, _check_output, _distinct, _print_wide_table, _user_errors, app, out, \
-    OverwriteOpt
+from .common import UsageError, _check_choice, _check_labels, _check_output, _distinct, _print_wide_table, _user_errors, app, \
+    console, out, OverwriteOpt
 
 HORIZON_OUTPUTS = ("horizon.md", "horizon.json", "horizon.png")
 #: The trace fields the success test reads.
@@ -44,9 +44,11 @@ def horizon_cmd(
         labels = list(label) if label else [str(p) for p in run_paths]
         if len(labels) != len(run_paths):
             raise UsageError(f"--label given {len(labels)} times for {len(run_paths)} run files (one per file)")
+        _check_labels(labels, distinct=False)
         _distinct(run_paths)
         groups: dict[str, list] = {}
         sets: dict[str, list[str]] = {}
+        read = []
         for path, name in zip(run_paths, labels):
             run = read_run(path, arms=(arm,), fields=GOAL_FIELDS)
             if not run.arms.get(arm):
@@ -55,11 +57,26 @@ def horizon_cmd(
                 raise UsageError(f"{path}: --label {name!r} already has a file of these scenarios; a label sums "
                                  "different scenario sets, each once")
             sets[name].append(run.scenarios_sha256)
-            groups.setdefault(name, []).append((str(path), run.arms[arm], run.config))
-        covered = {name: sorted(s) for name, s in sets.items()}
-        if len({tuple(s) for s in covered.values()}) > 1:
-            raise UsageError("the labels cover different scenario sets (" + ", ".join(
-                f"{n}: {len(s)} set(s)" for n, s in covered.items()) + "); give every label the same sets")
+            read.append((name, path, run))
+        first = labels[0]
+        for name in sets:
+            if set(sets[name]) != set(sets[first]):
+                only = [str(p) for n, p, r in read if n in (name, first) and
+                        r.scenarios_sha256 not in set(sets[name]) & set(sets[first])]
+                raise UsageError(f"--label {name!r} and {first!r} cover different scenario sets ({', '.join(only)} "
+                                 "in one only); give every label the same sets")
+        # An interrupted run holds fewer scenarios: each set is counted over the scenarios finished in all its files.
+        finished: dict[str, set[int]] = {}
+        for _, _, run in read:
+            done = set(run.indices[arm])
+            finished[run.scenarios_sha256] = finished.get(run.scenarios_sha256, done) & done
+        for name, path, run in read:
+            keep = finished[run.scenarios_sha256]
+            if len(keep) < len(run.indices[arm]):
+                console.print(f"[yellow]note:[/] {path}: counting the {len(keep)} scenarios finished in every file of "
+                              "its scenario set", soft_wrap=True)
+            traces = [t for i, t in zip(run.indices[arm], run.arms[arm]) if i in keep]
+            groups.setdefault(name, []).append((str(path), traces, run.config))
         try:
             curves = horizon_curves(groups)
         except ValueError as exc:

@@ -11,7 +11,7 @@ import typer
 from ..config import Config
 
 from .common import (
-    app, ARM_CHOICES, _arms_asked, _check_choice, _check_output, _distinct, console, out, OverwriteOpt, _print_wide_table,
+    app, ARM_CHOICES, _arms_asked, _check_choice, _check_labels, _check_output, _distinct, console, out, OverwriteOpt, _print_wide_table,
     _table, UsageError, _user_errors,
 )
 
@@ -179,6 +179,10 @@ def compare_cmd(
         # First the index of each file (its scenarios, config and degenerate contacts), then one file at a time.
         runs = [read_run(p, fields=EXCLUSION_FIELDS) for p in run_paths]
         rows = _compare_rows(run_paths, runs, arm, until)
+        if until is not None:  # every file accepted it: record it on their time grid
+            from ..analysis.horizon import on_grid
+
+            until = on_grid(rows[0][3], until)
         common = sorted(set.intersection(*(set(r[2]) for r in rows)))
         if not common:
             raise UsageError(f"{', '.join(map(str, run_paths))}: no scenario is finished in every run compared; "
@@ -188,6 +192,7 @@ def compare_cmd(
             if len(label) != len(rows):
                 raise UsageError(f"--label given {len(label)} times for {len(rows)} rows (one per run file and arm)")
             labels = list(label)
+            _check_labels(labels)
         if baseline is not None and labels.count(baseline) != 1:
             problem = "no row has that label" if baseline not in labels else "more than one row has that label"
             raise UsageError(f"--baseline {baseline!r}: {problem}; the rows: {', '.join(map(repr, labels))}")
@@ -312,9 +317,11 @@ def reproduction_cmd(
     from ..store import provenance, read_run
 
     with _user_errors():
+        _distinct(run_paths)
         labels = list(label) if label else [p.stem for p in run_paths]
         if len(labels) != len(run_paths):
             raise UsageError(f"--label given {len(labels)} times for {len(run_paths)} run files")
+        _check_labels(labels)
         columns, sources = [], []
         for path, name in zip(run_paths, labels):
             run = read_run(path)

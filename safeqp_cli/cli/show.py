@@ -96,11 +96,10 @@ def show_cmd(
         traces = _show_traces(run_path, run, scenario, arm)
         name = f"scenario-{scenario:03d}"
         outputs = [out_dir / f"{name}-dashboard.png"] + ([out_dir / f"{name}.{video}"] if video != "none" else [])
-        if video != "none":
-            try:
-                check_playback(fps, speed, run.config.simulation.dt)
-            except PlaybackError as exc:
-                raise UsageError(f"--fps {fps} --speed {speed:g}: {exc}") from None
+        try:  # with --video none too: a playback that cannot be is a mistake in the command
+            check_playback(fps, speed, run.config.simulation.dt)
+        except PlaybackError as exc:
+            raise UsageError(f"--fps {fps} --speed {speed:g}: {exc}") from None
         source = str(config_path) if config_path else f"{run_path}:/config"
         robot = _load_robot(load_config(config_path) if config_path else run.config, source, stored=config_path is None)
         try:

@@ -12,7 +12,7 @@ from ..config import ConfigError, load_config, with_overrides
 from ..interrupts import interruptible
 
 from .common import (
-    app, _check_folder, _check_output, console, _executor, ExecutorOpt, _load_robot, out, OverwriteOpt, _progress,
+    app, _check_folder, _check_output, _check_writable, console, _executor, ExecutorOpt, _load_robot, out, OverwriteOpt, _progress,
     SchedulerOpt, UsageError, _user_errors, WorkersOpt,
 )
 
@@ -63,6 +63,13 @@ def find_scenarios_cmd(
         if not sc.explicit and sc.obstacle_links[1] > robot.n_links:
             raise UsageError(f"{config_path}: scenarios.obstacle_links {list(sc.obstacle_links)} goes past the "
                              f"robot's {robot.n_links} links (robot.points)")
+        last_test = config.simulation.duration - (sc.success_samples - 1) * config.simulation.dt
+        if not sc.explicit and last_test < config.controller.approach_time:
+            # The spring end reaches the goal at T* only; before it, it pulls the end point short of the goal.
+            console.print(f"[yellow]note:[/] {config_path}: the success test starts at {last_test:g} s, before the spring "
+                          f"end reaches the goal (controller.approach_time {config.controller.approach_time:g} s): a try "
+                          "passes only within scenarios.success_tolerance of the goal before the end point can arrive; "
+                          "lengthen simulation.duration, or list scenarios under scenarios.explicit", soft_wrap=True)
         started = time.perf_counter()
         if sc.explicit:
             sset = explicit_scenarios(config)
@@ -171,6 +178,9 @@ def run_cmd(
                             stored=config_path is None)
         check_scenarios(sset.scenarios, robot, source=str(scenarios_path))
         _note_human(config, robot, sset.scenarios, stored_config.simulation.duration)
+        _check_writable(out_path)
+        if out_path.resolve() == scenarios_path.resolve():
+            raise UsageError(f"{out_path}: the scenarios file itself; write the run to another --out")
         _check_folder(out_path.parent)
         writer = RunWriter(out_path, sset, digest, config, arms)
         jobs = _executor(executor, workers, scheduler)

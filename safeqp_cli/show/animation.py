@@ -70,11 +70,11 @@ class PlaybackError(ValueError):
 
 
 def check_playback(fps: float, speed: float, dt: float) -> None:
-    """Raise PlaybackError unless fps > 0, speed > 0 and speed >= fps dt (no two frames on one sample)."""
+    """Raise PlaybackError unless fps > 0, speed is finite and > 0, and speed >= fps dt (no two frames on one sample)."""
     if not fps > 0:
         raise PlaybackError(f"fps must be > 0 frames per second, not {fps:g}")
-    if not speed > 0:
-        raise PlaybackError(f"speed must be > 0 (1 = real time), not {speed:g}")
+    if not (speed > 0 and math.isfinite(speed)):
+        raise PlaybackError(f"speed must be a finite number > 0 (1 = real time), not {speed:g}")
     smallest = fps * dt
     if speed < smallest * (1.0 - FRAME_ROUNDING):
         raise PlaybackError(f"speed {speed:g} at {fps:g} fps would show samples (dt = {dt:g} s) in two frames; "

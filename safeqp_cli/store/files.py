@@ -90,6 +90,8 @@ def atomic_h5(path: Path) -> Iterator[h5py.File]:
 def _open(path: Path, kind: str) -> Iterator[h5py.File]:
     """The file ``path`` of ``kind``, open for reading; any HDF5 read error in the body is a StoreError."""
     path = Path(path)
+    if path.is_dir():
+        raise StoreError(f"{path}: a folder, not a {kind} file")
     if not path.is_file():
         raise StoreError(f"{path}: file not found")
     try:
@@ -97,10 +99,10 @@ def _open(path: Path, kind: str) -> Iterator[h5py.File]:
     except (OSError, RuntimeError) as exc:
         raise StoreError(f"{path}: not a readable HDF5 file ({exc})") from None
     with f:
-        if f.attrs.get("kind") != kind:
-            found = f.attrs.get("kind", "no 'kind' attribute")
-            raise StoreError(f"{path}: not a {kind} file (found {found})")
         try:
+            if f.attrs.get("kind") != kind:
+                found = f.attrs.get("kind", "no 'kind' attribute")
+                raise StoreError(f"{path}: not a {kind} file (found {found})")
             yield f
         except (OSError, RuntimeError) as exc:  # damaged data or metadata: h5py raises either
             raise StoreError(f"{path}: damaged HDF5 file, a dataset cannot be read ({exc})") from None
@@ -108,9 +110,11 @@ def _open(path: Path, kind: str) -> Iterator[h5py.File]:
 
 def _config_of(f: h5py.File, path: Path) -> Config:
     try:
-        text = f["config"][()].decode()
+        text = f["config"][()].decode("utf-8")
     except KeyError:
         raise StoreError(f"{path}: has no 'config' dataset") from None
+    except (AttributeError, UnicodeDecodeError):  # not a byte string, or not UTF-8: not what safeqp writes
+        raise StoreError(f"{path}: its 'config' dataset is not the YAML text of a config (damaged or not safeqp's)") from None
     try:
         return config_from_text(text, source=f"{path}:/config")
     except ConfigError as exc:

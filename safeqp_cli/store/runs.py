@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import hashlib
 import io
 import os
@@ -66,7 +68,14 @@ def _read_trace(g: h5py.Group, fields: frozenset[str] | None = None) -> Trace:
         declared.append(FieldSpec(name, str(attrs.get("unit", "")), str(attrs.get("shape", "")),
                                   str(attrs.get("description", "")), values.dtype.name))
     specs = tuple(spec for spec in TRACE_FIELDS if spec.name in wanted) + tuple(declared)
-    return Trace({spec.name: g[spec.name][()] for spec in specs}, status=str(g.attrs.get("status", "unknown")),
+    arrays = {spec.name: g[spec.name][()] for spec in specs}
+    samples = {len(a) if a.ndim else None for a in arrays.values()}
+    wrong = [spec.name for spec in specs if spec.shape.startswith("(S") and
+             arrays[spec.name].ndim != spec.shape.count(",") + (not spec.shape.endswith(",)"))]
+    if len(samples) > 1 or wrong:
+        what = f"{wrong[0]} has {arrays[wrong[0]].ndim} dimensions" if wrong else "its datasets have different sample counts"
+        raise StoreError(f"{g.file.filename}:{g.name}: {what}: damaged, or not a trace safeqp wrote")
+    return Trace(arrays, status=str(g.attrs.get("status", "unknown")),
                  message=str(g.attrs.get("message", "")), goal_reached=bool(g.attrs.get("goal_reached", False)),
                  fields=specs,
                  extra={key: float(g.attrs[key]) for key in TIMING_ATTRS if key in g.attrs})
@@ -75,6 +84,10 @@ def _read_trace(g: h5py.Group, fields: frozenset[str] | None = None) -> Trace:
 def scenario_name(index: int) -> str:
     """Group name of scenario ``index``: s000, s001, ..."""
     return f"s{index:03d}"
+
+
+#: The group names of scenarios in an arm: s and three or more digits.
+_SCENARIO_GROUP = re.compile(r"s\d{3,}")
 
 
 def scenario_index(name: str) -> int:
@@ -142,6 +155,10 @@ def read_run(path: Path, arms: tuple[str, ...] = ARMS, fields: Collection[str] |
         data, indices = {}, {}
         for arm in arms:
             if arm in f:
+                strange = [n for n in f[arm] if not _SCENARIO_GROUP.fullmatch(n)]
+                if strange:
+                    raise StoreError(f"{path}:/{arm}: {strange[0]!r} is not a scenario group (s000, s001, ...): "
+                                     "not a file safeqp wrote")
                 names = sorted(f[arm], key=scenario_index)
                 try:
                     data[arm] = [_read_trace(f[arm][n], fields) for n in names]

@@ -47,9 +47,15 @@ def write_scenarios(path: Path, scenario_set: ScenarioSet, config: Config) -> st
     return digest
 
 
+#: The datasets every scenarios group holds.
+_REQUIRED = ("q0", "goal", "obstacles")
+
+
 def _scenarios_from_group(g: h5py.Group) -> list[Scenario]:
     q0, goal, obstacles = g["q0"][()], g["goal"][()], g["obstacles"][()]
     paths = g["paths"][()] if "paths" in g else None
+    if not len(q0) == len(goal) == len(obstacles) or (paths is not None and len(paths) != len(q0)):
+        raise ValueError(f"{len(q0)} q0, {len(goal)} goal and {len(obstacles)} obstacles rows")
     out = []
     for i in range(len(q0)):
         obs = obstacles[i]
@@ -63,12 +69,17 @@ def read_scenarios(path: Path) -> tuple[ScenarioSet, Config, str]:
     path = Path(path)
     with _open(path, SCENARIOS_KIND) as f:
         config = _config_of(f, path)
+        if "scenarios" not in f:
+            raise StoreError(f"{path}: has no 'scenarios' group")
+        g = f["scenarios"]
+        missing = [name for name in _REQUIRED if name not in g]
+        if missing:
+            raise StoreError(f"{path}: the scenarios group has no {', '.join(repr(m) for m in missing)} dataset")
+        arrays = {name: g[name][()] for name in g}
         try:
-            g = f["scenarios"]
-            arrays = {name: g[name][()] for name in g}
             scenarios = _scenarios_from_group(g)
-        except KeyError as exc:
-            raise StoreError(f"{path}: missing dataset {exc}") from None
+        except (IndexError, ValueError) as exc:  # datasets of other lengths or shapes than safeqp writes
+            raise StoreError(f"{path}: the scenarios group's datasets do not fit together ({exc})") from None
         digest = content_hash(arrays, f["config"][()].decode())
         empty = np.zeros(0)
         sset = ScenarioSet(
