@@ -273,11 +273,12 @@ def load_robot(cfg: RobotConfig) -> RobotModel:
             known = sorted({f.name for f in model.frames} - {"universe"})
             raise RobotModelError(f"robot.points: frame '{name}' is not in {path}; frames there: {', '.join(known)}")
         frames.append(model.getFrameId(name))
+    joints = f"{model.nv} joints" + (f" once robot.locked_joints are locked" if cfg.locked_joints else "")
     for key, values in (("viscous", cfg.friction.viscous), ("coulomb", cfg.friction.coulomb)):
         if len(values) != model.nv:
-            raise RobotModelError(
-                f"robot.friction.{key}: {len(values)} values given, but {path} has {model.nv} joints"
-            )
+            given = f"{len(values)} values given" if key in cfg.friction.model_fields_set else \
+                f"the default's {len(values)} values (the paper arm's) apply"
+            raise RobotModelError(f"robot.friction.{key}: {given}, but {path} has {joints}; give one per joint")
     radii = tuple(float(r) for r in cfg.link_radii)
     return RobotModel(
         model=model,

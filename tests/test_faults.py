@@ -292,7 +292,7 @@ BAD_URDFS = [
      None, ["joint02", "not positive definite"]),
     ("five-joints-six-frictions",
      lambda t: t.replace('<joint name="joint06" type="revolute">', '<joint name="joint06" type="fixed">'),
-     None, ["robot.friction.viscous", "6 values given", "5 joints"]),
+     None, ["robot.friction.viscous", "the default's 6 values", "5 joints"]),
 ]
 
 

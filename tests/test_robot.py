@@ -271,6 +271,10 @@ def test_locked_joints_leave_the_model_and_keep_their_frames(tmp_path):
                                wire_points(full, full.create_data(), q_full), rtol=0, atol=1e-12)
     with pytest.raises(RobotModelError, match="joint 'nope' is not in .*joint01"):
         load_robot(RobotConfig(locked_joints={"nope": 0.0}))
+    # The default friction is the paper arm's six joints: the message says so, not that six were given.
+    with pytest.raises(RobotModelError, match=r"friction.viscous: the default's 6 values \(the paper arm's\) apply, but "
+                                              r".* has 5 joints once robot.locked_joints are locked"):
+        load_robot(RobotConfig(locked_joints={"joint03": 0.7}))
     text = Path(DEFAULT_URDF).read_text().replace('lower="-1000" upper="1000"', 'lower="-1" upper="1"', 1)
     (tmp_path / "r.urdf").write_text(text)
     with pytest.raises(RobotModelError, match="joint01 = 2 is outside its limits"):
