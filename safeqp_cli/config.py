@@ -432,7 +432,7 @@ def _merged(below: dict, above: dict) -> dict:
 
 
 def _raw_config(text: str, source: str, base: Path | None, seen: tuple[Path, ...] = (),
-                origins: dict[tuple, str] | None = None) -> dict:
+                origins: dict[tuple, tuple[str, bool]] | None = None) -> dict:
     """The YAML mapping of ``text``, its paths resolved against ``base`` and its ``extends`` files merged below it.
 
     ``extends: FILE`` (or a list of files, merged in order) names configs, relative to ``base``, whose keys
@@ -466,25 +466,37 @@ def _raw_config(text: str, source: str, base: Path | None, seen: tuple[Path, ...
     if origins is not None:
         _record_origins(raw, source, (), origins)
         if model_file is not None:  # the parts of a human model come from its own file
-            origins[("human", "model")] = str(model_file)
-            if isinstance(raw["human"]["model"], dict):
-                _record_origins(raw["human"]["model"], str(model_file), ("human", "model"), origins)
+            model = raw["human"]["model"]
+            origins[("human", "model")] = (str(model_file), isinstance(model, dict))
+            _record_origins(model, str(model_file), ("human", "model"), origins)
     return _merged(below, raw)
 
 
-def _record_origins(raw: dict, source: str, prefix: tuple, origins: dict[tuple, str]) -> None:
-    for key, value in raw.items():
-        origins[(*prefix, key)] = source
-        if isinstance(value, dict):
-            _record_origins(value, source, (*prefix, key), origins)
+def _record_origins(node: object, source: str, prefix: tuple, origins: dict[tuple, tuple[str, bool]]) -> None:
+    """Note ``source`` as the file of every key and list item below ``prefix`` of ``node`` (a file's own YAML),
+    with whether the value there is a mapping (which several files may share)."""
+    items = node.items() if isinstance(node, dict) else enumerate(node) if isinstance(node, list) else ()
+    for key, value in items:
+        origins[(*prefix, key)] = (source, isinstance(value, dict))
+        _record_origins(value, source, (*prefix, key), origins)
 
 
-def _origin(loc: tuple, origins: dict[tuple, str]) -> str | None:
-    """The file that set the key at ``loc`` (a validation error's location), or its nearest enclosing one."""
-    for end in range(len(loc), 0, -1):
-        if tuple(loc[:end]) in origins:
-            return origins[tuple(loc[:end])]
-    return None
+def _origin(loc: tuple, error_type: str, origins: dict[tuple, tuple[str, bool]]) -> str | None:
+    """The file that set the value a validation error at ``loc`` is about, or None when no one file did: a value
+    a validator derived (a body region's limits copied into its parts), or a mapping several files merge.
+
+    Elements of ``loc`` that are no key of the YAML (the tags of a discriminated union) are passed over; a
+    missing key is the file's that wrote the list item lacking it."""
+    path, last_matched = (), False
+    for i, part in enumerate(loc):
+        if (*path, part) in origins:
+            path, last_matched = (*path, part), i == len(loc) - 1
+    if not path:
+        return None
+    source, mapping = origins[path]
+    if error_type == "missing":
+        return source if isinstance(path[-1], int) else None
+    return source if last_matched and not mapping else None
 
 
 #: Characters of an offending value that an error message repeats at most.
@@ -492,6 +504,7 @@ ECHO_CHARS = 200
 
 
 def _echo(value: object) -> str:
+    """``repr(value)`` cut after ECHO_CHARS characters."""
     text = repr(value)
     return text if len(text) <= ECHO_CHARS else text[:ECHO_CHARS] + f"... ({len(text)} characters)"
 
@@ -500,7 +513,7 @@ def config_from_text(text: str, source: str = "<string>", base: Path | None = No
     """Parse YAML ``text`` into a Config; ``base`` resolves relative paths and ``extends`` files."""
     from pydantic import ValidationError
 
-    origins: dict[tuple, str] = {}
+    origins: dict[tuple, tuple[str, bool]] = {}
     raw = _raw_config(text, source, base, () if base is None or source == "<string>" else (Path(source).resolve(),),
                       origins)
     try:
@@ -509,7 +522,7 @@ def config_from_text(text: str, source: str = "<string>", base: Path | None = No
         lines = []
         for err in exc.errors():
             key = ".".join(str(p) for p in err["loc"]) or "(top level)"
-            origin = _origin(err["loc"], origins)
+            origin = _origin(err["loc"], err["type"], origins)
             where = "" if origin in (None, source) else f", set in {origin}"
             lines.append(f"  {key}: {err['msg']} (got {_echo(err.get('input'))}){where}")
         raise ConfigError(f"{source}: invalid configuration\n" + "\n".join(lines)) from None

@@ -169,7 +169,7 @@ def _map_dask(fn: Callable, config: Config, items: Iterable[Any], executor: Exec
         raise ValueError("the dask executor needs a scheduler address (--scheduler tcp://HOST:PORT)")
     try:
         client = Client(executor.scheduler, set_as_default=False)
-    except (OSError, TimeoutError) as exc:  # no scheduler there, or it does not answer
+    except OSError as exc:  # no scheduler there, or it does not answer (TimeoutError is an OSError)
         raise SchedulerUnreachable(f"--scheduler {executor.scheduler}: cannot connect ({exc})") from None
     try:
         text = config.to_yaml()

@@ -273,7 +273,7 @@ def load_robot(cfg: RobotConfig) -> RobotModel:
             known = sorted({f.name for f in model.frames} - {"universe"})
             raise RobotModelError(f"robot.points: frame '{name}' is not in {path}; frames there: {', '.join(known)}")
         frames.append(model.getFrameId(name))
-    joints = f"{model.nv} joints" + (f" once robot.locked_joints are locked" if cfg.locked_joints else "")
+    joints = f"{model.nv} joints" + (" once robot.locked_joints are locked" if cfg.locked_joints else "")
     for key, values in (("viscous", cfg.friction.viscous), ("coulomb", cfg.friction.coulomb)):
         if len(values) != model.nv:
             given = f"{len(values)} values given" if key in cfg.friction.model_fields_set else \

@@ -55,9 +55,11 @@ class Scenario:
         """Whether any obstacle has a path."""
         return any(p is not None for p in self._waypoints(self.paths))
 
-    def path_end(self) -> float | None:
-        """Time [s] of the last waypoint of its obstacles' paths, after which they stand (None: all at rest)."""
-        ends = [float(p[-1, 0]) for p in self._waypoints(self.paths) if p is not None]
+    def walk_end(self) -> float | None:
+        """Time [s] of the last waypoint of the paths that still move up to it, after which those obstacles
+        stand (None: no path ends moving, e.g. all at rest or standing from their last waypoint on)."""
+        ends = [float(p[-1, 0]) for p in self._waypoints(self.paths)
+                if p is not None and len(p) > 1 and np.any(p[-1, 1:] != p[-2, 1:])]
         return max(ends) if ends else None
 
     def obstacle_paths(self) -> tuple[np.ndarray | None, ...]:

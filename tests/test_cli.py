@@ -808,7 +808,7 @@ def test_horizon_counts_the_goals_of_each_label_at_every_horizon(tmp_path, study
         del f["with/s001"]
     result = invoke("horizon", plain[0], cut, "--label", "plain", "--label", "cut", "-o", tmp_path / "partial")
     assert result.exit_code == 0, result.text
-    assert "counting the 2 scenarios finished in every file" in " ".join(result.text.split())
+    assert "counting the 2 of its 3 scenarios finished in every file of its set" in " ".join(result.text.split())
     curves = json.loads((tmp_path / "partial" / "horizon.json").read_text())["curves"]
     assert [c["scenarios"] for c in curves] == [2, 2]
 
@@ -938,6 +938,13 @@ def test_reproduction_sets_each_run_beside_the_paper(tmp_path, study):
                     "--scenario50", study["run"], "--out", out, "--resamples", "50")
     assert result.exit_code == 0, result.text
     assert_usage_error(invoke("reproduction", study["run"], study["run"], "--out", tmp_path / "bad"), "given twice")
+    (tmp_path / "other").mkdir()
+    shutil.copy(study["run"], tmp_path / "other" / study["run"].name)  # two files named run.h5: folder/name
+    named = invoke("reproduction", study["run"], tmp_path / "other" / study["run"].name, "--out", tmp_path / "rep2",
+                   "--resamples", "5")
+    assert named.exit_code == 0, named.text
+    assert [c["label"] for c in json.loads((tmp_path / "rep2" / "reproduction.json").read_text())["columns"]] == \
+        [f"{study['run'].parent.name}/run", "other/run"]
     assert_usage_error(invoke("reproduction", study["run"], again, "--label", "a", "--label", "a", "--out",
                               tmp_path / "bad"), "--label 'a' given twice")
     assert sorted(p.name for p in out.iterdir()) == ["reproduction.json", "reproduction.md", "reproduction.png"]

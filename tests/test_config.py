@@ -190,6 +190,16 @@ def test_an_error_names_the_file_that_set_the_key(tmp_path):
     (tmp_path / "human.yaml").write_text("human: {model: body.yaml}\n")
     with pytest.raises(ConfigError, match=r"human.model.parts.0.region: .*\(got 'skul'\), set in .*body.yaml"):
         load_config(tmp_path / "human.yaml")
+    # A limit the validators copy into the parts is not the model file's, and a child's override is the child's.
+    (tmp_path / "body.yaml").write_text("parts:\n  - {name: head, region: face, center: [0, 0, 1.6], radius: 0.1}\n")
+    (tmp_path / "limited.yaml").write_text("extends: human.yaml\nlimits: {force_safe: -1}\n")
+    with pytest.raises(ConfigError) as caught:
+        load_config(tmp_path / "limited.yaml")
+    assert "force_safe" in str(caught.value) and "set in" not in str(caught.value)
+    (tmp_path / "override.yaml").write_text("extends: parent.yaml\nsimulation: {duration: xyz}\n")
+    with pytest.raises(ConfigError, match=r"simulation.duration: .*'xyz'\)$") as caught:
+        load_config(tmp_path / "override.yaml")
+    assert "duration" in str(caught.value) and "set in" not in str(caught.value).split("duration")[1].split("\n")[0]
     (tmp_path / "long.yaml").write_text(yaml.safe_dump({"limits": {"energy_saf": "x" * 5000}}))
     with pytest.raises(ConfigError) as caught:
         load_config(tmp_path / "long.yaml")

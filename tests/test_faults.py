@@ -360,6 +360,10 @@ def _bad_h5(kind: str, real: Path, path: Path) -> Path:
             goal = f["scenarios/goal"][()]
             del f["scenarios/goal"]
             f["scenarios/goal"] = goal[:-1]
+    elif kind == "no-q0":  # a scenarios group without its starts
+        shutil.copy(real, path)
+        with h5py.File(path, "a") as f:
+            del f["scenarios/q0"]
     elif kind == "short-trace":  # one field of a trace cut short
         shutil.copy(real, path)
         with h5py.File(path, "a") as f:
@@ -393,6 +397,9 @@ HDF5_CASES = [
     ("run", "config-not-text", ["'config' dataset is not the YAML text of a config"]),
     ("run", "mismatched-rows", ["datasets do not fit together", "2 goal"]),
     ("run", "not-finite", ["scenarios.0.q0", "not a finite number"]),
+    ("analyze", "mismatched-rows", ["datasets do not fit together", "2 goal"]),
+    ("analyze", "no-q0", ["the scenarios group lacks the dataset(s) 'q0'"]),
+    ("run", "no-q0", ["the scenarios group lacks the dataset(s) 'q0'"]),
     ("analyze", "short-trace", ["/with/s000", "different sample counts"]),
     ("analyze", "stray-group", ["/with", "'notes' is not a scenario group"]),
     ("find-scenarios --resume", "foreign", ["not a safeqp-scenarios file", "no 'kind' attribute"]),
@@ -544,14 +551,15 @@ def test_output_folder_that_cannot_be_created(tmp_path, study, write_config, no_
 def test_output_that_cannot_be_a_file_is_refused_even_with_overwrite(tmp_path, study, no_simulation, where):
     """--overwrite replaces a result file only: never a folder or a device or pipe (as root, /dev/null)."""
     (scen,) = _copy(study, tmp_path, "scenarios")
-    target = tmp_path / {"folder": "out", "pipe": "out.h5", "long-name": "x" * 300 + ".h5", "the-scenarios": "s"}[where]
+    # 245 characters: a name the system takes, but not the temporary name written beside it.
+    target = tmp_path / {"folder": "out", "pipe": "out.h5", "long-name": "x" * 242 + ".h5", "the-scenarios": "s"}[where]
     if where == "folder":
         target.mkdir()
     elif where == "pipe":
         os.mkfifo(target)
     elif where == "the-scenarios":
         target = scen
-    fragment = {"folder": "a folder", "pipe": "not a regular file", "long-name": "cannot write there",
+    fragment = {"folder": "a folder", "pipe": "not a regular file", "long-name": "name too long",
                 "the-scenarios": "the scenarios file itself"}[where]
     for args in (["find-scenarios", study["config"], "-o", target, "--overwrite"],
                  ["run", "-s", scen, "-o", target, "-j", "1", "--overwrite"]):

@@ -9,7 +9,7 @@ import os
 import pytest
 
 from safeqp_cli.config import Config, with_overrides
-from safeqp_cli.parallel import Executor, LocalPool, map_tasks
+from safeqp_cli.parallel import Executor, LocalPool, SchedulerUnreachable, map_tasks
 from safeqp_cli.scenarios import evaluate_tries, evaluate_try, search_scenarios
 from safeqp_cli.study import simulate_task
 from safeqp_cli.trace import FIELD_NAMES
@@ -116,6 +116,16 @@ def test_dask_runs_equal_local_runs(cluster):
 def test_dask_executor_needs_a_scheduler():
     with pytest.raises(ValueError, match="scheduler"):
         list(map_tasks(evaluate_try, Config(), range(1), Executor("dask")))
+
+
+def test_an_unreachable_scheduler_is_an_error_that_names_it(monkeypatch):
+    """A client that cannot connect (here made to time out at once) ends the map with SchedulerUnreachable."""
+    def no_scheduler(address, **kwargs):
+        raise TimeoutError(f"Timed out trying to connect to {address} after 30 s")
+
+    monkeypatch.setattr(distributed, "Client", no_scheduler)
+    with pytest.raises(SchedulerUnreachable, match=r"--scheduler tcp://127.0.0.1:1: cannot connect \(Timed out"):
+        list(map_tasks(evaluate_try, Config(), range(1), Executor("dask", 1, "tcp://127.0.0.1:1")))
 
 
 def test_cli_find_scenarios_on_dask(cluster, tmp_path, h5_dump, assert_same_datasets):

@@ -625,8 +625,11 @@ def test_explicit_velocities_and_paths_become_waypoints(tmp_path):
     assert np.allclose(path_position(first.obstacle_paths()[0], 1.0)[0], [0.5, 0, 1], rtol=0, atol=1e-15)
     assert np.allclose(path_position(second.obstacle_paths()[0], 0.25)[0], [0.75, 0, 1], rtol=0, atol=1e-15)
     assert second.obstacle_paths()[1] is None
-    # Where the paths end: the config's duration for a constant velocity, the last waypoint for given ones.
-    assert (first.path_end(), second.path_end(), Scenario(q0, goal, [[1, 0, 1]]).path_end()) == (1.0, 0.5, None)
+    # Where the walks end: the config's duration for a constant velocity, the last waypoint for given ones; none
+    # for an obstacle at rest or one that stands from its last waypoint on.
+    standing = Scenario(q0, goal, [[1, 0, 1]], paths=[[[0, 1, 0, 1], [0.5, 0.5, 0, 1], [1.0, 0.5, 0, 1]]])
+    assert (first.walk_end(), second.walk_end(), Scenario(q0, goal, [[1, 0, 1]]).walk_end(), standing.walk_end()) == \
+        (1.0, 0.5, None, None)
     bad = {"q0": q0, "goal": goal, "obstacles": [[1, 0, 1]]}
     for extra, message in (({"velocities": [[0, 0, 0], [0, 0, 0]]}, "velocities: 2 given for 1 obstacles"),
                            ({"paths": [[[0.5, 0, 0, 0], [0.5, 1, 0, 0]]]}, "paths.0: waypoint times must increase")):

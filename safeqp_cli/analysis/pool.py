@@ -126,7 +126,8 @@ def _set_goals(name: str, rows: dict, labels: list[str]) -> dict:
         paired = row["goal"].get("vs_baseline")
         return {"reached": row["goal"]["reached"], "lost": paired["lost"] if paired else None,
                 "gained": paired["gained"] if paired else None}
-    return {"set": name, "scenarios": rows[labels[0]]["scenarios"], "goals": {label: goals(rows[label]) for label in labels}}
+    return {"set": name, "scenarios": rows[labels[0]]["scenarios"],
+            "goals": {label: goals(rows[label]) for label in labels}}
 
 
 def _pooled_row(label: str, rows: list[dict], is_baseline: bool) -> dict:
@@ -178,5 +179,5 @@ def pooled_markdown(pooled: dict) -> str:
              *markdown_table(headers, cells)]
     if pooled["left_out"]:
         lines += ["", f"Rows not in every set, left out: {', '.join(pooled['left_out'])}."]
-    lines += ["", "Goals per set (and the goals lost / gained vs baseline):", "", *markdown_table(*per_set_cells(pooled))]
+    lines += ["", "Goals per set (lost / gained vs baseline):", "", *markdown_table(*per_set_cells(pooled))]
     return "\n".join(lines) + "\n"

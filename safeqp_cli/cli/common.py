@@ -15,7 +15,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from ..config import Config, ConfigError
-from ..parallel import default_workers
+from ..parallel import SchedulerUnreachable, default_workers
 from ..robot import RobotModelError
 
 
@@ -43,7 +43,6 @@ class UsageError(Exception):
 
 @contextmanager
 def _user_errors() -> Iterator[None]:
-    from ..parallel import SchedulerUnreachable
     from ..store import StoreError
 
     try:
@@ -82,15 +81,31 @@ def _check_output(path: Path, overwrite: bool, what: str = "output file") -> Non
 def _check_writable(path: Path) -> bool:
     """Whether a regular file is at ``path``; refuse a path that no file can be written to: a name the system
     rejects, or a folder, device or pipe there (--overwrite must never replace those)."""
+    # The file is written under a temporary name beside it, and a run keeps its checkpoints in NAME.parts.
+    beside = max(len(f".{path.name}.{os.getpid()}.tmp".encode()), len(f"{path.name}.parts".encode()))
+    if beside > _name_max(path.parent):
+        raise UsageError(f"{path}: name too long (the names written beside it reach {beside} bytes, more than the "
+                         f"{_name_max(path.parent)} of a file name here); choose a shorter --out")
     try:
         if not (path.exists() or path.is_symlink()):
             return False
-    except OSError as exc:  # e.g. a name too long
+    except OSError as exc:
         raise UsageError(f"{path}: cannot write there ({exc.strerror})") from None
     if not path.is_file():
         kind = "a folder" if path.is_dir() else "not a regular file (a device, pipe or broken link)"
         raise UsageError(f"{path}: {kind}; choose another --out")
     return True
+
+
+def _name_max(folder: Path) -> int:
+    """Longest file name [bytes] in ``folder`` (or the nearest folder above it that exists)."""
+    for candidate in (folder, *folder.absolute().parents):
+        if candidate.is_dir():
+            try:
+                return os.pathconf(candidate, "PC_NAME_MAX")
+            except (OSError, ValueError):
+                break
+    return 255  # POSIX file systems' usual limit
 
 
 def _check_folder(folder: Path) -> None:

@@ -63,8 +63,9 @@ def horizon_cmd(
             if set(sets[name]) != set(sets[first]):
                 only = [str(p) for n, p, r in read if n in (name, first) and
                         r.scenarios_sha256 not in set(sets[name]) & set(sets[first])]
-                raise UsageError(f"--label {name!r} and {first!r} cover different scenario sets ({', '.join(only)} "
-                                 "in one only); give every label the same sets")
+                what = f"--label {name!r} and {first!r}" if label else f"{name} and {first}"
+                raise UsageError(f"{what} cover different scenario sets ({', '.join(only)} in one only); give every "
+                                 "label the same sets")
         # An interrupted run holds fewer scenarios: each set is counted over the scenarios finished in all its files.
         finished: dict[str, set[int]] = {}
         for _, _, run in read:
@@ -72,9 +73,12 @@ def horizon_cmd(
             finished[run.scenarios_sha256] = finished.get(run.scenarios_sha256, done) & done
         for name, path, run in read:
             keep = finished[run.scenarios_sha256]
-            if len(keep) < len(run.indices[arm]):
-                console.print(f"[yellow]note:[/] {path}: counting the {len(keep)} scenarios finished in every file of "
-                              "its scenario set", soft_wrap=True)
+            if not keep:
+                raise UsageError(f"{path}: no scenario of its set is finished in every file given; continue the "
+                                 "interrupted runs with 'safeqp run --resume'")
+            if len(keep) < run.scenarios.accepted:
+                console.print(f"[yellow]note:[/] {path}: counting the {len(keep)} of its {run.scenarios.accepted} "
+                              "scenarios finished in every file of its set (an interrupted run)", soft_wrap=True)
             traces = [t for i, t in zip(run.indices[arm], run.arms[arm]) if i in keep]
             groups.setdefault(name, []).append((str(path), traces, run.config))
         try:

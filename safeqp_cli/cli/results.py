@@ -179,7 +179,7 @@ def compare_cmd(
         # First the index of each file (its scenarios, config and degenerate contacts), then one file at a time.
         runs = [read_run(p, fields=EXCLUSION_FIELDS) for p in run_paths]
         rows = _compare_rows(run_paths, runs, arm, until)
-        if until is not None:  # every file accepted it: record it on their time grid
+        if until is not None:  # every file accepted it: record it on the time grid (of the first; all fit it)
             from ..analysis.horizon import on_grid
 
             until = on_grid(rows[0][3], until)
@@ -193,9 +193,9 @@ def compare_cmd(
                 raise UsageError(f"--label given {len(label)} times for {len(rows)} rows (one per run file and arm)")
             labels = list(label)
             _check_labels(labels)
-        if baseline is not None and labels.count(baseline) != 1:
-            problem = "no row has that label" if baseline not in labels else "more than one row has that label"
-            raise UsageError(f"--baseline {baseline!r}: {problem}; the rows: {', '.join(map(repr, labels))}")
+        if baseline is not None and baseline not in labels:  # labels are distinct: given ones are checked above
+            raise UsageError(f"--baseline {baseline!r}: no row has that label; the rows: "
+                             f"{', '.join(map(repr, labels))}")
         for name in COMPARE_OUTPUTS:
             _check_output(out_dir / name, overwrite, "comparison")
         if any(len(r[2]) > len(common) for r in rows):
@@ -291,6 +291,14 @@ def _set_name(resolved: Path) -> str:
     return folder.parent.name if folder.name == "compare" else folder.name
 
 
+def _file_labels(resolved: list[Path]) -> list[str]:
+    """A column name per file: its name without .h5, or, where two share it, its folder and name
+    (results/reproduction/point/run.h5: point/run), or else its path."""
+    stems = [p.stem for p in resolved]
+    labels = [f"{p.parent.name}/{p.stem}" if stems.count(p.stem) > 1 else p.stem for p in resolved]
+    return labels if len(set(labels)) == len(labels) else [str(p) for p in resolved]
+
+
 REPRODUCTION_OUTPUTS = ("reproduction.md", "reproduction.json", "reproduction.png")
 
 
@@ -317,11 +325,14 @@ def reproduction_cmd(
     from ..store import provenance, read_run
 
     with _user_errors():
-        _distinct(run_paths)
-        labels = list(label) if label else [p.stem for p in run_paths]
-        if len(labels) != len(run_paths):
-            raise UsageError(f"--label given {len(labels)} times for {len(run_paths)} run files")
-        _check_labels(labels)
+        resolved = _distinct(run_paths)
+        if label:
+            labels = list(label)
+            if len(labels) != len(run_paths):
+                raise UsageError(f"--label given {len(labels)} times for {len(run_paths)} run files")
+            _check_labels(labels)
+        else:
+            labels = _file_labels(resolved)
         columns, sources = [], []
         for path, name in zip(run_paths, labels):
             run = read_run(path)

@@ -96,8 +96,9 @@ def show_cmd(
         traces = _show_traces(run_path, run, scenario, arm)
         name = f"scenario-{scenario:03d}"
         outputs = [out_dir / f"{name}-dashboard.png"] + ([out_dir / f"{name}.{video}"] if video != "none" else [])
-        try:  # with --video none too: a playback that cannot be is a mistake in the command
-            check_playback(fps, speed, run.config.simulation.dt)
+        # Without a video only the numbers themselves are checked (dt 0): no frame shows a sample twice then.
+        try:
+            check_playback(fps, speed, run.config.simulation.dt if video != "none" else 0.0)
         except PlaybackError as exc:
             raise UsageError(f"--fps {fps} --speed {speed:g}: {exc}") from None
         source = str(config_path) if config_path else f"{run_path}:/config"

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import time
 from pathlib import Path
 from typing import Annotated, Optional
@@ -127,7 +129,7 @@ def _note_human(config, robot, scenarios, drawn_duration: float) -> None:
     duration = config.simulation.duration
     if duration > drawn_duration + STEP_TOL:
         # A path that lasts to the drawing duration was cut there (a walk through, a constant velocity).
-        cut = [i for i, s in enumerate(scenarios) if s.moving and s.path_end() >= drawn_duration - STEP_TOL]
+        cut = [i for i, s in enumerate(scenarios) if (s.walk_end() or -math.inf) >= drawn_duration - STEP_TOL]
         if cut:
             console.print(f"[yellow]note:[/] the human walks up to t = {drawn_duration:g} s in {len(cut)} of "
                           f"{len(scenarios)} scenarios, where their stored paths end (the scenarios' own duration); "
@@ -177,11 +179,11 @@ def run_cmd(
         robot = _load_robot(config, str(config_path) if config_path else f"{scenarios_path}:/config",
                             stored=config_path is None)
         check_scenarios(sset.scenarios, robot, source=str(scenarios_path))
-        _note_human(config, robot, sset.scenarios, stored_config.simulation.duration)
         _check_writable(out_path)
         if out_path.resolve() == scenarios_path.resolve():
             raise UsageError(f"{out_path}: the scenarios file itself; write the run to another --out")
         _check_folder(out_path.parent)
+        _note_human(config, robot, sset.scenarios, stored_config.simulation.duration)
         writer = RunWriter(out_path, sset, digest, config, arms)
         jobs = _executor(executor, workers, scheduler)
         writer.open(resume=resume, overwrite=overwrite)

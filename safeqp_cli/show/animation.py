@@ -70,7 +70,8 @@ class PlaybackError(ValueError):
 
 
 def check_playback(fps: float, speed: float, dt: float) -> None:
-    """Raise PlaybackError unless fps > 0, speed is finite and > 0, and speed >= fps dt (no two frames on one sample)."""
+    """Raise PlaybackError unless fps > 0, speed is finite and > 0, and speed >= fps dt (no two frames on one
+    sample)."""
     if not fps > 0:
         raise PlaybackError(f"fps must be > 0 frames per second, not {fps:g}")
     if not (speed > 0 and math.isfinite(speed)):

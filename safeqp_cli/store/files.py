@@ -114,7 +114,8 @@ def _config_of(f: h5py.File, path: Path) -> Config:
     except KeyError:
         raise StoreError(f"{path}: has no 'config' dataset") from None
     except (AttributeError, UnicodeDecodeError):  # not a byte string, or not UTF-8: not what safeqp writes
-        raise StoreError(f"{path}: its 'config' dataset is not the YAML text of a config (damaged or not safeqp's)") from None
+        raise StoreError(f"{path}: its 'config' dataset is not the YAML text of a config "
+                         "(damaged or not safeqp's)") from None
     try:
         return config_from_text(text, source=f"{path}:/config")
     except ConfigError as exc:

@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import re
-
 import hashlib
 import io
 import os
+import re
 import shutil
 from collections.abc import Collection
 from dataclasses import dataclass, field
@@ -19,7 +18,7 @@ from ..config import Config
 from ..scenarios import ScenarioSet
 from ..trace import FIELD_NAMES, TRACE_FIELDS, FieldSpec, Trace
 from .files import _COMPRESSION, RUN_KIND, StoreError, _build_info, _config_of, _open, _replacing, atomic_h5, provenance
-from .scenario_files import _scenarios_from_group, _write_scenarios_group
+from .scenario_files import _write_scenarios_group, scenarios_group
 
 #: The study's arms: without and with the safety constraints.
 ARMS = ("without", "with")
@@ -53,6 +52,11 @@ def encode_trace(trace: Trace) -> bytes:
     return buffer.getvalue()
 
 
+def _dimensions(spec: FieldSpec) -> int:
+    """Dimensions of a field's shape such as "(S,)" or "(S, K, L)"."""
+    return spec.shape.count(",") + (not spec.shape.endswith(",)"))
+
+
 def _read_trace(g: h5py.Group, fields: frozenset[str] | None = None) -> Trace:
     """A stored trace: the fields of every trace, then those its constraints declared, as stored;
     with ``fields``, only those of them that are in ``fields``."""
@@ -70,10 +74,11 @@ def _read_trace(g: h5py.Group, fields: frozenset[str] | None = None) -> Trace:
     specs = tuple(spec for spec in TRACE_FIELDS if spec.name in wanted) + tuple(declared)
     arrays = {spec.name: g[spec.name][()] for spec in specs}
     samples = {len(a) if a.ndim else None for a in arrays.values()}
-    wrong = [spec.name for spec in specs if spec.shape.startswith("(S") and
-             arrays[spec.name].ndim != spec.shape.count(",") + (not spec.shape.endswith(",)"))]
+    wrong = [spec for spec in specs if spec.shape.startswith("(S") and arrays[spec.name].ndim != _dimensions(spec)]
     if len(samples) > 1 or wrong:
-        what = f"{wrong[0]} has {arrays[wrong[0]].ndim} dimensions" if wrong else "its datasets have different sample counts"
+        what = "its datasets have different sample counts" if not wrong else (
+            f"{wrong[0].name} has {arrays[wrong[0].name].ndim} dimension(s), its shape {wrong[0].shape} "
+            f"has {_dimensions(wrong[0])}")
         raise StoreError(f"{g.file.filename}:{g.name}: {what}: damaged, or not a trace safeqp wrote")
     return Trace(arrays, status=str(g.attrs.get("status", "unknown")),
                  message=str(g.attrs.get("message", "")), goal_reached=bool(g.attrs.get("goal_reached", False)),
@@ -145,20 +150,18 @@ def read_run(path: Path, arms: tuple[str, ...] = ARMS, fields: Collection[str] |
     fields = None if fields is None else frozenset(fields)
     with _open(path, RUN_KIND) as f:
         config = _config_of(f, path)
-        if "scenarios" not in f:
-            raise StoreError(f"{path}: has no 'scenarios' group")
-        arrays = {name: f["scenarios"][name][()] for name in f["scenarios"]}
+        arrays, scenarios = scenarios_group(f, path)
         empty = np.zeros(0)
-        sset = ScenarioSet(_scenarios_from_group(f["scenarios"]), int(f.attrs.get("seed", 0)),
+        sset = ScenarioSet(scenarios, int(f.attrs.get("seed", 0)),
                            int(f.attrs.get("tries", 0)), arrays.get("contact_time", empty),
                            arrays.get("contact_link", empty), arrays.get("contact_s", empty))
         data, indices = {}, {}
         for arm in arms:
             if arm in f:
-                strange = [n for n in f[arm] if not _SCENARIO_GROUP.fullmatch(n)]
+                strange = [n for n in f[arm] if not _SCENARIO_GROUP.fullmatch(n) or scenario_index(n) >= sset.accepted]
                 if strange:
-                    raise StoreError(f"{path}:/{arm}: {strange[0]!r} is not a scenario group (s000, s001, ...): "
-                                     "not a file safeqp wrote")
+                    raise StoreError(f"{path}:/{arm}: {strange[0]!r} is not a scenario group of its {sset.accepted} "
+                                     f"scenarios (s000 to {scenario_name(sset.accepted - 1)}): not a file safeqp wrote")
                 names = sorted(f[arm], key=scenario_index)
                 try:
                     data[arm] = [_read_trace(f[arm][n], fields) for n in names]

@@ -54,14 +54,31 @@ _REQUIRED = ("q0", "goal", "obstacles")
 def _scenarios_from_group(g: h5py.Group) -> list[Scenario]:
     q0, goal, obstacles = g["q0"][()], g["goal"][()], g["obstacles"][()]
     paths = g["paths"][()] if "paths" in g else None
-    if not len(q0) == len(goal) == len(obstacles) or (paths is not None and len(paths) != len(q0)):
-        raise ValueError(f"{len(q0)} q0, {len(goal)} goal and {len(obstacles)} obstacles rows")
+    counts = {"q0": len(q0), "goal": len(goal), "obstacles": len(obstacles),
+              **({} if paths is None else {"paths": len(paths)})}
+    if len(set(counts.values())) > 1:
+        raise ValueError(", ".join(f"{n} {name}" for name, n in counts.items()) + " rows")
     out = []
     for i in range(len(q0)):
         obs = obstacles[i]
-        held = ~np.isnan(obs).any(axis=1)
+        held = ~np.isnan(obs).all(axis=1)  # rows of NaN only pad to the set's largest K
         out.append(Scenario(q0[i], goal[i], obs[held], None if paths is None else paths[i][held]))
     return out
+
+
+def scenarios_group(f: h5py.File, path: Path) -> tuple[dict[str, np.ndarray], list[Scenario]]:
+    """The datasets of the ``scenarios`` group of the safeqp file ``f`` (at ``path``) and its scenarios;
+    a ``StoreError`` for a group or dataset missing, or datasets that do not fit together."""
+    if "scenarios" not in f:
+        raise StoreError(f"{path}: has no 'scenarios' group")
+    g = f["scenarios"]
+    missing = [name for name in _REQUIRED if name not in g]
+    if missing:
+        raise StoreError(f"{path}: the scenarios group lacks the dataset(s) {', '.join(map(repr, missing))}")
+    try:
+        return {name: g[name][()] for name in g}, _scenarios_from_group(g)
+    except (IndexError, ValueError) as exc:  # datasets of other lengths or shapes than safeqp writes
+        raise StoreError(f"{path}: the scenarios group's datasets do not fit together ({exc})") from None
 
 
 def read_scenarios(path: Path) -> tuple[ScenarioSet, Config, str]:
@@ -69,17 +86,7 @@ def read_scenarios(path: Path) -> tuple[ScenarioSet, Config, str]:
     path = Path(path)
     with _open(path, SCENARIOS_KIND) as f:
         config = _config_of(f, path)
-        if "scenarios" not in f:
-            raise StoreError(f"{path}: has no 'scenarios' group")
-        g = f["scenarios"]
-        missing = [name for name in _REQUIRED if name not in g]
-        if missing:
-            raise StoreError(f"{path}: the scenarios group has no {', '.join(repr(m) for m in missing)} dataset")
-        arrays = {name: g[name][()] for name in g}
-        try:
-            scenarios = _scenarios_from_group(g)
-        except (IndexError, ValueError) as exc:  # datasets of other lengths or shapes than safeqp writes
-            raise StoreError(f"{path}: the scenarios group's datasets do not fit together ({exc})") from None
+        arrays, scenarios = scenarios_group(f, path)
         digest = content_hash(arrays, f["config"][()].decode())
         empty = np.zeros(0)
         sset = ScenarioSet(
