@@ -1088,11 +1088,22 @@ def test_show_of_a_run_whose_stored_urdf_is_gone_takes_config(tmp_path, study):
         text = f["config"][()].decode()
         stored = load_config(study["config"]).robot.urdf
         del f["config"]
-        f.create_dataset("config", data=text.replace(str(stored), str(tmp_path / "elsewhere.urdf")))
+        # The checkout moved: the same URDF, by name, in a folder that is gone.
+        f.create_dataset("config", data=text.replace(str(stored), str(tmp_path / "moved" / Path(stored).name)))
     out = tmp_path / "show"
     assert_usage_error(_show_run(run, out), f"{run}:/config", "URDF file not found", "--config")
     result = _show_run(run, out, "--config", study["config"])
     assert result.exit_code == 0, result.text
+    assert "is not the one" not in result.text  # the same robot, its URDF found elsewhere: no note
+
+
+def test_show_notes_a_config_of_another_robot(tmp_path, study):
+    """--config with another robot of as many joints and links draws it, and says that it is not the run's."""
+    other = tmp_path / "ur5.yaml"
+    other.write_text(f"extends: {Path(__file__).resolve().parent.parent / 'configs' / 'ur5.yaml'}\n")
+    result = _show_run(study["run"], tmp_path / "show", "--config", other, "--video", "none")
+    assert result.exit_code == 0, result.text
+    assert "is not the one" in " ".join(result.text.split())
 
 
 def _show_run(run, out, *args):

@@ -102,7 +102,12 @@ def show_cmd(
         except PlaybackError as exc:
             raise UsageError(f"--fps {fps} --speed {speed:g}: {exc}") from None
         source = str(config_path) if config_path else f"{run_path}:/config"
-        robot = _load_robot(load_config(config_path) if config_path else run.config, source, stored=config_path is None)
+        drawn = load_config(config_path) if config_path else run.config
+        if _robot_key(drawn) != _robot_key(run.config):
+            console.print(f"[yellow]note:[/] {config_path}: its robot (robot.urdf {Path(drawn.robot.urdf).name}) is not "
+                          f"the one {run_path} was simulated with ({Path(run.config.robot.urdf).name}, or other robot "
+                          "keys): the animation shows the stored joint angles on it", soft_wrap=True)
+        robot = _load_robot(drawn, source, stored=config_path is None)
         try:
             check_robot(robot, traces)
         except ValueError as exc:
@@ -120,3 +125,9 @@ def show_cmd(
                                          on_frame=lambda done, total: progress.update(task, completed=done, total=total))
             out.print(f"animation: {outputs[1]} ({frames} frames at {fps} fps, speed {speed:g}, "
                       f"{outputs[1].stat().st_size / 1e6:.2f} MB, {time.perf_counter() - started:.1f} s)")
+
+
+def _robot_key(config) -> dict:
+    """The robot section with the URDF by its file name: a checkout moved elsewhere draws the same robot."""
+    robot = config.robot.model_dump(mode="json")
+    return {**robot, "urdf": Path(str(robot["urdf"])).name}
