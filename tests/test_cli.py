@@ -326,6 +326,10 @@ def test_run_one_arm_then_the_other(tmp_path, study, h5_dump, assert_same_datase
     full, _ = h5_dump(study["run"])
     assert_same_datasets(full, both)
     assert read_run(out).complete
+    # Both flags at once name no one arm: refused, rather than the last one winning.
+    assert_usage_error(invoke("run", "-s", scen, "-o", tmp_path / "two.h5", "--with-constraints",
+                              "--without-constraints"), "give one of them, or neither for both arms")
+    assert not (tmp_path / "two.h5").exists()
 
 
 def test_run_refuses_an_arm_already_present(tmp_path, study):

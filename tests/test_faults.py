@@ -579,6 +579,8 @@ def test_executor_options_that_cannot_work_are_refused_before_any_work(tmp_path,
     pytest.importorskip("distributed")
     assert_usage_error(invoke("run", "-s", scen, "-o", tmp_path / "r.h5", "--executor", "dask", "--scheduler",
                               "notaurl"), "--scheduler 'notaurl'", "tcp://HOST:PORT")
+    assert_usage_error(invoke("run", "-s", scen, "-o", tmp_path / "r.h5", "--executor", "dask", "--scheduler",
+                              "tcp://host:abc"), "--scheduler 'tcp://host:abc': its port is not a number")
     assert not (tmp_path / "r.h5").exists()
 
 

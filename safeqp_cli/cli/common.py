@@ -182,7 +182,8 @@ def _executor(kind: str, workers: int | None, scheduler: str | None):
         try:
             parse_host_port(parse_address(scheduler)[1])
         except ValueError as exc:  # checked here: a client given a bad address does not end its own threads
-            raise UsageError(f"--scheduler {scheduler!r}: {exc}; give the scheduler as tcp://HOST:PORT") from None
+            problem = "its port is not a number" if "invalid literal" in str(exc) else str(exc)
+            raise UsageError(f"--scheduler {scheduler!r}: {problem}; give the scheduler as tcp://HOST:PORT") from None
     most = LOCAL_WORKERS_PER_CORE * default_workers()
     if kind == "local" and workers is not None and workers > most:
         raise UsageError(f"--workers {workers}: at most {most} local worker processes on this machine "

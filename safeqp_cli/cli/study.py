@@ -144,14 +144,10 @@ def run_cmd(
     config_path: Annotated[
         Optional[Path], typer.Option("--config", "-c", help="YAML config to use instead of the one stored with the scenarios")
     ] = None,
-    with_constraints: Annotated[
-        Optional[bool],
-        typer.Option(
-            "--with-constraints/--without-constraints",
-            help="run only the arm with (or without) the safety constraints [default: both arms]",
-            show_default=False,
-        ),
-    ] = None,
+    with_only: Annotated[bool, typer.Option(
+        "--with-constraints", help="run only the arm with the safety constraints [default: both arms]")] = False,
+    without_only: Annotated[bool, typer.Option(
+        "--without-constraints", help="run only the arm without them [default: both arms]")] = False,
     out_path: Annotated[Path, typer.Option("--out", "-o", help="run file to write")] = Path("results/run.h5"),
     workers: WorkersOpt = None,
     executor: ExecutorOpt = "local",
@@ -169,8 +165,10 @@ def run_cmd(
     from ..store import RunWriter, read_scenarios
     from ..study import run_arms
 
-    arms = ("without", "with") if with_constraints is None else (("with",) if with_constraints else ("without",))
+    arms = ("with",) if with_only else ("without",) if without_only else ("without", "with")
     with _user_errors():
+        if with_only and without_only:
+            raise UsageError("--with-constraints and --without-constraints: give one of them, or neither for both arms")
         sset, stored_config, digest = read_scenarios(scenarios_path)
         if not sset.complete:
             raise UsageError(f"{scenarios_path}: an interrupted scenario search ({sset.accepted} found so far); "
