@@ -83,9 +83,10 @@ def _check_writable(path: Path) -> bool:
     rejects, or a folder, device or pipe there (--overwrite must never replace those)."""
     # The file is written under a temporary name beside it, and a run keeps its checkpoints in NAME.parts.
     beside = max(len(f".{path.name}.{os.getpid()}.tmp".encode()), len(f"{path.name}.parts".encode()))
-    if beside > _name_max(path.parent):
+    longest = _name_max(path.parent)
+    if beside > longest:
         raise UsageError(f"{path}: name too long (the names written beside it reach {beside} bytes, more than the "
-                         f"{_name_max(path.parent)} of a file name here); choose a shorter --out")
+                         f"{longest} of a file name here); choose a shorter --out")
     try:
         if not (path.exists() or path.is_symlink()):
             return False

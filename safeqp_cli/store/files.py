@@ -108,14 +108,19 @@ def _open(path: Path, kind: str) -> Iterator[h5py.File]:
             raise StoreError(f"{path}: damaged HDF5 file, a dataset cannot be read ({exc})") from None
 
 
-def _config_of(f: h5py.File, path: Path) -> Config:
+def _config_text(f: h5py.File, path: Path) -> str:
+    """The stored config's YAML text of the safeqp file ``f`` (at ``path``); a StoreError if there is none."""
     try:
-        text = f["config"][()].decode("utf-8")
+        return f["config"][()].decode("utf-8")
     except KeyError:
         raise StoreError(f"{path}: has no 'config' dataset") from None
     except (AttributeError, UnicodeDecodeError):  # not a byte string, or not UTF-8: not what safeqp writes
         raise StoreError(f"{path}: its 'config' dataset is not the YAML text of a config "
                          "(damaged or not safeqp's)") from None
+
+
+def _config_of(f: h5py.File, path: Path) -> Config:
+    text = _config_text(f, path)
     try:
         return config_from_text(text, source=f"{path}:/config")
     except ConfigError as exc:

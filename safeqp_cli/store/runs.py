@@ -17,7 +17,7 @@ import numpy as np
 from ..config import Config
 from ..scenarios import ScenarioSet
 from ..trace import FIELD_NAMES, TRACE_FIELDS, FieldSpec, Trace
-from .files import _COMPRESSION, RUN_KIND, StoreError, _build_info, _config_of, _open, _replacing, atomic_h5, provenance
+from .files import _COMPRESSION, RUN_KIND, StoreError, _build_info, _config_of, _config_text, _open, _replacing, atomic_h5, provenance
 from .scenario_files import _write_scenarios_group, scenarios_group
 
 #: The study's arms: without and with the safety constraints.
@@ -134,7 +134,7 @@ class RunData:
 def run_arms(path: Path) -> tuple[str, str, dict[str, int]]:
     """(scenarios hash, config text, {arm: scenarios stored}) of a run file."""
     with _open(Path(path), RUN_KIND) as f:
-        return (str(f.attrs.get("scenarios_sha256", "")), f["config"][()].decode(),
+        return (str(f.attrs.get("scenarios_sha256", "")), _config_text(f, path),
                 {arm: len(f[arm]) for arm in ARMS if arm in f})
 
 

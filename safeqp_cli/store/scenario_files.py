@@ -11,7 +11,7 @@ import numpy as np
 from ..config import Config
 from ..scenario import Scenario
 from ..scenarios import ScenarioSet
-from .files import SCENARIOS_KIND, StoreError, _config_of, _open, atomic_h5, provenance
+from .files import SCENARIOS_KIND, StoreError, _config_of, _config_text, _open, atomic_h5, provenance
 
 _SCENARIO_UNITS = {"q0": "rad", "goal": "m", "obstacles": "m", "contact_time": "s", "contact_link": "1", "contact_s": "1",
                    "paths": "s, m (t, x, y, z)"}
@@ -87,7 +87,7 @@ def read_scenarios(path: Path) -> tuple[ScenarioSet, Config, str]:
     with _open(path, SCENARIOS_KIND) as f:
         config = _config_of(f, path)
         arrays, scenarios = scenarios_group(f, path)
-        digest = content_hash(arrays, f["config"][()].decode())
+        digest = content_hash(arrays, _config_text(f, path))
         empty = np.zeros(0)
         sset = ScenarioSet(
             scenarios, int(f.attrs.get("seed", 0)), int(f.attrs.get("tries", len(scenarios))),
