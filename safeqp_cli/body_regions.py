@@ -25,6 +25,8 @@ from typing import Literal
 
 import yaml
 
+from .yaml_text import load_yaml, yaml_problem
+
 #: The table shipped with safeqp.
 REGION_TABLE = Path(__file__).resolve().parent.parent / "configs" / "body_regions.yaml"
 
@@ -86,9 +88,11 @@ def load_regions(path: str | Path = REGION_TABLE) -> dict[str, BodyRegion]:
     """The regions of the table at ``path``, by name, in file order."""
     path = Path(path)
     try:
-        raw = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
+        raw = load_yaml(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as exc:
         raise RegionTableError(f"{path}: cannot read the body-region table ({exc})") from None
+    except yaml.YAMLError as exc:
+        raise RegionTableError(f"{path}: the body-region table is not valid YAML ({yaml_problem(exc)})") from None
     entries = raw.get("regions") if isinstance(raw, dict) else None
     if not isinstance(entries, dict) or not entries:
         raise RegionTableError(f"{path}: expected a mapping 'regions' of region name -> limits")

@@ -26,6 +26,7 @@ from .config_constraints import (
 )
 from .config_human import BodyPartConfig, HumanConfig, HumanModelConfig, LimitsConfig, read_model, resolve_human
 from .packages import is_package_url
+from .yaml_text import load_yaml, yaml_problem
 
 #: Models defined in the sections' own modules, part of this module's interface.
 __all__ = ["DEFAULT_POINTS", "DEFAULT_URDF", "OMITTED_AT_DEFAULT", "BodyPartConfig", "Config", "ConfigError",
@@ -440,11 +441,9 @@ def _raw_config(text: str, source: str, base: Path | None, seen: tuple[Path, ...
     ``origins``, if given, receives the file each key's value comes from, by key path (section, key, ...).
     """
     try:
-        raw = yaml.safe_load(text)
+        raw = load_yaml(text)
     except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        raise ConfigError(f"{source}:{where} not valid YAML: {getattr(exc, 'problem', exc)}") from None
+        raise ConfigError(f"{source}: not valid YAML: {yaml_problem(exc)}") from None
     if raw is None:
         raw = {}
     if not isinstance(raw, dict):

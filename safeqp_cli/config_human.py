@@ -15,6 +15,7 @@ from pydantic import BaseModel, Field, field_validator, model_validator
 
 from .body_regions import load_regions, region_limits
 from .config_base import ConfigError, _check_region, _Section, read_text_file
+from .yaml_text import load_yaml, yaml_problem
 
 
 class BodyPartConfig(_Section):
@@ -172,9 +173,9 @@ def read_model(raw: dict, base: Path | None, source: str) -> tuple[dict, Path | 
     path = path if path.is_absolute() else (base or Path.cwd()) / path
     text = read_text_file(path, f"{source}: human.model: ")
     try:
-        model = yaml.safe_load(text)
+        model = load_yaml(text)
     except yaml.YAMLError as exc:
-        raise ConfigError(f"{source}: human.model: {path} is not valid YAML ({exc})") from None
+        raise ConfigError(f"{source}: human.model: {path} is not valid YAML ({yaml_problem(exc)})") from None
     if model is None:
         raise ConfigError(f"{source}: human.model: {path} is empty; give the parts of the human (configs/humans/)")
     return {**raw, "human": {**human, "model": model}}, path

@@ -146,3 +146,12 @@ def test_every_output_of_a_body_region_run_says_its_limits_are_design_estimates(
         texts = (tables_markdown(tables), str(tables.get("limits_note")), comparison_markdown(comparison),
                  str(comparison.get("limits_notes")), fig._suptitle.get_text())
         assert all(("design estimates" in text) == noted for text in texts)
+
+
+def test_a_region_given_twice_is_an_error(tmp_path):
+    path = tmp_path / "regions.yaml"
+    row = "{quasi_static_force: 140, transient_force: 280, spring_constant: 25, effective_mass: 40}"
+    path.write_text(f"regions:\n  chest: {row}\n  chest: {row}\n")
+    message = r"the body-region table is not valid YAML \(line 3, column 3: found the key 'chest' twice"
+    with pytest.raises(RegionTableError, match=message):
+        load_regions(path)

@@ -248,3 +248,18 @@ def test_radii_one_value_or_one_per_link():
     assert RobotConfig(points=("link01", "link02", "link03"), radii=(0.1, 0.2)).link_radii == (0.1, 0.2)
     assert "radii" not in Config().to_yaml()
     assert "radii: 0.05" in with_overrides(Config(), "robot", radii=0.05).to_yaml()
+
+
+def test_a_key_given_twice_is_refused_in_the_file_that_repeats_it(tmp_path):
+    """PyYAML would keep the second value silently; the config, an extends parent and a model file all refuse it."""
+    (tmp_path / "twice.yaml").write_text("limits:\n  force_safe: 150\n  force_safe: 100\n")
+    with pytest.raises(ConfigError, match=r"twice.yaml: not valid YAML: line 3, .*'force_safe' twice \(first on line 2\)"):
+        load_config(tmp_path / "twice.yaml")
+    (tmp_path / "child.yaml").write_text("extends: twice.yaml\nlimits: {energy_safe: 2}\n")
+    with pytest.raises(ConfigError, match=r"twice.yaml: not valid YAML: line 3, .*'force_safe' twice"):
+        load_config(tmp_path / "child.yaml")
+    (tmp_path / "body.yaml").write_text("parts:\n  - {name: head, name: face, center: [0, 0, 1.6], radius: 0.1}\n")
+    (tmp_path / "human.yaml").write_text("human: {model: body.yaml}\n")
+    message = r"human.model: .*body.yaml is not valid YAML \(line 2, column 18: found the key 'name' twice"
+    with pytest.raises(ConfigError, match=message):
+        load_config(tmp_path / "human.yaml")

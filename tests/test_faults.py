@@ -116,6 +116,7 @@ def _copy(study, tmp_path, *names):
 #: before any simulation; the dotted key is the one to fix.
 BAD_CONFIGS = [
     ("yaml-syntax", "simulation:\n  duration: [0.3\n", ["not valid YAML", "line 3"]),
+    ("duplicate-key", "simulation:\n  duration: 1.5\n  duration: 3\n", ["line 3", "'duration' twice", "first on line 2"]),
     ("missing-file", None, ["cannot read config file"]),
     ("top-level-list", "- simulation\n- limits\n", ["expected a mapping of sections"]),
     ("unknown-section", "limts:\n  energy_safe: 3\n", ["limts", "Extra inputs are not permitted"]),
