@@ -160,7 +160,8 @@ class SchedulerUnreachable(ConnectionError):
     """The Dask scheduler of ``Executor.scheduler`` cannot be reached; the message names it."""
 
 
-def _map_dask(fn: Callable, config: Config, items: Iterable[Any], executor: Executor, context: Any) -> Iterator:
+def _connect(executor: Executor):
+    """A Dask client of ``executor.scheduler``; ``SchedulerUnreachable`` if no scheduler answers there."""
     try:
         from dask.distributed import Client
     except ImportError:  # pragma: no cover - depends on the optional extra
@@ -168,9 +169,20 @@ def _map_dask(fn: Callable, config: Config, items: Iterable[Any], executor: Exec
     if not executor.scheduler:
         raise ValueError("the dask executor needs a scheduler address (--scheduler tcp://HOST:PORT)")
     try:
-        client = Client(executor.scheduler, set_as_default=False)
+        return Client(executor.scheduler, set_as_default=False)
     except OSError as exc:  # no scheduler there, or it does not answer (TimeoutError is an OSError)
         raise SchedulerUnreachable(f"--scheduler {executor.scheduler}: cannot connect ({exc})") from None
+
+
+def check_scheduler(executor: Executor) -> None:
+    """Connect to the Dask scheduler once and disconnect: a command calls this before it writes anything,
+    so that a scheduler that is not there leaves no output behind. Nothing to check for local workers."""
+    if executor.kind == "dask":
+        _connect(executor).close()
+
+
+def _map_dask(fn: Callable, config: Config, items: Iterable[Any], executor: Executor, context: Any) -> Iterator:
+    client = _connect(executor)
     try:
         text = config.to_yaml()
         shared = client.scatter(context, broadcast=True) if context is not None else None

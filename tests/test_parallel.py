@@ -128,6 +128,30 @@ def test_an_unreachable_scheduler_is_an_error_that_names_it(monkeypatch):
         list(map_tasks(evaluate_try, Config(), range(1), Executor("dask", 1, "tcp://127.0.0.1:1")))
 
 
+def test_an_unreachable_scheduler_leaves_no_output(monkeypatch, tmp_path, wire_scenarios):
+    """run and find-scenarios connect before they write: no run index, no checkpoints, no scenarios file."""
+    import yaml
+    from typer.testing import CliRunner
+
+    from safeqp_cli.cli import app
+
+    def no_scheduler(address, **kwargs):
+        raise TimeoutError(f"Timed out trying to connect to {address} after 30 s")
+
+    runner = CliRunner()
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(yaml.safe_dump({"simulation": {"duration": 0.2}, "scenarios": {"explicit": wire_scenarios}}))
+    assert runner.invoke(app, ["find-scenarios", str(cfg), "--out", str(tmp_path / "s.h5")]).exit_code == 0
+    monkeypatch.setattr(distributed, "Client", no_scheduler)
+    remote = ["--executor", "dask", "--scheduler", "tcp://127.0.0.1:1"]
+    result = runner.invoke(app, ["run", "-s", str(tmp_path / "s.h5"), "-o", str(tmp_path / "r.h5"), *remote])
+    assert result.exit_code == 2 and "tcp://127.0.0.1:1: cannot connect" in result.output
+    cfg.write_text(yaml.safe_dump({"simulation": {"duration": 0.2}, "scenarios": RELAXED}))
+    result = runner.invoke(app, ["find-scenarios", str(cfg), "--out", str(tmp_path / "d.h5"), *remote])
+    assert result.exit_code == 2 and "cannot connect" in result.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.yaml", "s.h5"]
+
+
 def test_cli_find_scenarios_on_dask(cluster, tmp_path, h5_dump, assert_same_datasets):
     """`find-scenarios --executor dask --scheduler ADDRESS` writes the file a local search writes."""
     import yaml

@@ -15,7 +15,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from ..config import Config, ConfigError
-from ..parallel import SchedulerUnreachable, default_workers
+from ..parallel import SchedulerUnreachable, check_scheduler, default_workers
 from ..robot import RobotModelError
 
 
@@ -189,7 +189,9 @@ def _executor(kind: str, workers: int | None, scheduler: str | None):
     if kind == "local" and workers is not None and workers > most:
         raise UsageError(f"--workers {workers}: at most {most} local worker processes on this machine "
                          f"({LOCAL_WORKERS_PER_CORE} per core); a cluster takes --executor dask")
-    return Executor(kind, workers or default_workers(), scheduler)
+    executor = Executor(kind, workers or default_workers(), scheduler)
+    check_scheduler(executor)  # before any output: an absent scheduler leaves nothing to clean up
+    return executor
 
 
 #: Local worker processes per core at most: more only wait for the cores, each holding a robot model.
