@@ -2,7 +2,7 @@
 #   make test    create .venv, install safeqp with its test extra, run the tests
 #   make paper   create .venv if needed, install, run the paper's whole study
 #   make ablation  the constraint variants on three scenario sets -> results/ablation/, docs/ablation.md
-#   make heldout   the combination that holds the limits on three held-out sets -> docs/heldout.md
+#   make heldout   the combination that holds the limits, checked on four held-out sets -> docs/heldout.md
 #   make horizon   the paper's constraints and the combination judged at 5 to 8 s -> docs/horizon.md
 #                (make ablation-report, heldout-report, horizon-report, robots-report, human-report: pages again
 #                from the run files)
@@ -38,7 +38,7 @@ paper: $(STAMP)
 # The ablation (docs/ablation.md): each constraint variant alone, the combination that holds the
 # limits (configs/safest.yaml), that combination without its joint-velocity limit and the speed barrier,
 # on the paper's 50 scenarios and a fresh set of 200; the combinations on a two-obstacle set; one compare
-# table per set. make heldout checks the combination on three held-out sets (docs/heldout.md).
+# table per set. make heldout checks the combination on four held-out sets (docs/heldout.md).
 ABL      := results/ablation
 VARIANTS := per_link predict guard precontact force_predicted normal_guard torque_box acceleration dt1 dt05 joint_velocity
 RUN      := $(BIN)/safeqp run --overwrite --with-constraints
@@ -86,7 +86,7 @@ ablation-report: $(STAMP)
 	$(INCLUDE) docs/ablation.in.md > docs/ablation.md; \
 	echo "make ablation-report: $(ABL)/{paper,fresh,two_obstacles}/compare/, docs/ablation.md"
 
-# The combination on three sets held out from the choice of its options (docs/heldout.md): the paper's
+# The combination on four sets held out from the choice of its options (docs/heldout.md): the paper's
 # setup and safest on each, and safest without its velocity limit on the first two; on the second,
 # safest with each other option taken back in turn. Its page pools these sets with make ablation's, so
 # that runs first.
@@ -100,31 +100,36 @@ ABLATION_COMPARES := $(foreach s,paper fresh two_obstacles,$(ABL)/$(s)/compare/c
 NEEDS_ABLATION     = $(call needs,$(ABLATION_COMPARES),ablation,docs/heldout.md pools its sets with the held-out ones)
 
 heldout: $(STAMP)
-	@set -e; $(NEEDS_ABLATION); start=$$(date +%s); mkdir -p $(ABL)/heldout $(ABL)/heldout2 $(ABL)/heldout3; \
+	@set -e; $(NEEDS_ABLATION); start=$$(date +%s); mkdir -p $(ABL)/heldout $(ABL)/heldout2 $(ABL)/heldout3 $(ABL)/heldout4; \
 	$(call combinations,heldout,uncapped) \
 	$(call combinations,heldout2,uncapped) \
 	for v in $(WITHOUT); do \
 	  $(RUN) -s $(ABL)/heldout2/scenarios.h5 -c configs/ablation/safest_without/$$v.yaml -o $(ABL)/heldout2/without_$$v.h5; \
 	done; \
 	$(call combinations,heldout3,) \
+	$(call combinations,heldout4,) \
 	$(MAKE) --no-print-directory heldout-report; \
 	echo "make heldout: $$(( $$(date +%s) - start )) s -> $(ABL)/heldout*/compare/, docs/heldout.md"
 
 # The compare tables, figures and page of make heldout from its run files (no simulation), with the goals
 # pooled over the held-out sets and over these and make ablation's.
-HELDOUT := heldout heldout2 heldout3
+HELDOUT := heldout heldout2 heldout3 heldout4
 heldout-report: $(STAMP)
 	@set -e; $(NEEDS_ABLATION); \
 	$(call needs,$(foreach r,paper safest safest_uncapped,$(ABL)/heldout/$(r).h5 $(ABL)/heldout2/$(r).h5) \
-	  $(foreach v,$(WITHOUT),$(ABL)/heldout2/without_$(v).h5) $(ABL)/heldout3/paper.h5 $(ABL)/heldout3/safest.h5,heldout); \
+	  $(foreach v,$(WITHOUT),$(ABL)/heldout2/without_$(v).h5) $(foreach s,heldout3 heldout4,$(ABL)/$(s)/paper.h5 $(ABL)/$(s)/safest.h5),heldout); \
 	mkdir -p docs/figures; \
 	$(call compare,heldout,paper safest safest_uncapped,$(COMBINED)) \
 	$(call compare,heldout2,paper safest safest_uncapped,$(COMBINED)) \
 	$(call compare,heldout3,paper safest,--label "no constraints" --label paper --label safest) \
+	$(call compare,heldout4,paper safest,--label "no constraints" --label paper --label safest) \
 	$(BIN)/safeqp compare $(ABL)/heldout2/safest.h5 $(ABL)/heldout2/safest_uncapped.h5 \
 	  $(foreach v,$(WITHOUT),$(ABL)/heldout2/without_$(v).h5) --label safest --label "without joint_velocity" \
 	  $(foreach v,$(WITHOUT),--label "without $(v)") --out $(ABL)/heldout2/without --overwrite > /dev/null; \
 	cp $(ABL)/heldout2/without/compare.png docs/figures/heldout2-without.png; \
+	$(BIN)/safeqp show $(ABL)/heldout4/safest.h5 --scenario 196 --video none --out $(ABL)/heldout4/show \
+	  --overwrite > /dev/null; \
+	cp $(ABL)/heldout4/show/scenario-196-dashboard.png docs/figures/heldout4-scenario-196.png; \
 	$(BIN)/safeqp pool $(foreach s,$(HELDOUT),$(ABL)/$(s)/compare/compare.json) --out $(ABL)/pool_heldout \
 	  --overwrite > /dev/null; \
 	$(BIN)/safeqp pool $(ABLATION_COMPARES) $(foreach s,$(HELDOUT),$(ABL)/$(s)/compare/compare.json) \
@@ -133,8 +138,9 @@ heldout-report: $(STAMP)
 	echo "make heldout-report: $(ABL)/heldout*/compare/, docs/heldout.md"
 
 # Goals against the horizon (docs/horizon.md): the paper's constraints and safest simulated for 8 s instead
-# of 5 s on the six sets of make ablation and make heldout, and judged at 5 to 8 s (safeqp compare --until):
-# when the goals arrive that the 5-s success test misses. Needs those targets' scenario files.
+# of 5 s on the three sets of make ablation and the first three of make heldout, and judged at 5 to 8 s
+# (safeqp compare --until): when the goals arrive that the 5-s success test misses. Needs those targets'
+# scenario files.
 HORIZON_SETS := paper fresh two_obstacles heldout heldout2 heldout3
 HORIZONS     := 5 6 7 8
 HOR          := $(ABL)/horizon
