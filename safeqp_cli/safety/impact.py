@@ -209,8 +209,8 @@ class LinkPoints:
 
     def axis_jacobians(self, state: RobotState) -> np.ndarray:
         """Jacobians J_i + s (J_i+1 - J_i) of the axis points p(s) at ``state``, (n, 3, nv) [m/rad]."""
-        jac = state.point_jacobians
-        return jac[self.link] + self.s[:, None, None] * (jac[self.link + 1] - jac[self.link])
+        start = state.point_jacobians[self.link]
+        return start + self.s[:, None, None] * (state.point_jacobians[self.link + 1] - start)
 
     def jacobians(self, state: RobotState) -> np.ndarray:
         """Jacobians of the points held fixed in their links' bodies at ``state``, (n, 3, nv) [m/rad]:
@@ -243,9 +243,9 @@ class LinkPoints:
         """
         on = free & (np.einsum("ni,ni->n", j, j) < AXIS_JACOBIAN * AXIS_JACOBIAN)
         if not on.any():
-            return j  # the same array: the caller keeps its inverse masses
-        jac = state.point_jacobians
-        along = jac[self.link[on] + 1] - jac[self.link[on]]
+            return j
+        jac, link = state.point_jacobians, self.link[on]
+        along = jac[link + 1] - jac[link]
         sign = np.where(self.s[on] < 0.5, 1.0, -1.0)  # from s = 0 the points next to it lie at larger s
         out = j.copy()
         out[on] = sign[:, None] * np.einsum("ni,nij->nj", self.direction[on], along)
@@ -256,8 +256,12 @@ class LinkPoints:
 
         J is the axis point's Jacobian: u^T [u]x J_w = 0, so a capsule's surface point has the same J_p.
         """
-        j = np.einsum("ni,nij->nj", self.direction, self.axis_jacobians(state))
+        j = self.projected_jacobians(state)
         return j, inverse_masses(j, state)
+
+    def projected_jacobians(self, state: RobotState) -> np.ndarray:
+        """``speed_terms``' J_p = u^T J alone, (n, nv) [m/rad]."""
+        return np.einsum("ni,nij->nj", self.direction, self.axis_jacobians(state))
 
 
 def inverse_masses(j: np.ndarray, state: RobotState) -> np.ndarray:
@@ -369,25 +373,37 @@ class ImpactEnergy:
         state, points = self.points(context)
         if not points.count:
             return ConstraintRows.empty(nv, "torque"), {"impact_rows": 0, "impact_guarded": 0}
-        j, inv_mass = points.speed_terms(state)
+        j = points.projected_jacobians(state)
         energy_safe, inv_human, obstacle_speed = points.obstacle_terms(context.obstacles, self.limits)
         if opt.axis_limit:
-            axis_j = points.axis_limits(state, j, (inv_human == 0) & (obstacle_speed == 0))
-            if axis_j is not j:
-                j, inv_mass = axis_j, inverse_masses(axis_j, state)
-        inv_mass = inv_mass + inv_human
+            j = points.axis_limits(state, j, (inv_human == 0) & (obstacle_speed == 0))
+        # J_p M^-1 J_p^T once, of the rows as the axis limit leaves them (it changes some at most steps).
+        inv_mass = inverse_masses(j, state) + inv_human
         energy = energy_limit(points.distance, self.limits, energy_safe) * (1.0 - opt.margin)
-        guarded = np.sqrt(np.einsum("ni,ni->n", j, j)) < opt.min_jacobian_norm
+        # Without a guard (min_jacobian_norm 0, the default) every point is plain: no masks to apply
+        # and a single block of rows, used as it is.
+        if opt.min_jacobian_norm > 0:
+            guarded = np.sqrt(np.einsum("ni,ni->n", j, j)) < opt.min_jacobian_norm
+            if guarded.any():
+                return self._guarded_rows(context, state, points, (j, inv_mass, energy, obstacle_speed), guarded)
+        a, b = speed_rows(j @ context.state.mass_matrix_inv, j, np.sqrt(2.0 * energy * np.maximum(inv_mass, 0.0)),
+                          context, -obstacle_speed)
+        return ConstraintRows(a, b, "torque"), {"impact_rows": len(b), "impact_guarded": 0}
+
+    def _guarded_rows(self, context: SafetyContext, state: RobotState, points: LinkPoints, terms: tuple,
+                      guarded: np.ndarray) -> tuple[ConstraintRows, dict[str, object]]:
+        """``compute``'s rows when some points are ``guarded``: the plain points' rows from ``terms`` =
+        (J_p, J_p M^-1 J_p^T + 1/m_H, (1 - margin) E_lim, u^T v_o) of every point, then ``guard_rows``."""
+        j, inv_mass, energy, obstacle_speed = terms
         plain = ~guarded
         a, b = speed_rows(j[plain] @ context.state.mass_matrix_inv, j[plain],
                           np.sqrt(2.0 * energy[plain] * np.maximum(inv_mass[plain], 0.0)), context,
                           -obstacle_speed[plain])
         blocks = [(a, b)]
-        if guarded.any():
-            jacobians = points.take(guarded).jacobians(state)
-            velocities = context.obstacles.row_velocities if context.obstacles is not None else None
-            blocks += [guard_rows(state, jac, e, context, None if velocities is None else velocities[k])
-                       for jac, e, k in zip(jacobians, energy[guarded], points.obstacle[guarded])]
+        jacobians = points.take(guarded).jacobians(state)
+        velocities = context.obstacles.row_velocities if context.obstacles is not None else None
+        blocks += [guard_rows(state, jac, e, context, None if velocities is None else velocities[k])
+                   for jac, e, k in zip(jacobians, energy[guarded], points.obstacle[guarded])]
         rows = ConstraintRows(np.vstack([a for a, _ in blocks]), np.concatenate([b for _, b in blocks]), "torque")
         return rows, {"impact_rows": rows.count, "impact_guarded": int(guarded.sum())}
 
