@@ -18,7 +18,6 @@ import numpy as np
 from ..config import JointVelocityConfig
 from ..trace import FieldSpec
 from .context import SafetyContext
-from .impact import speed_rows
 from .rows import ConstraintRows
 
 
@@ -34,7 +33,10 @@ class JointVelocity:
     def compute(self, context: SafetyContext) -> tuple[ConstraintRows, dict[str, object]]:
         """Rows A tau <= b on the torque, and the smallest margin of this sample."""
         state, limit = context.state, self.options.limit
-        eye = np.eye(len(state.dq))
-        a, b = speed_rows(np.vstack([state.mass_matrix_inv, -state.mass_matrix_inv]), np.vstack([eye, -eye]), limit,
-                          context)
+        # ``speed_rows`` with the Jacobians +-I written out: +-I w is +-w exactly, so the bounds
+        # limit -+ w are those of the matrix product, without it.
+        free_speed = state.dq + context.dt * context.free_acceleration  # dq_k+1 at tau = 0
+        a = context.dt * state.mass_matrix_inv
+        a = np.concatenate([a, -a])  # dt (-M^-1) is -(dt M^-1) exactly
+        b = np.concatenate([limit - free_speed, limit + free_speed])
         return ConstraintRows(a, b, "torque"), {"joint_speed_margin": limit - float(np.abs(state.dq).max())}

@@ -50,7 +50,7 @@ class ConstraintRows:
             return self
         if self.count == 0:
             return other
-        return ConstraintRows(np.vstack([self.A, other.A]), np.concatenate([self.b, other.b]), self.variable)
+        return ConstraintRows(np.concatenate([self.A, other.A]), np.concatenate([self.b, other.b]), self.variable)
 
     def violation(self, x: np.ndarray) -> np.ndarray:
         """max(A x - b, 0) per row."""
