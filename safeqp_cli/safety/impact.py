@@ -207,10 +207,16 @@ class LinkPoints:
         return LinkPoints(self.obstacle[index], self.link[index], self.s[index], self.distance[index],
                           self.direction[index])
 
-    def axis_jacobians(self, state: RobotState) -> np.ndarray:
-        """Jacobians J_i + s (J_i+1 - J_i) of the axis points p(s) at ``state``, (n, 3, nv) [m/rad]."""
+    def link_jacobians(self, state: RobotState) -> tuple[np.ndarray, np.ndarray]:
+        """(J_i, J_i+1 - J_i) of each point's link i at ``state``, (n, 3, nv) each [m/rad]."""
         start = state.point_jacobians[self.link]
-        return start + self.s[:, None, None] * (state.point_jacobians[self.link + 1] - start)
+        return start, state.point_jacobians[self.link + 1] - start
+
+    def axis_jacobians(self, state: RobotState, link_jacobians: tuple | None = None) -> np.ndarray:
+        """Jacobians J_i + s (J_i+1 - J_i) of the axis points p(s) at ``state``, (n, 3, nv) [m/rad], from
+        ``link_jacobians(state)`` when given."""
+        start, along = self.link_jacobians(state) if link_jacobians is None else link_jacobians
+        return start + self.s[:, None, None] * along
 
     def jacobians(self, state: RobotState) -> np.ndarray:
         """Jacobians of the points held fixed in their links' bodies at ``state``, (n, 3, nv) [m/rad]:
@@ -230,7 +236,8 @@ class LinkPoints:
             np.einsum("ni,ni->n", self.direction, velocities[self.obstacle])
         return obstacles.energy_safe[self.obstacle], obstacles.inv_mass[self.obstacle], speed
 
-    def axis_limits(self, state: RobotState, j: np.ndarray, free: np.ndarray) -> np.ndarray:
+    def axis_limits(self, state: RobotState, j: np.ndarray, free: np.ndarray, along: np.ndarray | None = None
+                    ) -> np.ndarray:
         """``speed_terms``' J_p (n, nv), with each point on a joint axis (|J_p| < AXIS_JACOBIAN, among those
         marked in ``free``) given the direction of J_p of the points next to it on its link.
 
@@ -240,16 +247,18 @@ class LinkPoints:
         the 0 of the point on the axis, and the row J_p dq <= sqrt(2 E_lim J_p M^-1 J_p^T) is the same row
         for every scale. Only for a human of infinite mass at rest (``free``): with 1/m_H > 0 or a moving
         human, E_imp near the axis tends to that of the axis point, and its row is kept.
+
+        ``along`` is J_i+1 - J_i of every point (``link_jacobians``), when the caller has it.
         """
         on = free & (np.einsum("ni,ni->n", j, j) < AXIS_JACOBIAN * AXIS_JACOBIAN)
         if not on.any():
             return j
-        jac, link = state.point_jacobians, self.link[on]
-        along = jac[link + 1] - jac[link]
-        sign = np.where(self.s[on] < 0.5, 1.0, -1.0)  # from s = 0 the points next to it lie at larger s
-        out = j.copy()
-        out[on] = sign[:, None] * np.einsum("ni,nij->nj", self.direction[on], along)
-        return out
+        if along is None:
+            along = self.link_jacobians(state)[1]
+        # The neighbours' direction of every point, kept where it is on an axis: for the few points of
+        # a step, fewer numpy calls than selecting the points first.
+        sign = np.where(self.s < 0.5, 1.0, -1.0)  # from s = 0 the points next to it lie at larger s
+        return np.where(on[:, None], sign[:, None] * np.einsum("ni,nij->nj", self.direction, along), j)
 
     def speed_terms(self, state: RobotState) -> tuple[np.ndarray, np.ndarray]:
         """(J_p = u^T J (n, nv) [m/rad], J_p M^-1 J_p^T (n,) [1/kg]) at ``state``.
@@ -259,9 +268,9 @@ class LinkPoints:
         j = self.projected_jacobians(state)
         return j, inverse_masses(j, state)
 
-    def projected_jacobians(self, state: RobotState) -> np.ndarray:
-        """``speed_terms``' J_p = u^T J alone, (n, nv) [m/rad]."""
-        return np.einsum("ni,nij->nj", self.direction, self.axis_jacobians(state))
+    def projected_jacobians(self, state: RobotState, link_jacobians: tuple | None = None) -> np.ndarray:
+        """``speed_terms``' J_p = u^T J alone, (n, nv) [m/rad] (``link_jacobians(state)`` when given)."""
+        return np.einsum("ni,nij->nj", self.direction, self.axis_jacobians(state, link_jacobians))
 
 
 def inverse_masses(j: np.ndarray, state: RobotState) -> np.ndarray:
@@ -373,10 +382,11 @@ class ImpactEnergy:
         state, points = self.points(context)
         if not points.count:
             return ConstraintRows.empty(nv, "torque"), {"impact_rows": 0, "impact_guarded": 0}
-        j = points.projected_jacobians(state)
+        link_jacobians = points.link_jacobians(state)  # shared by J_p and the axis limit
+        j = points.projected_jacobians(state, link_jacobians)
         energy_safe, inv_human, obstacle_speed = points.obstacle_terms(context.obstacles, self.limits)
         if opt.axis_limit:
-            j = points.axis_limits(state, j, (inv_human == 0) & (obstacle_speed == 0))
+            j = points.axis_limits(state, j, (inv_human == 0) & (obstacle_speed == 0), link_jacobians[1])
         # J_p M^-1 J_p^T once, of the rows as the axis limit leaves them (it changes some at most steps).
         inv_mass = inverse_masses(j, state) + inv_human
         energy = energy_limit(points.distance, self.limits, energy_safe) * (1.0 - opt.margin)
