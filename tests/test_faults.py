@@ -552,8 +552,9 @@ def test_output_folder_that_cannot_be_created(tmp_path, study, write_config, no_
 def test_output_that_cannot_be_a_file_is_refused_even_with_overwrite(tmp_path, study, no_simulation, where):
     """--overwrite replaces a result file only: never a folder or a device or pipe (as root, /dev/null)."""
     (scen,) = _copy(study, tmp_path, "scenarios")
-    # 245 characters: a name the system takes, but not the temporary name written beside it.
-    target = tmp_path / {"folder": "out", "pipe": "out.h5", "long-name": "x" * 242 + ".h5", "the-scenarios": "s"}[where]
+    # 250 characters: a name the system takes (255 at most), but not NAME.parts beside it, whatever the
+    # process id in the temporary name (a short pid would let .NAME.PID.tmp fit at 245).
+    target = tmp_path / {"folder": "out", "pipe": "out.h5", "long-name": "x" * 247 + ".h5", "the-scenarios": "s"}[where]
     if where == "folder":
         target.mkdir()
     elif where == "pipe":
