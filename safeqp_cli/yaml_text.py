@@ -16,24 +16,34 @@ _MERGE_TAG = "tag:yaml.org,2002:merge"
 class _UniqueKeyLoader(yaml.SafeLoader):
     """``yaml.SafeLoader`` whose mappings refuse a key that appears twice."""
 
-    def construct_mapping(self, node, deep=False):
-        if isinstance(node, yaml.MappingNode):
-            first: dict[object, yaml.Node] = {}
-            # The node's own keys only: keys a merge (<<) brings in may be overridden, as YAML allows.
-            for key_node, _ in node.value:
-                if key_node.tag == _MERGE_TAG:
-                    continue
-                key = self.construct_object(key_node, deep=True)
-                try:
-                    earlier = first.setdefault(key, key_node)
-                except TypeError:  # an unhashable key: the base constructor reports it
-                    continue
-                if earlier is not key_node:
-                    raise ConstructorError(
-                        "while reading a mapping", node.start_mark,
-                        f"found the key {key!r} twice (first on line {earlier.start_mark.line + 1}); "
-                        "keep one", key_node.start_mark)
-        return super().construct_mapping(node, deep=deep)
+    def __init__(self, stream):
+        super().__init__(stream)
+        self._checked: set[int] = set()  # ids of the mapping nodes whose own keys were checked
+
+    def flatten_mapping(self, node):
+        # Checked here, before a merge (<<) rewrites the node's keys in place: a mapping merged into
+        # another is flattened as part of it, possibly before it is constructed itself, and then holds
+        # the keys it merged besides its own (which YAML lets it override).
+        if id(node) not in self._checked:
+            self._checked.add(id(node))
+            self._check_unique(node)
+        super().flatten_mapping(node)
+
+    def _check_unique(self, node: yaml.MappingNode) -> None:
+        first: dict[object, int] = {}
+        for position, (key_node, _) in enumerate(node.value):
+            if key_node.tag == _MERGE_TAG:
+                continue
+            key = self.construct_object(key_node, deep=True)
+            try:
+                earlier = first.setdefault(key, position)
+            except TypeError:  # an unhashable key: the base constructor reports it
+                continue
+            if earlier != position:
+                raise ConstructorError(
+                    "while reading a mapping", node.start_mark,
+                    f"found the key {key!r} twice (first on line {node.value[earlier][0].start_mark.line + 1}); "
+                    "keep one", key_node.start_mark)
 
 
 def load_yaml(text: str) -> object:

@@ -33,3 +33,15 @@ def test_equal_keys_in_different_mappings_and_merge_overrides_are_allowed():
 def test_every_shipped_yaml_file_reads_as_safe_load_reads_it(path):
     text = path.read_text(encoding="utf-8")
     assert load_yaml(text) == yaml.safe_load(text)
+
+
+def test_a_mapping_merged_before_it_is_read_keeps_only_its_own_keys():
+    """A merge flattens the merged mapping in place, here before that mapping is constructed: its x is
+    still given once (it overrides the x it merges), and safe_load reads the same values."""
+    text = "a: &a {x: 1}\ndefs:\n  b: &b\n    <<: *a\n    x: 2\nc:\n  <<: *b\n"
+    assert load_yaml(text) == yaml.safe_load(text) == {"a": {"x": 1}, "defs": {"b": {"x": 2}}, "c": {"x": 2}}
+
+
+def test_an_alias_used_twice_as_a_key_is_refused():
+    with pytest.raises(yaml.YAMLError, match="twice"):
+        load_yaml("k: &k dt\nsimulation: {*k : 0.002, *k : 0.001}\n")
