@@ -16,6 +16,10 @@ STAMP  := $(VENV)/.installed
 
 .PHONY: test paper ablation ablation-report heldout heldout-report horizon horizon-report reproduction robots robots-report human human-report bench install clean
 
+# A long target ends by writing its page with its -report target. Called through this variable, not
+# $(MAKE) in the recipe itself, so that `make -n TARGET` only prints the commands (make runs a recipe
+# line that names $(MAKE) even with -n).
+REPORT   = $(MAKE) --no-print-directory
 # Writes a page from its .in.md: each line <!-- include FILE --> is replaced by FILE's content.
 INCLUDE := awk '/^<!-- include .* -->$$/ { f = $$3; while ((getline line < f) > 0) print line; close(f); next } { print }'
 
@@ -74,7 +78,7 @@ ablation: $(STAMP)
 	  $(RUN) -s $$dir/scenarios.h5 -c configs/safest.yaml -o $$dir/safest.h5; \
 	done; \
 	$(call combinations,two_obstacles,uncapped) \
-	$(MAKE) --no-print-directory ablation-report; \
+	$(REPORT) ablation-report; \
 	echo "make ablation: $$(( $$(date +%s) - start )) s -> $(ABL)/{paper,fresh,two_obstacles}/compare/, docs/ablation.md"
 
 # The compare tables, figures and page of make ablation from its run files (about a minute; no simulation).
@@ -108,7 +112,7 @@ heldout: $(STAMP)
 	done; \
 	$(call combinations,heldout3,) \
 	$(call combinations,heldout4,) \
-	$(MAKE) --no-print-directory heldout-report; \
+	$(REPORT) heldout-report; \
 	echo "make heldout: $$(( $$(date +%s) - start )) s -> $(ABL)/heldout*/compare/, docs/heldout.md"
 
 # The compare tables, figures and page of make heldout from its run files (no simulation), with the goals
@@ -152,7 +156,7 @@ horizon: $(STAMP)
 	for s in $(HORIZON_SETS); do for r in paper safest; do \
 	  $(RUN) -s $(ABL)/$$s/scenarios.h5 -c configs/ablation/horizon/$$r.yaml -o $(ABL)/$$s/horizon_$$r.h5; \
 	done; done; \
-	$(MAKE) --no-print-directory horizon-report; \
+	$(REPORT) horizon-report; \
 	echo "make horizon: $$(( $$(date +%s) - start )) s -> $(HOR)/, docs/horizon.md"
 
 # The comparisons at each horizon, pooled over the six sets, the goals against the horizon (safeqp horizon)
@@ -215,7 +219,7 @@ robots: $(STAMP)
 	  echo "### $$arm (\`safeqp bench --config configs/$$arm.yaml --no-study\`)"; echo; \
 	  $(BIN)/safeqp bench --config configs/$$arm.yaml --no-study --markdown; echo; \
 	done > $(ROB)/bench.md; \
-	$(MAKE) --no-print-directory robots-report; \
+	$(REPORT) robots-report; \
 	echo "make robots: $$(( $$(date +%s) - start )) s -> $(ROB)/*/compare/, docs/robots.md"
 
 # The compare tables, figures and page of make robots from its run files and bench.md (seconds; no simulation).
@@ -259,7 +263,7 @@ human: $(STAMP)
 	done; \
 	$(RUN) -s $(HUM)/standing/scenarios.h5 -c $(HS)/standing_whole_force.yaml -o $(HUM)/standing/safest_whole_force.h5; \
 	$(RUN) -s $(HUM)/standing/scenarios.h5 -c $(HS)/standing_barrier.yaml -o $(HUM)/standing/speed_barrier.h5; \
-	$(MAKE) --no-print-directory human-report; \
+	$(REPORT) human-report; \
 	echo "make human: $$(( $$(date +%s) - start )) s -> $(HUM)/*/compare/, docs/human.md"
 
 # The tables, figures and page of make human from its run files (seconds; no simulation).
