@@ -51,9 +51,10 @@ def write_scenarios(path: Path, scenario_set: ScenarioSet, config: Config) -> st
 _REQUIRED = ("q0", "goal", "obstacles")
 
 
-def _scenarios_from_group(g: h5py.Group) -> list[Scenario]:
-    q0, goal, obstacles = g["q0"][()], g["goal"][()], g["obstacles"][()]
-    paths = g["paths"][()] if "paths" in g else None
+def _scenarios_from_arrays(arrays: dict[str, np.ndarray]) -> list[Scenario]:
+    """The scenarios of a scenarios group's datasets (read once, by ``scenarios_group``)."""
+    q0, goal, obstacles = arrays["q0"], arrays["goal"], arrays["obstacles"]
+    paths = arrays.get("paths")
     counts = {"q0": len(q0), "goal": len(goal), "obstacles": len(obstacles),
               **({} if paths is None else {"paths": len(paths)})}
     if len(set(counts.values())) > 1:
@@ -76,7 +77,8 @@ def scenarios_group(f: h5py.File, path: Path) -> tuple[dict[str, np.ndarray], li
     if missing:
         raise StoreError(f"{path}: the scenarios group lacks the dataset(s) {', '.join(map(repr, missing))}")
     try:
-        return {name: g[name][()] for name in g}, _scenarios_from_group(g)
+        arrays = {name: g[name][()] for name in g}
+        return arrays, _scenarios_from_arrays(arrays)
     except (IndexError, ValueError) as exc:  # datasets of other lengths or shapes than safeqp writes
         raise StoreError(f"{path}: the scenarios group's datasets do not fit together ({exc})") from None
 
