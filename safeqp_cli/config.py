@@ -43,8 +43,8 @@ __all__ = ["DEFAULT_POINTS", "DEFAULT_URDF", "OMITTED_AT_DEFAULT", "BodyPartConf
            "ConstraintsConfig", "ContactForceConfig", "ControllerConfig", "ExplicitScenario", "Friction",
            "HumanConfig", "HumanModelConfig", "ImpactEnergyConfig", "JointVelocityConfig", "LimitsConfig",
            "OrientationTaskConfig", "PostureTaskConfig", "RobotConfig", "SafetyConstraintConfig", "ScenariosConfig",
-           "SimulationConfig", "SolverConfig", "SpeedBarrierConfig", "TaskConfig", "config_from_text", "load_config",
-           "with_overrides"]
+           "SUCCESS_KEYS", "SimulationConfig", "SolverConfig", "SpeedBarrierConfig", "TaskConfig", "config_from_text",
+           "load_config", "with_overrides", "with_scenarios_of"]
 
 #: |T / dt - round(T / dt)| above which a time T [s] is not a whole number of time steps dt.
 STEP_TOL = 1e-6
@@ -396,3 +396,18 @@ def with_overrides(config: Config, section: str, **values: object) -> Config:
         err = exc.errors()[0]
         key = ".".join(str(p) for p in err["loc"])
         raise ConfigError(f"{key}: {err['msg']} (got {_echo(err.get('input'))})") from None
+
+
+#: Keys of ``scenarios`` that judge a run (the success test) rather than describe how its scenarios were drawn.
+SUCCESS_KEYS = ("success_tolerance", "success_velocity", "success_samples")
+
+
+def with_scenarios_of(config: Config, drawn: Config) -> Config:
+    """``config`` with the ``scenarios`` keys that drew a scenario set taken from ``drawn``, the config stored with
+    that set; the success test (``SUCCESS_KEYS``) stays ``config``'s.
+
+    A run under a config of its own (``safeqp run --config``) simulates the scenarios file's scenarios, so its
+    stored config says how those were drawn (seed, count, obstacles, ...), not what its own file would have drawn.
+    """
+    judged = {key: getattr(config.scenarios, key) for key in SUCCESS_KEYS}
+    return config.model_copy(update={"scenarios": drawn.scenarios.model_copy(update=judged)})

@@ -25,7 +25,7 @@ from safeqp_cli.analysis import FIGURE_NAMES
 from safeqp_cli.cli import app
 
 from cli_helpers import assert_usage_error, interrupt_search_at, invoke
-from safeqp_cli.config import Config, config_from_text, load_config
+from safeqp_cli.config import Config, config_from_text, load_config, with_scenarios_of
 from safeqp_cli.scenarios import Scenario, ScenarioSet
 from safeqp_cli.simulation import simulate
 from safeqp_cli.store import read_run, read_scenarios, write_scenarios
@@ -402,15 +402,22 @@ def test_run_scenarios_for_another_robot(tmp_path):
 
 def test_run_config_override(tmp_path, study, write_config, wire_scenarios):
     (scen,) = _copy(study, tmp_path, "scenarios")
-    override = write_config(tmp_path / "override.yaml", duration=0.2, sections={"limits": {"force_safe": 120.0}})
+    # Its own scenarios keys: another seed and count (ignored, the file's scenarios are run) and a success test.
+    override = write_config(tmp_path / "override.yaml", duration=0.2, sections={"limits": {"force_safe": 120.0}},
+                            seed=STUDY_SEED + 5, count=7, success_tolerance=0.5)
     out = tmp_path / "run.h5"
     result = invoke("run", "--scenarios", scen, "--config", override, "--out", out, "--without-constraints", "-j", "1")
     assert result.exit_code == 0, result.text
     with h5py.File(out) as f:
         text = f["config"][()].decode()
         samples = f["without/s000/t"].shape[0]
-    assert text == load_config(override).to_yaml()
-    assert config_from_text(text).limits.force_safe == 120.0
+    stored = read_scenarios(scen)[1]
+    assert text == with_scenarios_of(load_config(override), stored).to_yaml()
+    run_config = config_from_text(text)
+    assert run_config.limits.force_safe == 120.0
+    # The stored config says how the file's scenarios were drawn, and judges them by the override's test.
+    assert (run_config.scenarios.seed, run_config.scenarios.count) == (stored.scenarios.seed, stored.scenarios.count)
+    assert run_config.scenarios.success_tolerance == 0.5 != stored.scenarios.success_tolerance
     assert samples == 101  # simulated with the override's 0.2 s, not the stored 0.3 s
     # The other arm under the stored config would mix configs: refused.
     assert_usage_error(invoke("run", "-s", scen, "-o", out, "--with-constraints", "-j", "1"), "another config")

@@ -10,7 +10,9 @@ import yaml
 
 from safeqp_cli import Config, ConfigError, load_config
 from safeqp_cli.analysis.compare import flatten
-from safeqp_cli.config import DEFAULT_URDF, ContactForceConfig, ImpactEnergyConfig
+from safeqp_cli.config import (
+    DEFAULT_URDF, SUCCESS_KEYS, ContactForceConfig, ImpactEnergyConfig, with_overrides, with_scenarios_of,
+)
 
 
 def test_defaults_are_the_papers():
@@ -263,3 +265,16 @@ def test_a_key_given_twice_is_refused_in_the_file_that_repeats_it(tmp_path):
     message = r"human.model: .*body.yaml is not valid YAML \(line 2, column 18: found the key 'name' twice"
     with pytest.raises(ConfigError, match=message):
         load_config(tmp_path / "human.yaml")
+
+
+def test_a_run_config_takes_the_scenario_draw_of_its_scenarios_file():
+    drawn = with_overrides(Config(), "scenarios", seed=1, count=200, obstacles=2, human_speed=1.6)
+    own = with_overrides(with_overrides(Config(), "scenarios", seed=0, count=50, success_tolerance=0.02,
+                                        success_velocity=0.05, success_samples=3), "simulation", duration=8.0)
+    run = with_scenarios_of(own, drawn)
+    judged = {key: getattr(own.scenarios, key) for key in SUCCESS_KEYS}
+    assert run.scenarios == drawn.scenarios.model_copy(update=judged)
+    assert (run.scenarios.seed, run.scenarios.count, run.scenarios.obstacles, run.scenarios.human_speed) == (1, 200, 2, 1.6)
+    assert run.simulation.duration == 8.0  # every other section is the run's own
+    assert run.model_copy(update={"scenarios": own.scenarios}) == own
+    assert with_scenarios_of(drawn, drawn) == drawn

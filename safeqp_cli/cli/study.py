@@ -10,7 +10,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from ..config import ConfigError, load_config, with_overrides
+from ..config import ConfigError, load_config, with_overrides, with_scenarios_of
 from ..interrupts import interruptible
 
 from .common import (
@@ -142,7 +142,9 @@ def run_cmd(
         "results/scenarios.h5"
     ),
     config_path: Annotated[
-        Optional[Path], typer.Option("--config", "-c", help="YAML config to use instead of the one stored with the scenarios")
+        Optional[Path], typer.Option("--config", "-c", help="YAML config to use instead of the one stored with the "
+                                     "scenarios; its success test applies, its other scenarios keys are replaced by the "
+                                     "stored ones, which say how the file's scenarios were drawn")
     ] = None,
     with_only: Annotated[bool, typer.Option(
         "--with-constraints", help="run only the arm with the safety constraints [default: both arms]")] = False,
@@ -173,7 +175,7 @@ def run_cmd(
         if not sset.complete:
             raise UsageError(f"{scenarios_path}: an interrupted scenario search ({sset.accepted} found so far); "
                              "finish it with 'safeqp find-scenarios CONFIG --resume'")
-        config = load_config(config_path) if config_path else stored_config
+        config = with_scenarios_of(load_config(config_path), stored_config) if config_path else stored_config
         robot = _load_robot(config, str(config_path) if config_path else f"{scenarios_path}:/config",
                             stored=config_path is None)
         check_scenarios(sset.scenarios, robot, source=str(scenarios_path))
