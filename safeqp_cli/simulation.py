@@ -171,23 +171,26 @@ def simulate_many(
     scenarios: list[Scenario],
     with_constraints: bool,
     robot: RobotModel | None = None,
+    constraints: tuple[SafetyConstraint, ...] | None = None,
 ) -> list[Trace]:
     """Simulate several scenarios in lockstep; trace i is bitwise ``simulate(scenarios[i])``.
 
     A scenario that diverges leaves the batch; the others go on. The cost of the
     shared arithmetic is paid once per step for the whole batch, so the scenario
-    search, with many obstacle-free tries, steps them together.
+    search, with many obstacle-free tries, steps them together. ``constraints``: the
+    safety constraints' objects, built from ``config.constraints.safety`` when None (a
+    caller that keeps each step's rows passes the built ones wrapped, ``feasibility.py``).
 
     BLAS and OpenMP run on one thread meanwhile: a product of large row stacks (a human of
     31 spheres) is summed in another order with more threads, and its low bits would then
     depend on the machine and on whether the call runs in a worker process or in this one.
     """
     with threadpool_limits(limits=1):
-        return _simulate_lockstep(config, scenarios, with_constraints, robot)
+        return _simulate_lockstep(config, scenarios, with_constraints, robot, constraints)
 
 
 def _simulate_lockstep(config: Config, scenarios: list[Scenario], with_constraints: bool,
-                       robot: RobotModel | None) -> list[Trace]:
+                       robot: RobotModel | None, built: tuple[SafetyConstraint, ...] | None) -> list[Trace]:
     robot = robot or load_robot(config.robot)
     for scenario in scenarios:
         _check_scenario(robot, scenario)
@@ -197,7 +200,7 @@ def _simulate_lockstep(config: Config, scenarios: list[Scenario], with_constrain
     sim, ctrl, cons = config.simulation, config.controller, config.constraints
     dt, samples, nv, count = sim.dt, sim.samples, robot.nv, len(scenarios)
     # Both arms record the same fields; only the arm with constraints computes them.
-    declared = build_constraints(config)
+    declared = build_constraints(config) if built is None else built
     constraints = declared if with_constraints else ()
     # Only rows at the predicted pose need a predictor and the prediction passes.
     predicting = any(c.predicts for c in constraints)

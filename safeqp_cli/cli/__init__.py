@@ -13,6 +13,7 @@ from . import study  # noqa: F401, I001  (find-scenarios, run)
 from . import results  # noqa: F401  (analyze, compare, pool, reproduction)
 from . import horizon  # noqa: F401
 from . import show  # noqa: F401
+from . import feasibility  # noqa: F401
 from . import bench  # noqa: F401
 from .common import EXIT_USAGE, UsageError, app, console, out
 

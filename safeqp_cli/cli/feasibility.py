@@ -1,0 +1,100 @@
+"""The feasibility command: which safety constraints conflict at the steps of a scenario whose rows could not hold."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import re
+from pathlib import Path
+from typing import Annotated, Optional
+
+import numpy as np
+import typer
+
+from .common import _load_robot, _table, _user_errors, app, console, out, UsageError
+
+#: Steps listed at most when --steps is not given (the first ones with qp_slack > 0).
+DEFAULT_STEPS_SHOWN = 40
+
+
+def _parse_steps(text: str) -> list[int]:
+    """'1203-1212,1300' -> [1203, ..., 1212, 1300]."""
+    steps: list[int] = []
+    for part in text.split(","):
+        match = re.fullmatch(r"\s*(\d+)\s*(?:-\s*(\d+)\s*)?", part)
+        if not match:
+            raise UsageError(f"--steps {text!r}: expected steps and ranges such as 1203-1212,1300")
+        first, last = int(match[1]), int(match[2] or match[1])
+        if last < first:
+            raise UsageError(f"--steps {text!r}: the range {first}-{last} runs backwards")
+        steps += range(first, last + 1)
+    return sorted(set(steps))
+
+
+def _cell(value: float | None) -> str:
+    return "-" if value is None else f"{value:+.3g}"
+
+
+@app.command("feasibility")
+def feasibility_cmd(
+    run_path: Annotated[Path, typer.Argument(metavar="RUN.h5", help="run file from 'safeqp run' with the arm 'with'")],
+    scenario: Annotated[int, typer.Option("--scenario", "-n", help="scenario index, 0-based as the run file's groups "
+                                          "s000, s001, ...", show_default=False)],
+    steps: Annotated[Optional[str], typer.Option(
+        "--steps", help="steps k (sample k to k + 1) to examine, e.g. 1203-1212,1300 [default: the steps whose rows "
+        f"were softened, qp_slack > 0, the first {DEFAULT_STEPS_SHOWN}]")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="print the results as JSON instead of a table")] = False,
+) -> None:
+    """Which safety constraints conflict at a step: the least violation of each one's rows alone, of all but one, and
+    of all, within the torque limits.
+
+    The scenario is simulated again under the run's config with each constraint's rows kept. For a set of rows
+    scaled to unit norm, a linear program finds the torque within +-tau_max that violates the worst row least:
+    v* <= 0 [N m], the rows hold together with |v*| to spare; v* > 0, no torque within the torque limits holds
+    them (docs/method.md, "Why rows could not hold"). The rerun must give the stored trace bit for bit; a
+    difference (another version of safeqp or its libraries) is reported.
+    """
+    from ..feasibility import scenario_feasibility
+    from ..store import read_run
+
+    with _user_errors():
+        run = read_run(run_path, arms=("with",), fields=("t", "q", "qp_slack"))
+        if "with" not in run.arms or not run.arms["with"]:
+            raise UsageError(f"{run_path}: holds no scenario of the arm 'with' (run it with --with-constraints)")
+        count = len(run.scenarios.scenarios)
+        if not 0 <= scenario < count:
+            raise UsageError(f"{run_path}: has no scenario {scenario}; its scenarios are 0-{count - 1}")
+        if scenario not in run.indices["with"]:
+            raise UsageError(f"{run_path}: scenario {scenario} is not finished in the arm 'with' (an interrupted run)")
+        if not run.config.constraints.safety:
+            raise UsageError(f"{run_path}: its config has no safety constraints (constraints.safety is empty)")
+        stored = run.arms["with"][run.indices["with"].index(scenario)]
+        asked = _parse_steps(steps) if steps else None
+        robot = _load_robot(run.config, f"{run_path}:/config", stored=True)
+        try:
+            with console.status(f"simulating scenario {scenario} again, with its rows kept ..."):
+                trace, results = scenario_feasibility(run.config, run.scenarios.scenarios[scenario], asked, robot)
+        except ValueError as exc:
+            raise UsageError(f"{run_path}, scenario {scenario}: {exc}") from None
+    same = np.array_equal(trace.arrays["q"], stored.arrays["q"], equal_nan=True)
+    if not same:
+        console.print(f"[yellow]note:[/] the rerun of scenario {scenario} differs from the trace stored in {run_path} "
+                      "(made by another version of safeqp or of its libraries): the rows are the rerun's", soft_wrap=True)
+    if asked is None and not results:
+        out.print(f"scenario {scenario}: no step with qp_slack > 0; give --steps to examine others")
+        return
+    shown = results if asked is not None else results[:DEFAULT_STEPS_SHOWN]
+    if as_json:
+        out.print_json(json.dumps({"scenario": scenario, "rerun_matches_stored": same, "unit": "N m",
+                                   "steps": [dataclasses.asdict(r) for r in shown]}))
+        return
+    names = list(shown[0].alone)
+    dt = run.config.simulation.dt
+    headers = (["step k", "t_k [s]", "qp_slack [N m]"] + [f"{n} alone" for n in names]
+               + ([f"without {n}" for n in names] if len(names) > 1 else []) + ["all"])
+    rows = [[str(r.step), f"{r.step * dt:.3f}", f"{r.slack:.3g}"] + [_cell(r.alone[n]) for n in names]
+            + [_cell(r.without[n]) for n in r.without] + [_cell(r.together)] for r in shown]
+    out.print(_table(f"Least violation v* [N m] of the rows within the torque limits, scenario {scenario}", headers,
+                     rows))
+    if len(shown) < len(results):
+        out.print(f"(the first {len(shown)} of {len(results)} steps with qp_slack > 0; --steps shows others)")
