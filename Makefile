@@ -92,8 +92,9 @@ ablation-report: $(STAMP)
 
 # The combination on four sets held out from the choice of its options (docs/heldout.md): the paper's
 # setup and safest on each, and safest without its velocity limit on the first two; on the second,
-# safest with each other option taken back in turn. Its page pools these sets with make ablation's, so
-# that runs first.
+# safest with each other option taken back in turn; on these and make ablation's sets, safest with its
+# velocity limit at 8 rad/s, and a fifth set drawn after that was tried. Its page pools the four sets
+# with make ablation's, so that runs first.
 WITHOUT := energy_margin per_link predict axis_limit force_margin precontact force_pose normal_guard torque_box \
            prediction_passes
 # Stops with a message naming the first of the files $(1) that is missing, the target $(2) that makes it
@@ -104,7 +105,7 @@ ABLATION_COMPARES := $(foreach s,paper fresh two_obstacles,$(ABL)/$(s)/compare/c
 NEEDS_ABLATION     = $(call needs,$(ABLATION_COMPARES),ablation,docs/heldout.md pools its sets with the held-out ones)
 
 heldout: $(STAMP)
-	@set -e; $(NEEDS_ABLATION); start=$$(date +%s); mkdir -p $(ABL)/heldout $(ABL)/heldout2 $(ABL)/heldout3 $(ABL)/heldout4; \
+	@set -e; $(NEEDS_ABLATION); start=$$(date +%s); mkdir -p $(foreach s,$(HELDOUT) heldout5,$(ABL)/$(s)); \
 	$(call combinations,heldout,uncapped) \
 	$(call combinations,heldout2,uncapped) \
 	for v in $(WITHOUT); do \
@@ -112,21 +113,30 @@ heldout: $(STAMP)
 	done; \
 	$(call combinations,heldout3,) \
 	$(call combinations,heldout4,) \
+	$(call combinations,heldout5,) \
+	for s in $(CAP8_SETS); do \
+	  $(RUN) -s $(ABL)/$$s/scenarios.h5 -c configs/ablation/safest_cap8.yaml -o $(ABL)/$$s/safest_cap8.h5; \
+	done; \
 	$(REPORT) heldout-report; \
 	echo "make heldout: $$(( $$(date +%s) - start )) s -> $(ABL)/heldout*/compare/, docs/heldout.md"
 
 # The compare tables, figures and page of make heldout from its run files (no simulation), with the goals
-# pooled over the held-out sets and over these and make ablation's.
-HELDOUT := heldout heldout2 heldout3 heldout4
+# pooled over the held-out sets and over these and make ablation's; safest with its velocity limit at
+# 8 rad/s beside safest on every set, pooled.
+HELDOUT   := heldout heldout2 heldout3 heldout4
+CAP8_SETS := paper fresh two_obstacles $(HELDOUT) heldout5
 heldout-report: $(STAMP)
 	@set -e; $(NEEDS_ABLATION); \
 	$(call needs,$(foreach r,paper safest safest_uncapped,$(ABL)/heldout/$(r).h5 $(ABL)/heldout2/$(r).h5) \
-	  $(foreach v,$(WITHOUT),$(ABL)/heldout2/without_$(v).h5) $(foreach s,heldout3 heldout4,$(ABL)/$(s)/paper.h5 $(ABL)/$(s)/safest.h5),heldout); \
+	  $(foreach v,$(WITHOUT),$(ABL)/heldout2/without_$(v).h5) $(foreach s,heldout3 heldout4 heldout5,$(ABL)/$(s)/paper.h5 $(ABL)/$(s)/safest.h5) \
+	  $(foreach s,$(CAP8_SETS),$(ABL)/$(s)/safest_cap8.h5),heldout); \
 	mkdir -p docs/figures; \
 	$(call compare,heldout,paper safest safest_uncapped,$(COMBINED)) \
 	$(call compare,heldout2,paper safest safest_uncapped,$(COMBINED)) \
 	$(call compare,heldout3,paper safest,--label "no constraints" --label paper --label safest) \
 	$(call compare,heldout4,paper safest,--label "no constraints" --label paper --label safest) \
+	$(call compare,heldout5,paper safest safest_cap8,--label "no constraints" --label paper --label safest \
+	  --label "safest at 8 rad/s") \
 	$(BIN)/safeqp compare $(ABL)/heldout2/safest.h5 $(ABL)/heldout2/safest_uncapped.h5 \
 	  $(foreach v,$(WITHOUT),$(ABL)/heldout2/without_$(v).h5) --label safest --label "without joint_velocity" \
 	  $(foreach v,$(WITHOUT),--label "without $(v)") --out $(ABL)/heldout2/without --overwrite > /dev/null; \
@@ -138,6 +148,13 @@ heldout-report: $(STAMP)
 	  --overwrite > /dev/null; \
 	$(BIN)/safeqp pool $(ABLATION_COMPARES) $(foreach s,$(HELDOUT),$(ABL)/$(s)/compare/compare.json) \
 	  --out $(ABL)/pool_all --overwrite > /dev/null; \
+	for s in $(CAP8_SETS); do \
+	  $(BIN)/safeqp compare $(ABL)/$$s/paper.h5 $(ABL)/$$s/safest.h5 $(ABL)/$$s/safest_cap8.h5 --arm with \
+	    --label paper --label safest --label "safest at 8 rad/s" --baseline paper --out $(ABL)/cap8/$$s \
+	    --overwrite > /dev/null; \
+	done; \
+	$(BIN)/safeqp pool $(foreach s,$(CAP8_SETS),$(ABL)/cap8/$(s)/compare.json) --out $(ABL)/pool_cap8 \
+	  --overwrite > /dev/null; \
 	$(INCLUDE) docs/heldout.in.md > docs/heldout.md; \
 	echo "make heldout-report: $(ABL)/heldout*/compare/, docs/heldout.md"
 

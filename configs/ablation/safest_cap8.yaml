@@ -1,0 +1,19 @@
+# configs/safest.yaml with its joint-velocity limit at 8 rad/s instead of 6: tried after the fourth
+# held-out set, whose one breaching scenario (196) it keeps within the limits (docs/heldout.md). Keys
+# not given here keep the paper's values.
+constraints:
+  torque_limit: qp
+  prediction_passes: 3
+  safety:
+    - type: impact_energy
+      per_link: true
+      predict: true
+      margin: 0.02                  # [-]
+      axis_limit: true
+    - type: contact_force
+      activation_distance: 0.002    # [m]
+      pose: both
+      margin: 0.02                  # [-]
+      normal_guard: 0.002           # [m]
+    - type: joint_velocity
+      limit: 8.0                    # [rad/s]
