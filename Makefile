@@ -2,7 +2,7 @@
 #   make test    create .venv, install safeqp with its test extra, run the tests
 #   make paper   create .venv if needed, install, run the paper's whole study
 #   make ablation  the constraint variants on three scenario sets -> results/ablation/, docs/ablation.md
-#   make heldout   the combination that holds the limits, checked on four held-out sets -> docs/heldout.md
+#   make heldout   the combination that holds the limits, checked on five held-out sets -> docs/heldout.md
 #   make horizon   the paper's constraints and the combination judged at 5 to 8 s -> docs/horizon.md
 #                (make ablation-report, heldout-report, horizon-report, robots-report, human-report: pages again
 #                from the run files)
@@ -42,7 +42,7 @@ paper: $(STAMP)
 # The ablation (docs/ablation.md): each constraint variant alone, the combination that holds the
 # limits (configs/safest.yaml), that combination without its joint-velocity limit and the speed barrier,
 # on the paper's 50 scenarios and a fresh set of 200; the combinations on a two-obstacle set; one compare
-# table per set. make heldout checks the combination on four held-out sets (docs/heldout.md).
+# table per set. make heldout checks the combination on five held-out sets (docs/heldout.md).
 ABL      := results/ablation
 VARIANTS := per_link predict guard precontact force_predicted normal_guard torque_box acceleration dt1 dt05 joint_velocity
 RUN      := $(BIN)/safeqp run --overwrite --with-constraints
@@ -90,10 +90,10 @@ ablation-report: $(STAMP)
 	$(INCLUDE) docs/ablation.in.md > docs/ablation.md; \
 	echo "make ablation-report: $(ABL)/{paper,fresh,two_obstacles}/compare/, docs/ablation.md"
 
-# The combination on four sets held out from the choice of its options (docs/heldout.md): the paper's
+# The combination on five sets held out from the choice of its options (docs/heldout.md): the paper's
 # setup and safest on each, and safest without its velocity limit on the first two; on the second,
-# safest with each other option taken back in turn; on these and make ablation's sets, safest with its
-# velocity limit at 8 rad/s, and a fifth set drawn after that was tried. Its page pools the four sets
+# safest with each other option taken back in turn; on every set and make ablation's, safest with its
+# velocity limit at 8 rad/s, which the fifth set was drawn to check. Its page pools the first four sets
 # with make ablation's, so that runs first.
 WITHOUT := energy_margin per_link predict axis_limit force_margin precontact force_pose normal_guard torque_box \
            prediction_passes

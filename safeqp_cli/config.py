@@ -409,5 +409,7 @@ def with_scenarios_of(config: Config, drawn: Config) -> Config:
     A run under a config of its own (``safeqp run --config``) simulates the scenarios file's scenarios, so its
     stored config says how those were drawn (seed, count, obstacles, ...), not what its own file would have drawn.
     """
-    judged = {key: getattr(config.scenarios, key) for key in SUCCESS_KEYS}
-    return config.model_copy(update={"scenarios": drawn.scenarios.model_copy(update=judged)})
+    keys = drawn.scenarios.model_dump()
+    for key in SUCCESS_KEYS:
+        del keys[key]
+    return with_overrides(config, "scenarios", **keys)  # validated whole: keys checked against other sections

@@ -1,9 +1,10 @@
 """Why a step's safety rows could not all hold: each constraint's rows alone and together, within the torque limits.
 
 At step k (sample k to k + 1) the QP asks for a torque tau with A_c tau <= b_c for the rows of every
-safety constraint c and -tau_max <= tau <= tau_max. Where no torque meets them all, the QP softens the
-rows (``constraints.torque_limit: qp``, ``qp_slack`` > 0), and the question is which constraints
-conflict. For a set of rows, each scaled to unit norm (a_i / |a_i|, b_i / |a_i|, so that every row's
+safety constraint c and -tau_max <= tau <= tau_max. With ``constraints.torque_limit: qp`` a step whose
+rows it softened (``qp_slack`` > 0) is one where no torque within the limits meets them all (with the
+paper's clipping, ``qp_slack`` > 0 may also be a torque the clipping moved out of rows that could hold),
+and the question is which constraints conflict. For a set of rows, each scaled to unit norm (a_i / |a_i|, b_i / |a_i|, so that every row's
 violation is in N m), the linear program
 
     v* = min_(tau, v) v    s.t.  a_i^T tau / |a_i| - b_i / |a_i| <= v  for every row i,
@@ -11,7 +12,10 @@ violation is in N m), the linear program
 
 gives the least violation v* [N m]: v* <= 0, some torque within the limits holds every row with
 |v*| to spare on each; v* > 0, none does, and the best misses some row by v*. It is taken for each
-constraint's rows alone, for all rows but one constraint's, and for all of them.
+constraint's rows alone, for all rows but one constraint's, and for all of them. Rows at the pose
+predicted for the end of the step are those of the torque the step applied (its last prediction
+pass); another torque would predict another pose, so v* > 0 says that these rows, as built, could not
+hold.
 
 The rows are those the step's torque was solved under: the scenario is simulated again with each
 constraint's ``compute`` recorded (``simulate_many(..., constraints=...)``), and a step's last call
@@ -27,6 +31,7 @@ import numpy as np
 from scipy.optimize import linprog
 
 from .config import Config
+from .qp import unit_rows
 from .robot import RobotModel, load_robot
 from .safety.context import SafetyContext
 from .safety.registry import SafetyConstraint, build_constraints
@@ -60,15 +65,16 @@ class StepFeasibility:
 def least_violation(rows: ConstraintRows, torque_limit: np.ndarray) -> float | None:
     """v* = min max_i (a_i^T tau - b_i) / |a_i| over |tau| <= tau_max [N m] (module docstring); None without rows.
 
-    A zero row (a = 0) has no torque to act on: it holds (b >= 0) or not whatever tau, and is left out.
+    Rows are scaled and zero rows dropped as the QP does (``qp.unit_rows``: a = 0, or a bound no torque
+    of an arm reaches): a zero row holds whatever tau, or, with b < 0, never (v* = inf).
     """
     if rows.variable != "torque":
         raise ValueError(f"rows on the {rows.variable}: the least violation is taken on the torque")
-    norms = np.linalg.norm(rows.A, axis=1)
-    keep = norms > 0
-    if not keep.any():
+    a, b, feasible = unit_rows(rows)
+    if not feasible:
+        return float("inf")
+    if not len(b):
         return None
-    a, b = rows.A[keep] / norms[keep, None], rows.b[keep] / norms[keep]
     m, nv = a.shape
     result = linprog(np.r_[np.zeros(nv), 1.0], A_ub=np.c_[a, -np.ones(m)], b_ub=b,
                      bounds=[(-t, t) for t in torque_limit] + [(None, None)], method="highs")
@@ -140,28 +146,34 @@ def _stacked(rows: list[ConstraintRows], nv: int) -> ConstraintRows:
 
 
 def scenario_feasibility(config: Config, scenario: Scenario, steps: list[int] | None = None,
-                         robot: RobotModel | None = None) -> tuple[Trace, list[StepFeasibility]]:
-    """The least violations at ``steps`` (default: every step with qp_slack > 0) of ``scenario`` under ``config``.
+                         robot: RobotModel | None = None, limit: int | None = None
+                         ) -> tuple[Trace, list[StepFeasibility]]:
+    """The least violations at ``steps`` (default: the steps with qp_slack > 0, the first ``limit`` of them if
+    given) of ``scenario`` under ``config``.
 
     Raises:
         ValueError: a step the rerun did not simulate, or a scenario without obstacles (no rows).
     """
+    if not len(scenario.obstacles):
+        raise ValueError("the scenario has no obstacle, so its steps have no safety rows")
+    samples = config.simulation.samples
+    for k in steps or ():
+        if not 0 <= k < samples:
+            raise ValueError(f"step {k}: the scenario's steps are 0-{samples - 1}")
     robot = robot or load_robot(config.robot)
     trace, per_step = step_rows(config, scenario, robot)
-    if not per_step:
-        raise ValueError("the scenario has no obstacle, so its steps have no safety rows")
     slack = trace.arrays["qp_slack"]
-    asked = [k for k in range(len(per_step)) if slack[k] > 0] if steps is None else steps
+    asked = [k for k in range(len(per_step)) if slack[k] > 0][:limit] if steps is None else steps
     for k in asked:
-        if not 0 <= k < len(per_step):
-            raise ValueError(f"step {k}: the scenario's steps are 0-{len(per_step) - 1}")
-    limit = robot.torque_limit
+        if k >= len(per_step):
+            raise ValueError(f"step {k}: the simulation stopped after step {len(per_step) - 1} ({trace.message})")
+    tau_max = robot.torque_limit
     result = []
     for k in asked:
         rows = per_step[k]
-        alone = {n: least_violation(r, limit) for n, r in rows.items()}
-        without = {n: least_violation(_stacked([r for m, r in rows.items() if m != n], robot.nv), limit)
+        alone = {n: least_violation(r, tau_max) for n, r in rows.items()}
+        without = {n: least_violation(_stacked([r for m, r in rows.items() if m != n], robot.nv), tau_max)
                    for n in rows} if len(rows) > 1 else {}
-        together = least_violation(_stacked(list(rows.values()), robot.nv), limit)
+        together = least_violation(_stacked(list(rows.values()), robot.nv), tau_max)
         result.append(StepFeasibility(k, float(slack[k]), alone, without, together))
     return trace, result

@@ -24,7 +24,7 @@ from .trace import QPStatus
 
 __all__ = [
     "QPSolver", "QPStatus", "QuadraticProgram", "acceleration_qp", "objective_qp", "safety_inequalities", "softened",
-    "solve", "task_objective", "torque_qp",
+    "solve", "task_objective", "torque_qp", "unit_rows",
 ]
 
 
@@ -135,7 +135,7 @@ def safety_inequalities(constraints, context, formulation: str) -> tuple[Constra
 VACUOUS_BOUND = 1e9
 
 
-def _normalized(rows: ConstraintRows) -> tuple[np.ndarray, np.ndarray, bool]:
+def unit_rows(rows: ConstraintRows) -> tuple[np.ndarray, np.ndarray, bool]:
     """Rows scaled to unit norm (same feasible set, better conditioning); zero rows dropped.
 
     A row is zero when a = 0 or |b| > VACUOUS_BOUND |a|. Returns (A, b, feasible); feasible is False
@@ -300,7 +300,7 @@ class QPSolver:
         if qp.rows.count == 0 or np.all(qp.rows.A @ unconstrained <= qp.rows.b):
             return unconstrained, QPStatus.SOLVED
         # Rows remain: a zero row with b >= 0 holds at any x, so it cannot have stopped the return above.
-        a, b, feasible = _normalized(qp.rows)
+        a, b, feasible = unit_rows(qp.rows)
         if not feasible:
             return np.full(len(qp.f), np.nan), QPStatus.INFEASIBLE
         try:
@@ -360,7 +360,7 @@ def softened(qp: QuadraticProgram, hard: ConstraintRows, penalty: float) -> Quad
     A_i x / |A_i| - s_i <= b_i / |A_i|, s >= 0 and the ``hard`` rows. Always feasible when the hard rows
     are; with a penalty above every multiplier of the rows, s = 0 whenever the rows can hold (exact penalty).
     """
-    a, b, _ = _normalized(qp.rows)
+    a, b, _ = unit_rows(qp.rows)
     n, m = len(qp.f), len(b)
     hessian = np.zeros((n + m, n + m))
     hessian[:n, :n] = qp.H

@@ -17,8 +17,8 @@ from .common import _load_robot, _table, _user_errors, app, console, out, UsageE
 DEFAULT_STEPS_SHOWN = 40
 
 
-def _parse_steps(text: str) -> list[int]:
-    """'1203-1212,1300' -> [1203, ..., 1212, 1300]."""
+def _parse_steps(text: str, samples: int) -> list[int]:
+    """'1203-1212,1300' -> [1203, ..., 1212, 1300], each step below ``samples``."""
     steps: list[int] = []
     for part in text.split(","):
         match = re.fullmatch(r"\s*(\d+)\s*(?:-\s*(\d+)\s*)?", part)
@@ -27,8 +27,15 @@ def _parse_steps(text: str) -> list[int]:
         first, last = int(match[1]), int(match[2] or match[1])
         if last < first:
             raise UsageError(f"--steps {text!r}: the range {first}-{last} runs backwards")
+        if last >= samples:
+            raise UsageError(f"--steps {text!r}: step {last}: the scenario's steps are 0-{samples - 1}")
         steps += range(first, last + 1)
     return sorted(set(steps))
+
+
+def _number(value: float | None) -> float | str | None:
+    """A least violation for JSON: inf (a zero row that fails whatever the torque) as the string "inf"."""
+    return "inf" if value == float("inf") else value
 
 
 def _cell(value: float | None) -> str:
@@ -42,7 +49,7 @@ def feasibility_cmd(
                                           "s000, s001, ...", show_default=False)],
     steps: Annotated[Optional[str], typer.Option(
         "--steps", help="steps k (sample k to k + 1) to examine, e.g. 1203-1212,1300 [default: the steps whose rows "
-        f"were softened, qp_slack > 0, the first {DEFAULT_STEPS_SHOWN}]")] = None,
+        f"were softened, qp_slack > 0, the first {DEFAULT_STEPS_SHOWN}]", show_default=False)] = None,
     as_json: Annotated[bool, typer.Option("--json", help="print the results as JSON instead of a table")] = False,
 ) -> None:
     """Which safety constraints conflict at a step: the least violation of each one's rows alone, of all but one, and
@@ -69,24 +76,29 @@ def feasibility_cmd(
         if not run.config.constraints.safety:
             raise UsageError(f"{run_path}: its config has no safety constraints (constraints.safety is empty)")
         stored = run.arms["with"][run.indices["with"].index(scenario)]
-        asked = _parse_steps(steps) if steps else None
+        asked = None if steps is None else _parse_steps(steps, run.config.simulation.samples)
         robot = _load_robot(run.config, f"{run_path}:/config", stored=True)
         try:
             with console.status(f"simulating scenario {scenario} again, with its rows kept ..."):
-                trace, results = scenario_feasibility(run.config, run.scenarios.scenarios[scenario], asked, robot)
+                trace, results = scenario_feasibility(run.config, run.scenarios.scenarios[scenario], asked, robot,
+                                                      limit=DEFAULT_STEPS_SHOWN)
         except ValueError as exc:
             raise UsageError(f"{run_path}, scenario {scenario}: {exc}") from None
     same = np.array_equal(trace.arrays["q"], stored.arrays["q"], equal_nan=True)
     if not same:
         console.print(f"[yellow]note:[/] the rerun of scenario {scenario} differs from the trace stored in {run_path} "
                       "(made by another version of safeqp or of its libraries): the rows are the rerun's", soft_wrap=True)
+    softened = int(np.sum(trace.arrays["qp_slack"] > 0))
     if asked is None and not results:
         out.print(f"scenario {scenario}: no step with qp_slack > 0; give --steps to examine others")
         return
-    shown = results if asked is not None else results[:DEFAULT_STEPS_SHOWN]
+    shown = results
     if as_json:
+        steps_out = [{**dataclasses.asdict(r), "alone": {n: _number(v) for n, v in r.alone.items()},
+                      "without": {n: _number(v) for n, v in r.without.items()}, "together": _number(r.together)}
+                     for r in shown]
         out.print_json(json.dumps({"scenario": scenario, "rerun_matches_stored": same, "unit": "N m",
-                                   "steps": [dataclasses.asdict(r) for r in shown]}))
+                                   "softened_steps": softened, "steps": steps_out}))
         return
     names = list(shown[0].alone)
     dt = run.config.simulation.dt
@@ -96,5 +108,5 @@ def feasibility_cmd(
             + [_cell(r.without[n]) for n in r.without] + [_cell(r.together)] for r in shown]
     out.print(_table(f"Least violation v* [N m] of the rows within the torque limits, scenario {scenario}", headers,
                      rows))
-    if len(shown) < len(results):
-        out.print(f"(the first {len(shown)} of {len(results)} steps with qp_slack > 0; --steps shows others)")
+    if asked is None and len(shown) < softened:
+        out.print(f"(the first {len(shown)} of {softened} steps with qp_slack > 0; --steps shows others)")
