@@ -2,7 +2,7 @@
 #   make test    create .venv, install safeqp with its test extra, run the tests
 #   make paper   create .venv if needed, install, run the paper's whole study
 #   make ablation  the constraint variants on three scenario sets -> results/ablation/, docs/ablation.md
-#   make heldout   the combination that holds the limits, checked on five held-out sets -> docs/heldout.md
+#   make heldout   the combination chosen to hold the limits, checked on five held-out sets -> docs/heldout.md
 #   make horizon   the paper's constraints and the combination judged at 5 to 8 s -> docs/horizon.md
 #                (make ablation-report, heldout-report, horizon-report, robots-report, human-report: pages again
 #                from the run files)
@@ -39,7 +39,7 @@ paper: $(STAMP)
 	$(BIN)/safeqp run --scenarios results/scenarios.h5 --out results/run.h5 --overwrite
 	$(BIN)/safeqp analyze results/run.h5 --out results/analysis --overwrite
 
-# The ablation (docs/ablation.md): each constraint variant alone, the combination that holds the
+# The ablation (docs/ablation.md): each constraint variant alone, the combination chosen to hold the
 # limits (configs/safest.yaml), that combination without its joint-velocity limit and the speed barrier,
 # on the paper's 50 scenarios and a fresh set of 200; the combinations on a two-obstacle set; one compare
 # table per set. make heldout checks the combination on five held-out sets (docs/heldout.md).
@@ -93,8 +93,9 @@ ablation-report: $(STAMP)
 # The combination on five sets held out from the choice of its options (docs/heldout.md): the paper's
 # setup and safest on each, and safest without its velocity limit on the first two; on the second,
 # safest with each other option taken back in turn; on every set and make ablation's, safest with its
-# velocity limit at 8 rad/s, which the fifth set was drawn to check. Its page pools the first four sets
-# with make ablation's, so that runs first.
+# velocity limit at 8 rad/s, which the fifth set was drawn to check, and the speed barrier (make ablation
+# runs it on its first two sets). Its page pools the first four sets with make ablation's, so that runs
+# first.
 WITHOUT := energy_margin per_link predict axis_limit force_margin precontact force_pose normal_guard torque_box \
            prediction_passes
 # Stops with a message naming the first of the files $(1) that is missing, the target $(2) that makes it
@@ -114,8 +115,11 @@ heldout: $(STAMP)
 	$(call combinations,heldout3,) \
 	$(call combinations,heldout4,) \
 	$(call combinations,heldout5,) \
-	for s in $(CAP8_SETS); do \
+	for s in $(EVERY_SET); do \
 	  $(RUN) -s $(ABL)/$$s/scenarios.h5 -c configs/ablation/safest_cap8.yaml -o $(ABL)/$$s/safest_cap8.h5; \
+	done; \
+	for s in $(filter-out paper fresh,$(EVERY_SET)); do \
+	  $(RUN) -s $(ABL)/$$s/scenarios.h5 -c configs/ablation/speed_barrier.yaml -o $(ABL)/$$s/speed_barrier.h5; \
 	done; \
 	$(REPORT) heldout-report; \
 	echo "make heldout: $$(( $$(date +%s) - start )) s -> $(ABL)/heldout*/compare/, docs/heldout.md"
@@ -124,12 +128,12 @@ heldout: $(STAMP)
 # pooled over the held-out sets and over these and make ablation's; safest with its velocity limit at
 # 8 rad/s beside safest on every set, pooled.
 HELDOUT   := heldout heldout2 heldout3 heldout4
-CAP8_SETS := paper fresh two_obstacles $(HELDOUT) heldout5
+EVERY_SET := paper fresh two_obstacles $(HELDOUT) heldout5
 heldout-report: $(STAMP)
 	@set -e; $(NEEDS_ABLATION); \
 	$(call needs,$(foreach r,paper safest safest_uncapped,$(ABL)/heldout/$(r).h5 $(ABL)/heldout2/$(r).h5) \
 	  $(foreach v,$(WITHOUT),$(ABL)/heldout2/without_$(v).h5) $(foreach s,heldout3 heldout4 heldout5,$(ABL)/$(s)/paper.h5 $(ABL)/$(s)/safest.h5) \
-	  $(foreach s,$(CAP8_SETS),$(ABL)/$(s)/safest_cap8.h5),heldout); \
+	  $(foreach s,$(EVERY_SET),$(ABL)/$(s)/safest_cap8.h5 $(ABL)/$(s)/speed_barrier.h5),heldout); \
 	mkdir -p docs/figures; \
 	$(call compare,heldout,paper safest safest_uncapped,$(COMBINED)) \
 	$(call compare,heldout2,paper safest safest_uncapped,$(COMBINED)) \
@@ -148,12 +152,12 @@ heldout-report: $(STAMP)
 	  --overwrite > /dev/null; \
 	$(BIN)/safeqp pool $(ABLATION_COMPARES) $(foreach s,$(HELDOUT),$(ABL)/$(s)/compare/compare.json) \
 	  --out $(ABL)/pool_all --overwrite > /dev/null; \
-	for s in $(CAP8_SETS); do \
-	  $(BIN)/safeqp compare $(ABL)/$$s/paper.h5 $(ABL)/$$s/safest.h5 $(ABL)/$$s/safest_cap8.h5 --arm with \
-	    --label paper --label safest --label "safest at 8 rad/s" --baseline paper --out $(ABL)/cap8/$$s \
-	    --overwrite > /dev/null; \
+	for s in $(EVERY_SET); do \
+	  $(BIN)/safeqp compare $(foreach r,paper safest safest_cap8 speed_barrier,$(ABL)/$$s/$(r).h5) --arm with \
+	    --label paper --label safest --label "safest at 8 rad/s" --label "speed barrier" --baseline paper \
+	    --out $(ABL)/every_set/$$s --overwrite > /dev/null; \
 	done; \
-	$(BIN)/safeqp pool $(foreach s,$(CAP8_SETS),$(ABL)/cap8/$(s)/compare.json) --out $(ABL)/pool_cap8 \
+	$(BIN)/safeqp pool $(foreach s,$(EVERY_SET),$(ABL)/every_set/$(s)/compare.json) --out $(ABL)/pool_every_set \
 	  --overwrite > /dev/null; \
 	$(INCLUDE) docs/heldout.in.md > docs/heldout.md; \
 	echo "make heldout-report: $(ABL)/heldout*/compare/, docs/heldout.md"

@@ -1,5 +1,6 @@
-# The constraint options that hold the limits (docs/ablation.md): the paper's setup, limits
-# (E_safe, d_safe, kappa_E, F_safe), controller and dt = 2 ms, changing only the constraints.
+# The constraint options chosen to hold the limits (docs/ablation.md; on the sets drawn after them, two
+# scenarios of 900 breach, docs/heldout.md): the paper's setup, limits (E_safe, d_safe, kappa_E, F_safe),
+# controller and dt = 2 ms, changing only the constraints.
 # Keys not given here keep the paper's values (configs/paper.yaml).
 constraints:
   torque_limit: qp                  # |tau| <= tau_max inside the QP; rows softened only if they cannot hold
