@@ -4,8 +4,8 @@ At step k (sample k to k + 1) the QP asks for a torque tau with A_c tau <= b_c f
 safety constraint c and -tau_max <= tau <= tau_max. With ``constraints.torque_limit: qp`` a step whose
 rows it softened (``qp_slack`` > 0) is one where no torque within the limits meets them all (with the
 paper's clipping, ``qp_slack`` > 0 may also be a torque the clipping moved out of rows that could hold),
-and the question is which constraints conflict. For a set of rows, each scaled to unit norm (a_i / |a_i|, b_i / |a_i|, so that every row's
-violation is in N m), the linear program
+and the question is which constraints conflict. For a set of rows, each scaled to unit norm
+(a_i / |a_i|, b_i / |a_i|, so that every row's violation is in N m), the linear program
 
     v* = min_(tau, v) v    s.t.  a_i^T tau / |a_i| - b_i / |a_i| <= v  for every row i,
                                  -tau_max <= tau <= tau_max

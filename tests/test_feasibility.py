@@ -132,7 +132,8 @@ def test_the_rows_of_the_acceleration_form_and_of_a_repeated_constraint_are_kept
 
 def test_a_step_after_a_divergence_is_refused_with_its_cause(safest_short, wire_scenarios, robot):
     diverging = with_overrides(safest_short, "simulation", max_joint_velocity=0.5)
-    with pytest.raises(ValueError, match=r"stopped after step 4 \(joint speed .* exceeds simulation.max_joint_velocity"):
+    stopped = r"stopped after step 4 \(joint speed .* exceeds simulation.max_joint_velocity"
+    with pytest.raises(ValueError, match=stopped):
         scenario_feasibility(diverging, _scenario(wire_scenarios[0]), [150], robot)
 
 

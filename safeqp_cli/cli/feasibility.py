@@ -87,7 +87,8 @@ def feasibility_cmd(
     same = np.array_equal(trace.arrays["q"], stored.arrays["q"], equal_nan=True)
     if not same:
         console.print(f"[yellow]note:[/] the rerun of scenario {scenario} differs from the trace stored in {run_path} "
-                      "(made by another version of safeqp or of its libraries): the rows are the rerun's", soft_wrap=True)
+                      "(made by another version of safeqp or of its libraries): the rows are the rerun's",
+                      soft_wrap=True)
     softened = int(np.sum(trace.arrays["qp_slack"] > 0))
     if asked is None and not results:
         out.print(f"scenario {scenario}: no step with qp_slack > 0; give --steps to examine others")

@@ -142,9 +142,9 @@ def run_cmd(
         "results/scenarios.h5"
     ),
     config_path: Annotated[
-        Optional[Path], typer.Option("--config", "-c", help="YAML config to use instead of the one stored with the "
-                                     "scenarios; its success test applies, its other scenarios keys are replaced by the "
-                                     "stored ones, which say how the file's scenarios were drawn")
+        Optional[Path], typer.Option("--config", "-c", help="YAML config to use instead of the one stored with "
+                                     "the scenarios; its success test applies, its other scenarios keys are replaced "
+                                     "by the stored ones, which say how the file's scenarios were drawn")
     ] = None,
     with_only: Annotated[bool, typer.Option(
         "--with-constraints", help="run only the arm with the safety constraints [default: both arms]")] = False,
