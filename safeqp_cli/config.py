@@ -154,7 +154,8 @@ class ScenariosConfig(_Section):
         "human.radius of it at q0, t = 0 (the paper's search keeps such tries; a search with a human.model always "
         "rejects them)")
     explicit: tuple[ExplicitScenario, ...] = Field((), description="scenarios given by hand; replaces the search (a "
-                                                   "search with a human.model also rejects tries whose start touches it)")
+                                                   "search with a human.model also rejects tries whose start "
+                                                   "touches it)")
     human_speed: float = Field(
         0.0, ge=0, description="speed of a walking human [m/s] (ISO 13855: 1.6): each obstacle walks horizontally and "
         "is at its placed point when the free motion passes there; 0: at rest"
@@ -213,7 +214,8 @@ class Config(_Section):
         if self.limits.mass_model != "reduced":
             return self
         if self.human.model is None and self.human.mass is None:
-            raise ValueError("limits.mass_model: reduced needs human.mass [kg] (or a limits.body_region, which sets it)")
+            raise ValueError("limits.mass_model: reduced needs human.mass [kg] (or a limits.body_region, "
+                             "which sets it)")
         massless = [p.name for p in (self.human.model.parts if self.human.model else ()) if p.mass is None]
         if massless:
             raise ValueError(f"limits.mass_model: reduced needs a mass for every part of human.model (a region, "
@@ -251,8 +253,9 @@ class Config(_Section):
 
 
 #: (section, key) of the keys added after result files were first written whose default does what
-#: the files made before them did (one obstacle; no task but the paper's end point): left out of ``Config.to_yaml`` while at that default, so that a study
-#: that does not use the key writes the same config text, and so the same content hashes, as before it.
+#: the files made before them did (one obstacle; no task but the paper's end point): left out of
+#: ``Config.to_yaml`` while at that default, so that a study that does not use the key writes the same
+#: config text, and so the same content hashes, as before it.
 OMITTED_AT_DEFAULT = (("scenarios", "obstacles"), ("robot", "locked_joints"), ("controller", "tasks"),
                       ("robot", "radii"), ("human", "contact"), ("human", "mass"), ("limits", "body_region"),
                       ("limits", "mass_model"), ("human", "model"), ("scenarios", "human_speed"),

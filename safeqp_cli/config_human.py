@@ -57,7 +57,8 @@ class HumanModelConfig(_Section):
         if twice:
             raise ValueError(f"part names used twice: {', '.join(twice)}")
         if self.placement == "anchor" and self.anchor not in names:
-            raise ValueError(f"anchor {self.anchor!r} names no part (placement: anchor needs one of {', '.join(names)})")
+            raise ValueError(f"anchor {self.anchor!r} names no part (placement: anchor needs one of "
+                             f"{', '.join(names)})")
         return self
 
 

@@ -104,8 +104,8 @@ class RobotConfig(_Section):
             raise ValueError("capsule radii must be finite and >= 0 [m]")
         points = info.data.get("points")
         if isinstance(v, tuple) and points is not None and len(v) != len(points) - 1:
-            raise ValueError(f"{len(v)} radii given, but robot.points makes {len(points) - 1} links: give one per link, "
-                             "or one value for every link")
+            raise ValueError(f"{len(v)} radii given, but robot.points makes {len(points) - 1} links: give one "
+                             "per link, or one value for every link")
         return v
 
     @property

@@ -101,19 +101,25 @@ def points_at(points: np.ndarray, s: np.ndarray) -> np.ndarray:
     return points[:-1] + s[:, None] * (points[1:] - points[:-1])
 
 
-def nearest_on_links(pts: list, o, radii: tuple[float, ...] | None = None) -> list[tuple[float, float, tuple[float, float, float]]]:
+def nearest_on_links(
+    pts: list, o, radii: tuple[float, ...] | None = None
+) -> list[tuple[float, float, tuple[float, float, float]]]:
     """The nearest point (s, d, o - c) of every whole link (s in [0, 1]) of the end points ``pts`` (a list)
     to ``o``: ``nearest_on_segment`` on the axis, then on the capsule of radius ``radii[i]`` [m] (None: the wire)."""
     return _nearest_on_links(_edges(pts), _offsets(pts, o), radii)
 
 
-def _nearest_on_links(edges: list, offsets: list, radii: tuple[float, ...] | None) -> list[tuple[float, float, tuple[float, float, float]]]:
+def _nearest_on_links(
+    edges: list, offsets: list, radii: tuple[float, ...] | None
+) -> list[tuple[float, float, tuple[float, float, float]]]:
     if radii is None:
         return [_nearest(e, r, 0.0, 1.0) for e, r in zip(edges, offsets)]
     return [_on_surface(_nearest(e, r, 0.0, 1.0), radius) for e, r, radius in zip(edges, offsets, radii)]
 
 
-def closest_points(points: np.ndarray, obstacle: np.ndarray, radii: tuple[float, ...] | None = None) -> tuple[np.ndarray, np.ndarray]:
+def closest_points(
+    points: np.ndarray, obstacle: np.ndarray, radii: tuple[float, ...] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Closest point of each whole link to ``obstacle``: (s (L,), signed surface distance d (L,) [m])."""
     nearest = np.array([n[:2] for n in nearest_on_links(points.tolist(), obstacle.tolist(), radii)])
     return nearest[:, 0], nearest[:, 1]

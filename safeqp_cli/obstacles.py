@@ -6,8 +6,8 @@ moving along a path (``scenario.Scenario.paths``). The config's human is either 
 (``human.model``): spheres, each with its ISO/TS 15066 region's limits, facing the robot's
 base (the world origin) and placed by o_k (``placed_offsets``): ``placement: floor`` stands
 the human on the floor with the front of its body touching o_k, on the horizontal line from
-the base through o_k; ``placement: anchor`` puts the anchor part's centre at o_k. Each (obstacle, part) pair is one sphere for
-the engine, in the order k P + p.
+the base through o_k; ``placement: anchor`` puts the anchor part's centre at o_k. Each
+(obstacle, part) pair is one sphere for the engine, in the order k P + p.
 
 A sphere of radius r_o enters the geometry as the Minkowski sum: its gap to a capsule of
 radius r is the distance of its centre to the capsule of radius r + r_o, and the rows of
@@ -119,7 +119,8 @@ def design_note(config: Config) -> str | None:
     """What every output of a run with ISO/TS 15066 body-region limits says (None for other runs)."""
     model, contact = config.human.model, config.human.contact
     if model is not None and any(p.region for p in model.parts):
-        return f"{DESIGN_ESTIMATE} (a human of {len(model.parts)} body parts, each with its region's; {contact} contact)"
+        return (f"{DESIGN_ESTIMATE} (a human of {len(model.parts)} body parts, each with its region's; "
+                f"{contact} contact)")
     if config.limits.body_region is None:
         return None
     return f"{DESIGN_ESTIMATE} ({config.limits.body_region}; {contact} contact)"
@@ -200,7 +201,8 @@ class ObstacleSet:
         return len(self.anchors) * self.parts.count
 
     def at(self, t: float, dt: float | None = None) -> Obstacles:
-        """The spheres at time ``t`` [s]; with ``dt`` [s], moving ones also know where they are at t + dt (``ahead``)."""
+        """The spheres at time ``t`` [s]; with ``dt`` [s], moving ones also know where they are at t + dt
+        (``ahead``)."""
         if self._static is not None:
             return self._static
         moved = [path_position(p, t) if p is not None else (a, np.zeros(3)) for a, p in zip(self.anchors, self.paths)]

@@ -84,7 +84,8 @@ def torque_qp(tau_star: np.ndarray, regularization: float, rows: ConstraintRows)
 
 
 def acceleration_qp(
-    tau_star: np.ndarray, regularization: float, mass_matrix: np.ndarray, torque_offset: np.ndarray, rows: ConstraintRows
+    tau_star: np.ndarray, regularization: float, mass_matrix: np.ndarray, torque_offset: np.ndarray,
+    rows: ConstraintRows,
 ) -> QuadraticProgram:
     """The paper's QP in the joint acceleration: x = ddq [rad/s^2], tau = M ddq + torque_offset."""
     return objective_qp(end_point_objective(tau_star, regularization), rows, mass_matrix, torque_offset)
@@ -112,7 +113,9 @@ def _as_matrix(hessian: float | np.ndarray, n: int) -> np.ndarray:
     return hessian if isinstance(hessian, np.ndarray) else hessian * np.eye(n)
 
 
-def safety_inequalities(constraints, context, formulation: str) -> tuple[ConstraintRows, ConstraintRows, dict[str, object]]:
+def safety_inequalities(
+    constraints, context, formulation: str
+) -> tuple[ConstraintRows, ConstraintRows, dict[str, object]]:
     """Every constraint's rows at ``context`` stacked in order, in the QP's variable and on the torque.
 
     ``constraints`` are ``safety.SafetyConstraint`` objects, ``context`` their ``safety.SafetyContext``.

@@ -92,7 +92,8 @@ def _torque_limits(cfg: RobotConfig, model: pin.Model, source: Path) -> np.ndarr
     """tau_max per joint [N m], (nv,): robot.torque_limit (one value, or one per joint), else the URDF's efforts."""
     if cfg.torque_limit is None:
         limits = np.array(model.effortLimit, dtype=float)
-        joints = [(model.names[j], limits[model.idx_vs[j]:model.idx_vs[j] + model.nvs[j]]) for j in range(1, model.njoints)]
+        joints = [(model.names[j], limits[model.idx_vs[j]:model.idx_vs[j] + model.nvs[j]])
+                  for j in range(1, model.njoints)]
         bad = [name for name, values in joints if not np.all(np.isfinite(values) & (values > 0))]
         if bad:
             raise RobotModelError(f"robot.torque_limit: {source} gives no positive effort limit for joint(s) "
@@ -170,7 +171,8 @@ RIGID_CHECK_POSES = 8
 RIGID_CHECK_SEED = 0
 
 
-def joint_intervals(model: pin.Model, half_width: float, centre: np.ndarray | float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+def joint_intervals(model: pin.Model, half_width: float,
+                    centre: np.ndarray | float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """(lower, upper) per joint [rad, or m for a prismatic joint], (nq,) each: the URDF's position limits cut to
     ``centre`` +- ``half_width``.
 

@@ -393,7 +393,8 @@ def _solve_qps(
 
 @functools.lru_cache(maxsize=None)
 def _torque_box(limit: tuple[float, ...]) -> ConstraintRows:
-    """-tau_max <= tau <= tau_max as torque rows, ``limit`` [N m] per joint: one shared instance per limits, read-only."""
+    """-tau_max <= tau <= tau_max as torque rows, ``limit`` [N m] per joint: one shared instance per limits,
+    read-only."""
     eye = np.eye(len(limit))
     return ConstraintRows(read_only(np.vstack([eye, -eye])), read_only(np.array(limit + limit, dtype=float)), "torque")
 

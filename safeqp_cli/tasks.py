@@ -215,7 +215,8 @@ class OrientationTask:
 
     e = log3(R_d R^T), the rotation vector in world axes that turns the frame's rotation R into the
     desired R_d (the configured rpy, or the start R_0); omega = J_w dq its angular velocity, J_w the
-    angular rows 3..5 of the frame's LOCAL_WORLD_ALIGNED Jacobian (world axes, like e); the moment m = K_o e - D_o omega [N m] gives tau_o = J_w^T m, and the term is
+    angular rows 3..5 of the frame's LOCAL_WORLD_ALIGNED Jacobian (world axes, like e); the moment
+    m = K_o e - D_o omega [N m] gives tau_o = J_w^T m, and the term is
     w ||P (tau - tau_0 - N^T tau_o)||^2 (``null_space_term``).
     """
 

@@ -66,21 +66,23 @@ TRACE_FIELDS: tuple[FieldSpec, ...] = (
     FieldSpec("approach_distance", "m", "(S, K)", "distance from the approaching point to the obstacle"),
     FieldSpec("approach_velocity", "m/s", "(S, K)", "speed of the approaching point toward the obstacle"),
     FieldSpec("approach_mass", "kg", "(S, K)", "effective mass m_ap toward the obstacle"),
-    FieldSpec("approach_jacobian_norm", "m/rad", "(S, K)", "norm of J_ap = u^T J_a,v, the point Jacobian projected on the direction to the obstacle"),
+    FieldSpec("approach_jacobian_norm", "m/rad", "(S, K)", "norm of J_ap = u^T J_a,v, the point Jacobian projected "
+              "on the direction to the obstacle"),
     FieldSpec("approach_link", "1", "(S, K)", "link of the approaching point, 1-based"),
     FieldSpec("approach_s", "1", "(S, K)", "position s in [0, 1] of the approaching point on its link"),
     FieldSpec(
         "contact_force", "N", "(S, K, L)",
         "u_cphi^T pinv(J_c^T) tau_(k-1): force toward the human, checked against F_safe; NaN without contact",
     ),
-    FieldSpec("contact_distance", "m", "(S, K, L)", "distance from the contact point to the obstacle; NaN without contact"),
-    FieldSpec("contact_degenerate", "1", "(S, K, L)", "1 where the contact Jacobian norm is below the degenerate threshold",
-              "uint8"),
+    FieldSpec("contact_distance", "m", "(S, K, L)", "distance from the contact point to the obstacle; "
+              "NaN without contact"),
+    FieldSpec("contact_degenerate", "1", "(S, K, L)", "1 where the contact Jacobian norm is below the degenerate "
+              "threshold", "uint8"),
     FieldSpec("qp_status", "1", "(S,)", "QPStatus code: 0 solved, 1 almost solved, 2 infeasible, 3 max iterations, "
               "4 numerical error, 5 solver error, -1 not simulated", "int8"),
     FieldSpec("qp_rows", "1", "(S,)", "number of safety rows in the QP", "int16"),
-    FieldSpec("qp_slack", "N m", "(S,)", "largest violation of a safety row by the applied torque, rows of unit norm in "
-              "the torque (the QP slack, or what the torque limit undid); 0 where every row holds"),
+    FieldSpec("qp_slack", "N m", "(S,)", "largest violation of a safety row by the applied torque, rows of unit "
+              "norm in the torque (the QP slack, or what the torque limit undid); 0 where every row holds"),
 )
 
 FIELD_NAMES = tuple(f.name for f in TRACE_FIELDS)
@@ -105,7 +107,8 @@ class Trace:
     fields: tuple[FieldSpec, ...] = TRACE_FIELDS
 
     @staticmethod
-    def allocate(samples: int, nv: int, n_obstacles: int, n_links: int, extra_fields: tuple[FieldSpec, ...] = ()) -> Trace:
+    def allocate(samples: int, nv: int, n_obstacles: int, n_links: int,
+                 extra_fields: tuple[FieldSpec, ...] = ()) -> Trace:
         """Arrays of the right shapes, filled with NaN (zeros for integer fields)."""
         return allocate_traces(1, samples, nv, [n_obstacles], n_links, extra_fields)[1][0]
 
@@ -130,7 +133,8 @@ def goal_condition(goal_error: np.ndarray, goal_velocity: np.ndarray, tolerance:
     return (goal_error <= tolerance) & (goal_velocity <= velocity)
 
 
-def reached_goal(goal_error: np.ndarray, goal_velocity: np.ndarray, tolerance: float, velocity: float, samples: int) -> bool:
+def reached_goal(goal_error: np.ndarray, goal_velocity: np.ndarray, tolerance: float, velocity: float,
+                 samples: int) -> bool:
     """Success test: ``goal_condition`` at each of the last ``samples`` samples."""
     held = goal_condition(goal_error[-samples:], goal_velocity[-samples:], tolerance, velocity)
     return bool(len(held) == samples and held.all())
@@ -197,6 +201,7 @@ def allocate_traces(
             if spec.name in shared:
                 arrays[spec.name] = shared[spec.name][:, b]
             else:
-                arrays[spec.name] = spec.blank({**shapes, "(S, K)": (samples, k), "(S, K, L)": (samples, k, n_links)}[spec.shape])
+                arrays[spec.name] = spec.blank({**shapes, "(S, K)": (samples, k),
+                                                "(S, K, L)": (samples, k, n_links)}[spec.shape])
         traces.append(Trace(arrays, fields=fields))
     return shared, traces

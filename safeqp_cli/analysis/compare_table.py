@@ -97,11 +97,13 @@ def comparison_markdown(comparison: dict) -> str:
     out += markdown_table(headers, [[cell.replace("|", "\\|") for cell in row] for row in rows])
     until = comparison.get("until_s")
     judged = "" if until is None else f" Every run {judged_over(until)} only, as a run of that duration."
-    out += ["", f"{comparison['scenarios']} scenarios.{judged} Brackets: {100 * b['level']:g} % percentile interval of a "
+    out += ["", f"{comparison['scenarios']} scenarios.{judged} Brackets: "
+            f"{100 * b['level']:g} % percentile interval of a "
             f"bootstrap over scenarios ({b['resamples']} resamples, seed {b['seed']}, the same draws for every row). "
             "Energy over Table I's samples, force over Table II's per-link contact samples; excess = value - limit "
             "where positive, worst = largest value - limit. After slack: the step into the sample could not hold "
-            f"its rows (qp_slack > 0); near an axis: at an approaching point with |J_ap| < {NEAR_AXIS_JACOBIAN:g} m/rad; "
+            "its rows (qp_slack > 0); near an axis: at an approaching point with |J_ap| < "
+            f"{NEAR_AXIS_JACOBIAN:g} m/rad; "
             "in a start in contact: in a scenario whose robot touches the human at t = 0, before its first free sample "
             "(a contact not approached under the rows). "
             f"Goals lost / gained: scenarios whose goal the baseline ({_baseline_label(comparison)}) reaches and "

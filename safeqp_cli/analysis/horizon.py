@@ -169,11 +169,13 @@ def horizon_figure(curves: Sequence[HorizonCurve], path: Path) -> None:
     left = max(0.0, start - 0.5)
     first = curves[0]
     for c, color in zip(curves, run_colors(len(curves))):
-        share.plot(c.t, 100.0 * c.goals / c.scenarios, color=color, lw=1.2, label=f"{c.label} ({c.scenarios} scenarios)")
+        share.plot(c.t, 100.0 * c.goals / c.scenarios, color=color, lw=1.2,
+                   label=f"{c.label} ({c.scenarios} scenarios)")
         if c is not first:
             diff.plot(c.t, c.goals - first.goals, color=color, lw=1.2, label=f"{c.label} - {first.label}")
-    share.set(xlabel="horizon T [s]: the success test at the samples ending at T", ylabel="goals reached [% of scenarios]",
-              xlim=(left, float(first.t[-1])), ylim=(0, 100), title="goals reached when judged at T")
+    share.set(xlabel="horizon T [s]: the success test at the samples ending at T",
+              ylabel="goals reached [% of scenarios]", xlim=(left, float(first.t[-1])), ylim=(0, 100),
+              title="goals reached when judged at T")
     diff.axhline(0.0, color="k", lw=0.8)
     diff.set(xlabel="horizon T [s]", ylabel="goals reached, difference [scenarios]", xlim=(left, float(first.t[-1])),
              title=f"against {first.label}")

@@ -82,7 +82,8 @@ def pool_comparisons(comparisons: Sequence[dict], names: Sequence[str]) -> dict:
     baselines = {_baseline(rows) for rows in by_label} - {None}  # None: a set of one row, paired with nothing
     if len(baselines) > 1:
         listed = ", ".join(f"{n}: {_baseline(r)!r}" for n, r in zip(names, by_label))
-        raise PoolError(f"the comparisons have different baselines ({listed}); compare each set with the same --baseline")
+        raise PoolError(f"the comparisons have different baselines ({listed}); compare each set with the same "
+                        "--baseline")
     labels = [label for label in by_label[0] if all(label in rows for rows in by_label)]
     if not labels:
         raise PoolError(f"no row label is in every comparison ({', '.join(names)}); give the runs the same --label")
@@ -95,7 +96,8 @@ def pool_comparisons(comparisons: Sequence[dict], names: Sequence[str]) -> dict:
 
 
 #: Why a document is refused as a comparison.
-NOT_A_COMPARISON = "not a compare.json of 'safeqp compare' (rows with label, scenarios, energy, force, qp and goal counts)"
+NOT_A_COMPARISON = ("not a compare.json of 'safeqp compare' (rows with label, scenarios, energy, force, qp and goal "
+                    "counts)")
 
 
 def is_comparison(document) -> bool:

@@ -97,7 +97,8 @@ _RATIO_OF = {
 
 
 def oscillating(trace: Trace, threshold: float = OSCILLATION_DDQ) -> np.ndarray:
-    """Samples k, (S,), from which some joint's acceleration alternates in sign over k, k+1, k+2, each |ddq| > threshold.
+    """Samples k, (S,), from which some joint's acceleration alternates in sign over k, k+1, k+2, each
+    |ddq| > threshold.
 
     The signature of the explicit step's instability (docs/method.md): where dt B lambda_max(M^-1) > 2
     a joint's velocity error changes sign every step instead of decaying."""
@@ -196,8 +197,8 @@ def reproduction_markdown(report: dict) -> str:
     out = []
     for table, title in (("table1", "Table I: impact energy"), ("table2", "Table II: contact force")):
         for arm in ARMS:
-            rows = [[f"{label}{f' [{unit}]' if unit and unit != '%' else ''}", format_value(PAPER[arm][key], unit == "%"),
-                     *(_text(c["arms"][arm][key], unit) for c in columns)]
+            rows = [[f"{label}{f' [{unit}]' if unit and unit != '%' else ''}",
+                     format_value(PAPER[arm][key], unit == "%"), *(_text(c["arms"][arm][key], unit) for c in columns)]
                     for key, label, unit, t in METRICS if t == table]
             out += [f"### {title}, {arm} constraints", "", *markdown_table(headers, rows), ""]
     rows = [[f"{label} [{unit or '-'}]", format_value(PAPER["with"][key] / PAPER["without"][key]),
@@ -210,8 +211,8 @@ def reproduction_markdown(report: dict) -> str:
              f"{PAPER['with']['contact_scenarios']}", *(f"{c['arms']['without']['contact_scenarios']} / "
                                                          f"{c['arms']['with']['contact_scenarios']}" for c in columns)],
             ["Samples (scenarios) where the explicit step oscillates, without / with", "n/a",
-             *(" / ".join(f"{format_value(c['arms'][a]['oscillating_pct'], True)} ({c['arms'][a]['oscillating_scenarios']})"
-                          for a in ARMS) for c in columns)],
+             *(" / ".join(f"{format_value(c['arms'][a]['oscillating_pct'], True)} "
+                          f"({c['arms'][a]['oscillating_scenarios']})" for a in ARMS) for c in columns)],
             ["Flagged degenerate, left out of Table II", "1 (its scenario 50)", *(_flagged(c) for c in columns)],
             ["Goals reached without / with", "n/a", *(f"{c['goal_reached']['without']} / {c['goal_reached']['with']}"
                                                      for c in columns)]]

@@ -88,8 +88,8 @@ IMPACT_NAMES = (
     "step_q", "step_dq", "prev_clip", "prev_jacobian_norm", "prev_mass", "link_change",
 )  # fmt: skip
 
-CONTACT_NAMES = ("scenario", "sample", "obstacle", "link", "force", "limit", "excess", "distance", "first", "degenerate",
-                 "step_q")
+CONTACT_NAMES = ("scenario", "sample", "obstacle", "link", "force", "limit", "excess", "distance", "first",
+                 "degenerate", "step_q")
 
 #: The records' quantities that need the joint trajectory and torques (q, dq, tau, tau_qp): with
 #: ``steps=False`` the records leave them out, and those fields need not be read.
@@ -135,9 +135,10 @@ def contact_samples(traces: Sequence[Trace], force_safe, excluded: Sequence[int]
     """One record per (scenario, sample, obstacle, link) in contact; scenarios in ``excluded`` left out.
 
     ``force_safe`` is F_safe [N], or one per part of the human (``obstacles.part_table``, (P,)): the
-    sphere j of a trace is part j mod P. ``limit`` is the record's F_safe, ``excess`` = F - F_safe [N]. ``first`` marks a link's first sample of a contact
-    episode (in contact at k and not at k-1, or at k = 0); ``degenerate`` marks a
-    degenerate contact Jacobian; ``step_q`` = |q_k - q_(k-1)| [rad] (left out with ``steps=False``).
+    sphere j of a trace is part j mod P. ``limit`` is the record's F_safe, ``excess`` = F - F_safe [N].
+    ``first`` marks a link's first sample of a contact episode (in contact at k and not at k-1, or at
+    k = 0); ``degenerate`` marks a degenerate contact Jacobian; ``step_q`` = |q_k - q_(k-1)| [rad]
+    (left out with ``steps=False``).
     """
     parts = []
     skip = set(int(i) for i in excluded)

@@ -278,8 +278,8 @@ def tables_markdown(tables: dict) -> str:
         out.append("None.")
     for e in excluded:
         out.append(
-            f"- scenario {e['scenario']} ({ARM_TITLES[e['arm']].lower()}): {e['degenerate_samples']} degenerate samples, "
-            f"{format_value(e['contact_seconds'])} s of contact, max force {format_value(e['max_force'])} N, "
+            f"- scenario {e['scenario']} ({ARM_TITLES[e['arm']].lower()}): {e['degenerate_samples']} degenerate "
+            f"samples, {format_value(e['contact_seconds'])} s of contact, max force {format_value(e['max_force'])} N, "
             f"max |force| {format_value(e['max_abs_force'])} N"
         )
     out += ["", "## Summary", ""]
@@ -287,7 +287,8 @@ def tables_markdown(tables: dict) -> str:
     out += ["", "## QP outcomes (samples per status)", ""]
     for arm, qp in tables["qp"].items():
         counts = ", ".join(f"{name} {n}" for name, n in qp["status_samples"].items() if n)
-        out.append(f"- {ARM_TITLES[arm]}: {counts or 'no samples'}; fallback torque at {qp['fallback_samples']} samples")
+        out.append(f"- {ARM_TITLES[arm]}: {counts or 'no samples'}; fallback torque at "
+                   f"{qp['fallback_samples']} samples")
         out += [f"  - scenario {d['scenario']} diverged: {d['message']}" for d in qp["diverged"]]
     for arm, rows in tables.get("body_regions", {}).items():
         out += ["", f"## Body regions of the human model: {ARM_TITLES[arm].lower()}", ""]

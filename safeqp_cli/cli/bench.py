@@ -20,7 +20,8 @@ def bench_cmd(
         Optional[Path], typer.Option("--config", "-c", help="YAML config [default: the paper's setup]")
     ] = None,
     repeats: Annotated[int, typer.Option(min=1, help="repeats of each step benchmark")] = 5,
-    study: Annotated[bool, typer.Option("--study/--no-study", help="also time the whole paper study (about a minute)")] = True,
+    study: Annotated[bool, typer.Option("--study/--no-study", help="also time the whole paper study (about "
+                                        "a minute)")] = True,
     as_json: Annotated[bool, typer.Option("--json", help="print the results as JSON instead of a table")] = False,
     as_markdown: Annotated[bool, typer.Option("--markdown", help="print the table as Markdown (for docs)")] = False,
     profile: Annotated[bool, typer.Option("--profile", help="also print where a constrained step's time goes")] = False,

@@ -8,8 +8,10 @@ from typing import Annotated, Optional
 
 import typer
 
-from .common import UsageError, _check_choice, _check_labels, _check_output, _distinct, _print_wide_table, _user_errors, app, \
-    console, out, OverwriteOpt
+from .common import (
+    UsageError, _check_choice, _check_labels, _check_output, _distinct, _print_wide_table, _user_errors, app, console,
+    out, OverwriteOpt,
+)
 
 HORIZON_OUTPUTS = ("horizon.md", "horizon.json", "horizon.png")
 #: The trace fields the success test reads.

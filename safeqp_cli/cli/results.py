@@ -11,8 +11,8 @@ import typer
 from ..config import Config
 
 from .common import (
-    app, ARM_CHOICES, _arms_asked, _check_choice, _check_labels, _check_output, _distinct, console, out, OverwriteOpt, _print_wide_table,
-    _table, UsageError, _user_errors,
+    app, ARM_CHOICES, _arms_asked, _check_choice, _check_labels, _check_output, _distinct, console, out, OverwriteOpt,
+    _print_wide_table, _table, UsageError, _user_errors,
 )
 
 
@@ -28,7 +28,8 @@ def _print_tables(tables: dict) -> None:
 @app.command("analyze")
 def analyze_cmd(
     run_path: Annotated[Path, typer.Argument(metavar="RUN.h5", help="run file from 'safeqp run'")],
-    out_dir: Annotated[Path, typer.Option("--out", "-o", help="folder for tables and figures")] = Path("results/analysis"),
+    out_dir: Annotated[Path, typer.Option("--out", "-o", help="folder for tables "
+                                          "and figures")] = Path("results/analysis"),
     overwrite: OverwriteOpt = False,
 ) -> None:
     """Tables I and II and Figures 5-14 of the paper from the stored traces (nothing is re-simulated).
@@ -69,7 +70,8 @@ def analyze_cmd(
     if tables["excluded_degenerate"]:
         out.print(DEGENERATE_REASON)
         for e in tables["excluded_degenerate"]:
-            out.print(f"  excluded: scenario {e['scenario']} ({e['arm']}), {e['degenerate_samples']} degenerate samples")
+            out.print(f"  excluded: scenario {e['scenario']} ({e['arm']}), {e['degenerate_samples']} degenerate "
+                      "samples")
     for arm, s in tables["summary"].items():
         qp = tables["qp"][arm]
         out.print(
@@ -89,7 +91,8 @@ def analyze_cmd(
 COMPARE_OUTPUTS = ("compare.md", "compare.json", "compare.png")
 
 
-def _compare_rows(run_paths: list[Path], runs: list, arm: str, until: float | None) -> list[tuple[str, str, dict, Config]]:
+def _compare_rows(run_paths: list[Path], runs: list, arm: str,
+                  until: float | None) -> list[tuple[str, str, dict, Config]]:
     """(file, arm, {scenario index: trace}, config) per row; the files must hold the same scenarios and the arm,
     and each must reach the horizon ``until`` [s] (None: the whole run)."""
     if len({r.scenarios_sha256 for r in runs}) > 1:
@@ -143,8 +146,8 @@ def _summaries(rows: list, labels: list[str], common: list[int], excluded: list[
 def compare_cmd(
     run_paths: Annotated[list[Path], typer.Argument(metavar="RUN.h5", help="run files of the same scenarios")],
     out_dir: Annotated[Path, typer.Option("--out", "-o", help="folder for the comparison")] = Path("results/compare"),
-    arm: Annotated[str, typer.Option("--arm", help="arm of each file: 'with', 'without' or 'both' (every arm it holds)")]
-    = "with",
+    arm: Annotated[str, typer.Option("--arm", help="arm of each file: 'with', 'without' or 'both' (every arm it "
+                                     "holds)")] = "with",
     seed: Annotated[int, typer.Option(min=0, help="seed of the bootstrap over scenarios")] = 0,
     resamples: Annotated[int, typer.Option(min=1, help="bootstrap resamples")] = 1000,
     label: Annotated[
@@ -161,9 +164,10 @@ def compare_cmd(
 ) -> None:
     """Compare runs of the same scenarios: one row per (run file, arm), with 95 % bootstrap intervals.
 
-    Each row is labelled by the config keys whose values differ between the rows, or by --label. Columns: shares of samples
-    over the energy and force limits, worst and mean excesses, contact, goals reached and time to the goal,
-    the goals each row lost and gained against the --baseline row, QP fallbacks, slack use and step cost
+    Each row is labelled by the config keys whose values differ between the rows, or by --label. Columns:
+    shares of samples over the energy and force limits, worst and mean excesses, contact, goals reached and
+    time to the goal, the goals each row lost and gained against the --baseline row, QP fallbacks, slack
+    use and step cost
     (docs/api.md, "Comparing runs"). Writes compare.md, compare.json and compare.png to the output folder
     and prints the table.
     """
@@ -199,7 +203,8 @@ def compare_cmd(
         for name in COMPARE_OUTPUTS:
             _check_output(out_dir / name, overwrite, "comparison")
         if any(len(r[2]) > len(common) for r in rows):
-            console.print(f"[yellow]note:[/] comparing the {len(common)} scenarios finished in every run", soft_wrap=True)
+            console.print(f"[yellow]note:[/] comparing the {len(common)} scenarios finished in every run",
+                          soft_wrap=True)
         excluded = excluded_scenarios([[r[2][i] for i in common] for r in rows])
         summaries = _summaries(rows, labels, common, excluded, runs[0].scenarios_sha256, until)
         comparison = compare_summaries(summaries, seed=seed, resamples=resamples, scenario_ids=common,
@@ -212,7 +217,8 @@ def compare_cmd(
         comparison["horizon_s"] = until if until is not None else durations.pop() if len(durations) == 1 else None
         comparison["source"] = {
             "scenarios_sha256": runs[0].scenarios_sha256, "differing_keys": differing,
-            "runs": [{"run_file": str(p), "run_complete": r.complete, "run": r.provenance} for p, r in zip(resolved, runs)],
+            "runs": [{"run_file": str(p), "run_complete": r.complete, "run": r.provenance}
+                     for p, r in zip(resolved, runs)],
             "analysis": provenance(),
         }  # fmt: skip
         (out_dir / "compare.json").write_text(json.dumps(comparison, indent=2, allow_nan=False) + "\n")
@@ -308,8 +314,8 @@ def reproduction_cmd(
     label: Annotated[Optional[list[str]], typer.Option("--label", help="name of a column, once per run file in order "
                                                                        "[default: the file names]")] = None,
     scenario50: Annotated[Optional[Path], typer.Option(
-        "--scenario50", metavar="RUN.h5", help="a run of hand-built degenerate-contact scenarios, reported per scenario "
-        "(configs/reproduction/scenario50.yaml)")] = None,
+        "--scenario50", metavar="RUN.h5", help="a run of hand-built degenerate-contact scenarios, reported per "
+        "scenario (configs/reproduction/scenario50.yaml)")] = None,
     out_dir: Annotated[Path, typer.Option("--out", "-o", help="folder for the report")] = Path("results/reproduction"),
     seed: Annotated[int, typer.Option(min=0, help="seed of the bootstrap over scenarios")] = 0,
     resamples: Annotated[int, typer.Option(min=1, help="bootstrap resamples")] = 1000,

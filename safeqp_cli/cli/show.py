@@ -71,7 +71,8 @@ def show_cmd(
     config_path: Annotated[
         Optional[Path], typer.Option("--config", "-c", help="the study's YAML, whose robot (robot.urdf) draws the "
                                      "animation when the run file was made in another checkout or on another machine; "
-                                     "the limits drawn stay the run's, the torque limits are the robot's [default: the run's config]")
+                                     "the limits drawn stay the run's, the torque limits are the robot's "
+                                     "[default: the run's config]")
     ] = None,
     overwrite: OverwriteOpt = False,
 ) -> None:
@@ -104,9 +105,9 @@ def show_cmd(
         source = str(config_path) if config_path else f"{run_path}:/config"
         drawn = load_config(config_path) if config_path else run.config
         if _robot_key(drawn) != _robot_key(run.config):
-            console.print(f"[yellow]note:[/] {config_path}: its robot (robot.urdf {Path(drawn.robot.urdf).name}) is not "
-                          f"the one {run_path} was simulated with ({Path(run.config.robot.urdf).name}, or other robot "
-                          "keys): the animation shows the stored joint angles on it", soft_wrap=True)
+            console.print(f"[yellow]note:[/] {config_path}: its robot (robot.urdf {Path(drawn.robot.urdf).name}) "
+                          f"is not the one {run_path} was simulated with ({Path(run.config.robot.urdf).name}, or other "
+                          "robot keys): the animation shows the stored joint angles on it", soft_wrap=True)
         robot = _load_robot(drawn, source, stored=config_path is None)
         try:
             check_robot(robot, traces)
@@ -122,7 +123,8 @@ def show_cmd(
                 task = progress.add_task("frames", total=None, info="")
                 frames = write_animation(traces, run.scenarios.scenarios[scenario], run.config, robot, outputs[1],
                                          fps=fps, speed=speed, video=video,
-                                         on_frame=lambda done, total: progress.update(task, completed=done, total=total))
+                                         on_frame=lambda done, total: progress.update(task, completed=done,
+                                                                                      total=total))
             out.print(f"animation: {outputs[1]} ({frames} frames at {fps} fps, speed {speed:g}, "
                       f"{outputs[1].stat().st_size / 1e6:.2f} MB, {time.perf_counter() - started:.1f} s)")
 

@@ -14,15 +14,18 @@ from ..config import ConfigError, load_config, with_overrides, with_scenarios_of
 from ..interrupts import interruptible
 
 from .common import (
-    app, _check_folder, _check_output, _check_writable, console, _executor, ExecutorOpt, _load_robot, out, OverwriteOpt, _progress,
-    SchedulerOpt, UsageError, _user_errors, WorkersOpt,
+    app, _check_folder, _check_output, _check_writable, console, _executor, ExecutorOpt, _load_robot, out, OverwriteOpt,
+    _progress, SchedulerOpt, UsageError, _user_errors, WorkersOpt,
 )
 
 
 @app.command("find-scenarios")
 def find_scenarios_cmd(
-    config_path: Annotated[Path, typer.Argument(metavar="CONFIG", help="YAML config (keys override the paper's defaults)")],
-    out_path: Annotated[Path, typer.Option("--out", "-o", help="scenarios file to write")] = Path("results/scenarios.h5"),
+    config_path: Annotated[Path, typer.Argument(metavar="CONFIG", help="YAML config (keys override the paper's "
+                                                "defaults)")],
+    out_path: Annotated[
+        Path, typer.Option("--out", "-o", help="scenarios file to write")
+    ] = Path("results/scenarios.h5"),
     seed: Annotated[Optional[int], typer.Option(help="override scenarios.seed")] = None,
     count: Annotated[Optional[int], typer.Option(help="override scenarios.count")] = None,
     workers: WorkersOpt = None,
@@ -37,7 +40,8 @@ def find_scenarios_cmd(
     obstacles and kept if the end-effector settles on the goal (SPEC section 7). Its scenarios.obstacles
     obstacles (default 1) are then put on the robot's wire at random samples, links and positions, each
     at a sample of its own and on a link of its own while obstacle_links has one left. Scenarios listed
-    under scenarios.explicit are stored as given instead. The same seed and config give the same scenarios, with any --workers.
+    under scenarios.explicit are stored as given instead. The same seed and config give the same
+    scenarios, with any --workers.
     """
     from ..scenarios import check_scenarios, explicit_scenarios, search_scenarios
     from ..store import read_scenarios, write_scenarios
@@ -54,7 +58,8 @@ def find_scenarios_cmd(
         if resume and out_path.exists():
             previous, stored, _ = read_scenarios(out_path)
             if stored.to_yaml() != config.to_yaml():
-                raise UsageError(f"{out_path}: a search with another config; --resume needs the same config and options")
+                raise UsageError(f"{out_path}: a search with another config; --resume needs the same config and "
+                                 "options")
             if previous.complete:
                 out.print(f"{out_path}: the search is already complete ({previous.accepted} scenarios)")
                 return
@@ -68,10 +73,11 @@ def find_scenarios_cmd(
         last_test = config.simulation.duration - (sc.success_samples - 1) * config.simulation.dt
         if not sc.explicit and last_test < config.controller.approach_time:
             # The spring end reaches the goal at T* only; before it, it pulls the end point short of the goal.
-            console.print(f"[yellow]note:[/] {config_path}: the success test starts at {last_test:g} s, before the spring "
-                          f"end reaches the goal (controller.approach_time {config.controller.approach_time:g} s): a try "
-                          "passes only within scenarios.success_tolerance of the goal before the end point can arrive; "
-                          "lengthen simulation.duration, or list scenarios under scenarios.explicit", soft_wrap=True)
+            console.print(f"[yellow]note:[/] {config_path}: the success test starts at {last_test:g} s, before the "
+                          f"spring end reaches the goal (controller.approach_time {config.controller.approach_time:g} "
+                          "s): a try passes only within scenarios.success_tolerance of the goal before the end point "
+                          "can arrive; lengthen simulation.duration, or list scenarios under scenarios.explicit",
+                          soft_wrap=True)
         started = time.perf_counter()
         if sc.explicit:
             sset = explicit_scenarios(config)
@@ -138,9 +144,9 @@ def _note_human(config, robot, scenarios, drawn_duration: float) -> None:
 
 @app.command("run")
 def run_cmd(
-    scenarios_path: Annotated[Path, typer.Option("--scenarios", "-s", help="scenarios file from find-scenarios")] = Path(
-        "results/scenarios.h5"
-    ),
+    scenarios_path: Annotated[
+        Path, typer.Option("--scenarios", "-s", help="scenarios file from find-scenarios")
+    ] = Path("results/scenarios.h5"),
     config_path: Annotated[
         Optional[Path], typer.Option("--config", "-c", help="YAML config to use instead of the one stored with "
                                      "the scenarios; its success test applies, its other scenarios keys are replaced "
@@ -213,4 +219,5 @@ def run_cmd(
                 raise typer.Exit(130) from None
             complete = writer.finish()
     note = "" if complete else " (incomplete: an arm kept from the earlier file is partial)"
-    out.print(f"{sset.accepted} scenarios x {len(arms)} arm(s) in {time.perf_counter() - started:.1f} s -> {out_path}{note}")
+    out.print(f"{sset.accepted} scenarios x {len(arms)} arm(s) in {time.perf_counter() - started:.1f} s -> "
+              f"{out_path}{note}")

@@ -75,7 +75,8 @@ class SpeedBarrier:
         # On a moving obstacle's relative speed v = J_p dq - u^T v_o, with its region's E_safe and m_H.
         j, inv_mass = now.speed_terms(state)
         energy_safe, inv_human, speed_o = now.obstacle_terms(context.obstacles, self.limits, now=True)
-        margin = self.speed_limit(now.distance, inv_mass + inv_human, energy_safe) - np.maximum(j @ state.dq - speed_o, 0.0)
+        margin = (self.speed_limit(now.distance, inv_mass + inv_human, energy_safe)
+                  - np.maximum(j @ state.dq - speed_o, 0.0))
         np.fmin.at(margins, now.obstacle, margin)
         j1, inv_mass1 = then.speed_terms(predicted.state)
         _, _, speed_o1 = then.obstacle_terms(context.obstacles, self.limits)

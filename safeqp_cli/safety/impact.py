@@ -146,8 +146,8 @@ def measure_approach(state: RobotState, approaches: list[Approach | None], limit
         row_jacobian[k] = j_ap
         minv_jacobian[k] = minv_jt
     columns = np.array(values, dtype=float).reshape(-1, 9).T
-    return ImpactDiagnostics(*columns[:8], row_jacobian=row_jacobian, minv_jacobian=minv_jacobian, speed_limit=columns[8],
-                             obstacle_speed=obstacle_speed, row_obstacle_speed=row_speed)
+    return ImpactDiagnostics(*columns[:8], row_jacobian=row_jacobian, minv_jacobian=minv_jacobian,
+                             speed_limit=columns[8], obstacle_speed=obstacle_speed, row_obstacle_speed=row_speed)
 
 
 def speed_rows(minv_jacobian: np.ndarray, row_jacobian: np.ndarray, speed_limit, context: SafetyContext,
@@ -294,7 +294,8 @@ def link_points(context: SafetyContext, predict: bool) -> tuple[RobotState, Link
     cut of its approaching part, where E_imp = 0), so the nearest points cover every E_imp at k+1.
     """
     if not predict:
-        return context.state, LinkPoints.of([(k, *c) for k, cands in enumerate(context.nearest.candidates) for c in cands])
+        return context.state, LinkPoints.of([(k, *c) for k, cands in enumerate(context.nearest.candidates)
+                                             for c in cands])
     predicted = context.predicted()
     return predicted.state, nearest_points(predicted.nearest.links)
 
@@ -317,9 +318,9 @@ def guard_rows(state: RobotState, jacobian: np.ndarray, energy: float, context: 
     is singular at small |J_ap|. The ellipsoid is replaced by its inscribed box in Lambda's principal
     axes (w_i, lambda_i the eigenpairs of J M^-1 J^T): |w_i^T J dq_k+1| <= sqrt(2 energy lambda_i / 3),
     two rows per axis; with a moving obstacle (``obstacle_velocity`` v_o [m/s]) on the relative velocity,
-    |w_i^T (J dq_k+1 - v_o)|. The robot's Lambda bounds the reduced-mass energy too (mu <= m). Axes with lambda_i below GUARD_RANK_TOL lambda_max are left out: the point cannot
-    move along them (a rank-deficient J near a joint axis), and a slab of zero width would leave the QP
-    no interior.
+    |w_i^T (J dq_k+1 - v_o)|. The robot's Lambda bounds the reduced-mass energy too (mu <= m). Axes with
+    lambda_i below GUARD_RANK_TOL lambda_max are left out: the point cannot move along them (a
+    rank-deficient J near a joint axis), and a slab of zero width would leave the QP no interior.
     """
     eigenvalues, axes = np.linalg.eigh(jacobian @ state.mass_matrix_inv @ jacobian.T)
     keep = eigenvalues > GUARD_RANK_TOL * eigenvalues[-1]
@@ -348,8 +349,8 @@ class ImpactEnergy:
         if not self.paper:
             self.fields = (
                 FieldSpec("impact_rows", "1", "(S,)", "impact-energy rows in the QP", "int16"),
-                FieldSpec("impact_guarded", "1", "(S,)", "points whose |J_ap| was below impact_energy.min_jacobian_norm "
-                          "(kinetic-energy guard rows instead)", "int16"),
+                FieldSpec("impact_guarded", "1", "(S,)", "points whose |J_ap| was below "
+                          "impact_energy.min_jacobian_norm (kinetic-energy guard rows instead)", "int16"),
             )
 
     def points(self, context: SafetyContext) -> tuple[RobotState, LinkPoints]:
@@ -377,7 +378,8 @@ class ImpactEnergy:
         opt = self.options
         if self.paper:
             rows_a, rows_b = _paper_rows(context, opt.margin)
-            rows = ConstraintRows(np.array(rows_a), np.array(rows_b), "torque") if rows_a else ConstraintRows.empty(nv, "torque")
+            rows = (ConstraintRows(np.array(rows_a), np.array(rows_b), "torque") if rows_a
+                    else ConstraintRows.empty(nv, "torque"))
             return rows, {}
         state, points = self.points(context)
         if not points.count:
@@ -457,5 +459,6 @@ def impact_rows_at(
     context = SafetyContext(state, None, None, None, np.asarray(tau_external, dtype=float), dt, diag)
     rows_a, rows_b = _paper_rows(context, 0.0)
     nv = len(state.dq)
-    rows = ConstraintRows(np.array(rows_a), np.array(rows_b), "torque") if rows_a else ConstraintRows.empty(nv, "torque")
+    rows = (ConstraintRows(np.array(rows_a), np.array(rows_b), "torque") if rows_a
+            else ConstraintRows.empty(nv, "torque"))
     return context.in_formulation(rows, formulation), diag

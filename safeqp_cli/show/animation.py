@@ -141,8 +141,8 @@ def arm_poses(robot: RobotModel, trace: Trace, humans: ObstacleSet, samples: np.
             approach[f, j] = _facing(axis, obstacles[j], robot.radii[link])[0]
         starts, forces = [], []
         for j, link in zip(*np.nonzero(np.isfinite(a["contact_force"][k]))):
-            start, toward = _facing(points_at(points[f], closest_points(points[f], obstacles[j])[0])[link], obstacles[j],
-                                    robot.radii[link])
+            start, toward = _facing(points_at(points[f], closest_points(points[f], obstacles[j])[0])[link],
+                                    obstacles[j], robot.radii[link])
             if toward is not None:  # a point at the obstacle's centre has no direction toward it
                 starts.append(start)
                 forces.append(toward * a["contact_force"][k, j, link])
@@ -258,7 +258,8 @@ class _ArmView:
         self.stamp.set_text(f"{ARM_TITLES[self.arm]}\nt = {self.trace.arrays['t'][k]:.3f} s, sample {k}{end}")
 
 
-def _limits(poses: list[Poses], scenario: Scenario, traces: list[Trace], radius: float = 0.0) -> tuple[np.ndarray, float]:
+def _limits(poses: list[Poses], scenario: Scenario, traces: list[Trace],
+            radius: float = 0.0) -> tuple[np.ndarray, float]:
     """Centre (3,) and half-width [m] of the one cube holding every point any frame draws, and the capsules
     of the largest link ``radius`` [m] around the link end points."""
     ee = [tr.arrays["ee"][recorded(tr)] for tr in traces]

@@ -10,7 +10,9 @@ run file is assembled from them.
 from __future__ import annotations
 
 from .files import RUN_KIND, SCENARIOS_KIND, StoreError, atomic_h5, provenance
-from .runs import ARMS, RunData, RunWriter, encode_trace, read_run, run_arms, run_complete, scenario_index, scenario_name
+from .runs import (
+    ARMS, RunData, RunWriter, encode_trace, read_run, run_arms, run_complete, scenario_index, scenario_name,
+)
 from .scenario_files import content_hash, read_scenarios, write_scenarios
 
 __all__ = [

@@ -17,7 +17,9 @@ import numpy as np
 from ..config import Config
 from ..scenarios import ScenarioSet
 from ..trace import FIELD_NAMES, TRACE_FIELDS, FieldSpec, Trace
-from .files import _COMPRESSION, RUN_KIND, StoreError, _build_info, _config_of, _config_text, _open, _replacing, atomic_h5, provenance
+from .files import (
+    _COMPRESSION, RUN_KIND, StoreError, _build_info, _config_of, _config_text, _open, _replacing, atomic_h5, provenance,
+)
 from .scenario_files import _write_scenarios_group, scenarios_group
 
 #: The study's arms: without and with the safety constraints.
@@ -244,7 +246,8 @@ class RunWriter:
                 )
             clash = [a for a in self.arms if a in present]
             if clash and not overwrite and not (resume and not complete):
-                raise StoreError(f"{self.out}: already holds the arm(s) {', '.join(clash)}; pass --overwrite to replace them")
+                raise StoreError(f"{self.out}: already holds the arm(s) {', '.join(clash)}; pass --overwrite to "
+                                 "replace them")
             if compatible:
                 self.kept = tuple(a for a in ARMS if a in present and a not in self.arms)
         kept_copy = None

@@ -13,8 +13,8 @@ from ..scenario import Scenario
 from ..scenarios import ScenarioSet
 from .files import SCENARIOS_KIND, StoreError, _config_of, _config_text, _open, atomic_h5, provenance
 
-_SCENARIO_UNITS = {"q0": "rad", "goal": "m", "obstacles": "m", "contact_time": "s", "contact_link": "1", "contact_s": "1",
-                   "paths": "s, m (t, x, y, z)"}
+_SCENARIO_UNITS = {"q0": "rad", "goal": "m", "obstacles": "m", "contact_time": "s", "contact_link": "1",
+                   "contact_s": "1", "paths": "s, m (t, x, y, z)"}
 
 
 def content_hash(arrays: dict[str, np.ndarray], config_text: str) -> str:
@@ -34,7 +34,8 @@ def _write_scenarios_group(f: h5py.File, arrays: dict[str, np.ndarray]) -> None:
 
 
 def write_scenarios(path: Path, scenario_set: ScenarioSet, config: Config) -> str:
-    """Write a scenarios file (a search checkpoint when ``scenario_set.complete`` is False); returns its content hash."""
+    """Write a scenarios file (a search checkpoint when ``scenario_set.complete`` is False); returns its content
+    hash."""
     arrays = scenario_set.arrays()
     text = config.to_yaml()
     digest = content_hash(arrays, text)
