@@ -65,7 +65,7 @@ def feasibility_cmd(
     from ..store import read_run
 
     with _user_errors():
-        run = read_run(run_path, arms=("with",), fields=("t", "q", "qp_slack"))
+        run = read_run(run_path, arms=("with",), fields=("t", "q"))  # q: the rerun is checked against it
         if "with" not in run.arms or not run.arms["with"]:
             raise UsageError(f"{run_path}: holds no scenario of the arm 'with' (run it with --with-constraints)")
         count = len(run.scenarios.scenarios)
