@@ -175,10 +175,22 @@ def test_feasibility_command_gives_the_library_numbers(constrained_run, safest_s
     assert table.exit_code == 0 and "Least violation" in table.text and "without joint_velocity" in table.text
 
 
-def test_feasibility_command_without_softened_steps_says_so(constrained_run):
-    result = invoke("feasibility", constrained_run, "--scenario", 0)
+def test_feasibility_command_draws_the_examined_steps(constrained_run, tmp_path):
+    figure = tmp_path / "new folder" / "steps.png"
+    result = invoke("feasibility", constrained_run, "--scenario", 0, "--steps", "3-8", "--figure", figure)
     assert result.exit_code == 0, result.text
-    assert "no step with qp_slack > 0" in result.text
+    assert f"wrote {figure}" in result.text.replace("\n", "")
+    assert figure.read_bytes().startswith(b"\x89PNG")
+    assert_usage_error(invoke("feasibility", constrained_run, "--scenario", 0, "--steps", "3", "--figure",
+                              tmp_path / "steps.jpg"), "--figure", ".png, .svg, .pdf")
+    assert not (tmp_path / "steps.jpg").exists()
+
+
+def test_feasibility_command_without_softened_steps_says_so(constrained_run, tmp_path):
+    result = invoke("feasibility", constrained_run, "--scenario", 0, "--figure", tmp_path / "none.png")
+    assert result.exit_code == 0, result.text
+    assert "no step with qp_slack > 0" in result.text and "no figure written" in result.text
+    assert not (tmp_path / "none.png").exists()
 
 
 @pytest.mark.parametrize("args, fragments", [

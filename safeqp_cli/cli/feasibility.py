@@ -11,10 +11,11 @@ from typing import Annotated, Optional
 import numpy as np
 import typer
 
-from .common import _load_robot, _table, _user_errors, app, console, out, UsageError
+from .common import _check_folder, _load_robot, _table, _user_errors, app, console, out, UsageError
 
 #: Steps listed at most when --steps is not given (the first ones with qp_slack > 0).
 DEFAULT_STEPS_SHOWN = 40
+FIGURE_SUFFIXES = (".png", ".svg", ".pdf")
 
 
 def _parse_steps(text: str, samples: int) -> list[int]:
@@ -51,6 +52,10 @@ def feasibility_cmd(
         "--steps", help="steps k (sample k to k + 1) to examine, e.g. 1203-1212,1300 [default: the steps whose rows "
         f"were softened, qp_slack > 0, the first {DEFAULT_STEPS_SHOWN}]", show_default=False)] = None,
     as_json: Annotated[bool, typer.Option("--json", help="print the results as JSON instead of a table")] = False,
+    figure: Annotated[Optional[Path], typer.Option(
+        "--figure", metavar="FILE", help="also draw the examined steps to this .png, .svg or .pdf: E_imp/E_lim and "
+        "F/F_safe, the least violations, the joint speeds and m_ap over the samples they span (widen it with --steps)",
+        show_default=False)] = None,
 ) -> None:
     """Which safety constraints conflict at a step: the least violation of each one's rows alone, of all but one, and
     of all, within the torque limits.
@@ -77,6 +82,10 @@ def feasibility_cmd(
             raise UsageError(f"{run_path}: its config has no safety constraints (constraints.safety is empty)")
         stored = run.arms["with"][run.indices["with"].index(scenario)]
         asked = None if steps is None else _parse_steps(steps, run.config.simulation.samples)
+        if figure is not None:
+            if figure.suffix.lower() not in FIGURE_SUFFIXES:
+                raise UsageError(f"--figure {figure}: give a file name ending in {', '.join(FIGURE_SUFFIXES)}")
+            _check_folder(figure.parent)
         robot = _load_robot(run.config, f"{run_path}:/config", stored=True)
         try:
             with console.status(f"simulating scenario {scenario} again, with its rows kept ..."):
@@ -91,9 +100,16 @@ def feasibility_cmd(
                       soft_wrap=True)
     softened = int(np.sum(trace.arrays["qp_slack"] > 0))
     if asked is None and not results:
-        out.print(f"scenario {scenario}: no step with qp_slack > 0; give --steps to examine others")
+        unwritten = f" (no figure written to {figure})" if figure is not None else ""
+        out.print(f"scenario {scenario}: no step with qp_slack > 0; give --steps to examine others{unwritten}")
         return
     shown = results
+    if figure is not None:
+        from ..analysis.feasibility_figure import feasibility_figure
+
+        feasibility_figure(trace, shown, run.config, figure,
+                           f"{run_path}, scenario {scenario}: least violation of the rows within the torque limits")
+        console.print(f"wrote {figure}")
     if as_json:
         steps_out = [{**dataclasses.asdict(r), "alone": {n: _number(v) for n, v in r.alone.items()},
                       "without": {n: _number(v) for n, v in r.without.items()}, "together": _number(r.together)}
