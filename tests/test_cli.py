@@ -476,8 +476,13 @@ def test_run_interrupted_then_resumed(tmp_path, study, monkeypatch, h5_dump, ass
                      ("with", 1, False), ("without", 2, False), ("with", 2, False)]
     assert read_run(out).complete and not parts.exists()
     assert_same_datasets(h5_dump(study["run"])[0], h5_dump(out)[0])
-    # A complete file is not resumed over.
-    assert_usage_error(invoke("run", "-s", scen, "-o", out, "-j", "1", "--resume"), "already holds the arm")
+    # A complete file is left as it is: nothing to resume, as find-scenarios --resume says of a finished search.
+    before = out.read_bytes()
+    again = invoke("run", "-s", scen, "-o", out, "-j", "1", "--resume")
+    assert again.exit_code == 0 and "already complete" in again.text and "nothing to resume" in again.text
+    assert out.read_bytes() == before and not parts.exists()
+    # Without --resume it still needs --overwrite.
+    assert_usage_error(invoke("run", "-s", scen, "-o", out, "-j", "1"), "already holds the arm")
 
 
 # ----------------------------------------------------------------------------- analyze

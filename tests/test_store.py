@@ -315,6 +315,27 @@ def test_leftover_checkpoints_need_resume_or_overwrite(tmp_path, sset, traces):
     assert read_run(tmp_path / "run.h5").arms == {"without": [], "with": []}
 
 
+def test_finished_is_a_complete_file_of_every_arm_of_the_same_run(tmp_path, sset, traces):
+    writer = _writer(tmp_path, sset)
+    assert not writer.finished()  # no file yet
+    writer.open()
+    _save_all(writer, traces)
+    assert not writer.finished()  # checkpoints only
+    writer.finish()
+    assert writer.finished() and _writer(tmp_path, sset, arms=("with",)).finished()
+    assert not _writer(tmp_path, sset, digest="e" * 64).finished()  # other scenarios
+    (tmp_path / "run.h5").write_bytes(b"not a run file")
+    assert not writer.finished()
+
+
+def test_a_file_with_one_arm_has_not_finished_a_run_of_both(tmp_path, sset, traces):
+    one = _writer(tmp_path, sset, arms=("with",))
+    one.open()
+    _save_all(one, traces)
+    one.finish()
+    assert one.finished() and not _writer(tmp_path, sset).finished()
+
+
 def test_open_refuses_a_complete_arm_without_overwrite(tmp_path, sset, traces):
     writer = _writer(tmp_path, sset)
     writer.open()

@@ -206,6 +206,19 @@ class RunWriter:
     def _previous(self) -> Path:
         return self.parts / "previous.h5"
 
+    def finished(self) -> bool:
+        """Whether ``out`` already holds this whole run: complete, every arm of it, the same scenarios and config,
+        and no checkpoints left (what ``--resume`` finds after a run that ended)."""
+        if self.parts.exists() or not self.out.exists():
+            return False
+        try:
+            digest, text, present = run_arms(self.out)
+            complete = run_complete(self.out)
+        except StoreError:
+            return False
+        same = digest == self.scenarios_sha256 and text == self.config_text
+        return same and complete and all(arm in present for arm in self.arms)
+
     def open(self, resume: bool = False, overwrite: bool = False) -> None:
         """Check ``out`` and the checkpoints against this run, then write the first index.
 
