@@ -138,13 +138,6 @@ def step_rows(config: Config, scenario: Scenario, robot: RobotModel | None = Non
     return trace, [dict(zip(names, step)) for step in log.steps]
 
 
-def _stacked(rows: list[ConstraintRows], nv: int) -> ConstraintRows:
-    out = ConstraintRows.empty(nv, "torque")
-    for r in rows:
-        out = out.stack(r)
-    return out
-
-
 def scenario_feasibility(config: Config, scenario: Scenario, steps: list[int] | None = None,
                          robot: RobotModel | None = None, limit: int | None = None
                          ) -> tuple[Trace, list[StepFeasibility]]:
@@ -168,12 +161,14 @@ def scenario_feasibility(config: Config, scenario: Scenario, steps: list[int] | 
         if k >= len(per_step):
             raise ValueError(f"step {k}: the simulation stopped after step {len(per_step) - 1} ({trace.message})")
     tau_max = robot.torque_limit
+
+    def of(rows: dict[str, ConstraintRows], names: list[str]) -> float | None:
+        return least_violation(ConstraintRows.stacked([rows[n] for n in names], robot.nv), tau_max)
+
     result = []
     for k in asked:
         rows = per_step[k]
-        alone = {n: least_violation(r, tau_max) for n, r in rows.items()}
-        without = {n: least_violation(_stacked([r for m, r in rows.items() if m != n], robot.nv), tau_max)
-                   for n in rows} if len(rows) > 1 else {}
-        together = least_violation(_stacked(list(rows.values()), robot.nv), tau_max)
-        result.append(StepFeasibility(k, float(slack[k]), alone, without, together))
+        alone = {n: of(rows, [n]) for n in rows}
+        without = {n: of(rows, [m for m in rows if m != n]) for n in rows} if len(rows) > 1 else {}
+        result.append(StepFeasibility(k, float(slack[k]), alone, without, of(rows, list(rows))))
     return trace, result

@@ -122,11 +122,10 @@ def safety_inequalities(
     Returns (rows in ``formulation``'s variable, the same rows on the torque, the constraints'
     diagnostics by field name).
     """
-    rows = ConstraintRows.empty(len(context.state.dq), "torque")
+    computed = [constraint.compute(context) for constraint in constraints]
+    rows = ConstraintRows.stacked((found for found, _ in computed), len(context.state.dq))
     diagnostics: dict[str, object] = {}
-    for constraint in constraints:
-        found, values = constraint.compute(context)
-        rows = rows.stack(found)
+    for _, values in computed:
         diagnostics.update(values)
     return context.in_formulation(rows, formulation), rows, diagnostics
 

@@ -12,7 +12,7 @@ import pytest
 from safeqp_cli import Scenario
 from safeqp_cli.config import load_config, with_overrides
 from safeqp_cli.config import ContactForceConfig
-from safeqp_cli.feasibility import _stacked, constraint_names, least_violation, scenario_feasibility, step_rows
+from safeqp_cli.feasibility import constraint_names, least_violation, scenario_feasibility, step_rows
 from safeqp_cli.simulation import SLACK_ROUNDOFF
 from safeqp_cli.safety.rows import ConstraintRows
 from safeqp_cli.simulation import simulate_many
@@ -73,7 +73,7 @@ def _assert_rows_are_those_solved_under(trace, per_step, nv):
     step k (not of k - 1 or k + 1, nor of an earlier prediction pass) are those its torque was solved under."""
     tau, slack = trace.arrays["tau"], trace.arrays["qp_slack"]
     for k, rows in enumerate(per_step):
-        violation = _stacked(list(rows.values()), nv).largest_violation(tau[k])
+        violation = ConstraintRows.stacked(rows.values(), nv).largest_violation(tau[k])
         assert (violation if violation > SLACK_ROUNDOFF else 0.0) == slack[k], k
 
 

@@ -93,6 +93,17 @@ def test_empty_rows_are_one_read_only_instance():
     assert rows.stack(other) is other and other.stack(rows) is other
 
 
+def test_stacked_rows_follow_the_order_of_their_parts():
+    first = ConstraintRows(np.eye(2), np.array([1.0, 2.0]), "torque")
+    second = ConstraintRows(np.array([[3.0, 4.0]]), np.array([5.0]), "torque")
+    both = ConstraintRows.stacked([first, ConstraintRows.empty(2, "torque"), second], 2)
+    np.testing.assert_array_equal(both.A, [[1.0, 0.0], [0.0, 1.0], [3.0, 4.0]])
+    np.testing.assert_array_equal(both.b, [1.0, 2.0, 5.0])
+    assert ConstraintRows.stacked([], 2) is ConstraintRows.empty(2, "torque")
+    with pytest.raises(ValueError, match="cannot stack"):
+        ConstraintRows.stacked([first, ConstraintRows(np.eye(2), np.zeros(2), "acceleration")], 2)
+
+
 def test_contact_diagnostics_none():
     """ContactDiagnostics.none: NaN maps of shape (K, L), force map (K, L, nv), no degenerate flag."""
     diag = ContactDiagnostics.none((2, 6), 6)

@@ -9,6 +9,7 @@ only place where rows change variable, through ddq = M^-1 (tau + tau_e - gamma).
 from __future__ import annotations
 
 import functools
+from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Literal
 
@@ -36,6 +37,14 @@ class ConstraintRows:
         """No rows: one shared instance per (nv, variable), immutable (frozen, read-only
         zero-size arrays), since every step of a simulation asks for it several times."""
         return _empty_rows(nv, variable)
+
+    @staticmethod
+    def stacked(parts: Iterable[ConstraintRows], nv: int, variable: Formulation = "torque") -> ConstraintRows:
+        """The rows of ``parts`` one after the other (none: ``empty(nv, variable)``)."""
+        rows = ConstraintRows.empty(nv, variable)
+        for part in parts:
+            rows = rows.stack(part)
+        return rows
 
     @property
     def count(self) -> int:
