@@ -149,9 +149,9 @@ heldout-report: $(STAMP)
 	  --overwrite > /dev/null; \
 	cp $(ABL)/heldout4/show/scenario-196-dashboard.png docs/figures/heldout4-scenario-196.png; \
 	$(BIN)/safeqp feasibility $(ABL)/heldout4/safest.h5 --scenario 196 --steps 1196-1222 \
-	  --figure docs/figures/heldout4-scenario-196-feasibility.png > /dev/null; \
+	  --figure docs/figures/heldout4-scenario-196-feasibility.png --overwrite > /dev/null; \
 	$(BIN)/safeqp feasibility $(ABL)/heldout5/safest.h5 --scenario 185 --steps 785-808 \
-	  --figure docs/figures/heldout5-scenario-185-feasibility.png > /dev/null; \
+	  --figure docs/figures/heldout5-scenario-185-feasibility.png --overwrite > /dev/null; \
 	$(BIN)/safeqp pool $(foreach s,$(HELDOUT),$(ABL)/$(s)/compare/compare.json) --out $(ABL)/pool_heldout \
 	  --overwrite > /dev/null; \
 	$(BIN)/safeqp pool $(ABLATION_COMPARES) $(foreach s,$(HELDOUT),$(ABL)/$(s)/compare/compare.json) \

@@ -184,6 +184,13 @@ def test_feasibility_command_draws_the_examined_steps(constrained_run, tmp_path)
     assert_usage_error(invoke("feasibility", constrained_run, "--scenario", 0, "--steps", "3", "--figure",
                               tmp_path / "steps.jpg"), "--figure", ".png, .svg, .pdf")
     assert not (tmp_path / "steps.jpg").exists()
+    drawn = figure.read_bytes()
+    again = ("feasibility", constrained_run, "--scenario", 0, "--steps", "3", "--figure", figure)
+    assert_usage_error(invoke(*again), "figure exists", "--overwrite", "another --figure")
+    assert figure.read_bytes() == drawn
+    assert invoke(*again, "--overwrite").exit_code == 0 and figure.read_bytes() != drawn  # steps 3 alone now
+    (tmp_path / "folder.png").mkdir()
+    assert_usage_error(invoke(*again[:-1], tmp_path / "folder.png"), "a folder", "another --figure")
 
 
 def test_feasibility_command_without_softened_steps_says_so(constrained_run, tmp_path):

@@ -70,23 +70,24 @@ def _check_labels(labels: list[str], distinct: bool = True) -> None:
             raise UsageError(f"--label {name!r} given twice; each row needs a name of its own")
 
 
-def _check_output(path: Path, overwrite: bool, what: str = "output file") -> None:
+def _check_output(path: Path, overwrite: bool, what: str = "output file", option: str = "--out") -> None:
     """Refuse an existing file without --overwrite, and a path that cannot be a file (``_check_writable``);
-    make sure its folder is writable now."""
-    if _check_writable(path) and not overwrite:
-        raise UsageError(f"{path}: {what} exists; pass --overwrite to replace it, or choose another --out")
+    make sure its folder is writable now. ``option`` names the option that gave ``path``."""
+    if _check_writable(path, option) and not overwrite:
+        raise UsageError(f"{path}: {what} exists; pass --overwrite to replace it, or choose another {option}")
     _check_folder(path.parent)
 
 
-def _check_writable(path: Path) -> bool:
+def _check_writable(path: Path, option: str = "--out") -> bool:
     """Whether a regular file is at ``path``; refuse a path that no file can be written to: a name the system
-    rejects, or a folder, device or pipe there (--overwrite must never replace those)."""
+    rejects, or a folder, device or pipe there (--overwrite must never replace those). ``option`` names the
+    option that gave ``path``."""
     # The file is written under a temporary name beside it, and a run keeps its checkpoints in NAME.parts.
     beside = max(len(f".{path.name}.{os.getpid()}.tmp".encode()), len(f"{path.name}.parts".encode()))
     longest = _name_max(path.parent)
     if beside > longest:
         raise UsageError(f"{path}: name too long (the names written beside it reach {beside} bytes, more than the "
-                         f"{longest} of a file name here); choose a shorter --out")
+                         f"{longest} of a file name here); choose a shorter {option}")
     try:
         if not (path.exists() or path.is_symlink()):
             return False
@@ -94,7 +95,7 @@ def _check_writable(path: Path) -> bool:
         raise UsageError(f"{path}: cannot write there ({exc.strerror})") from None
     if not path.is_file():
         kind = "a folder" if path.is_dir() else "not a regular file (a device, pipe or broken link)"
-        raise UsageError(f"{path}: {kind}; choose another --out")
+        raise UsageError(f"{path}: {kind}; choose another {option}")
     return True
 
 

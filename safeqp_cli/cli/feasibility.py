@@ -11,7 +11,7 @@ from typing import Annotated, Optional
 import numpy as np
 import typer
 
-from .common import _check_folder, _load_robot, _table, _user_errors, app, console, out, UsageError
+from .common import _check_output, _load_robot, _table, _user_errors, app, console, out, OverwriteOpt, UsageError
 
 #: Steps listed at most when --steps is not given (the first ones with qp_slack > 0).
 DEFAULT_STEPS_SHOWN = 40
@@ -56,6 +56,7 @@ def feasibility_cmd(
         "--figure", metavar="FILE", help="also draw the examined steps to this .png, .svg or .pdf: E_imp/E_lim and "
         "F/F_safe, the least violations, the joint speeds and m_ap over the samples they span (widen it with --steps)",
         show_default=False)] = None,
+    overwrite: OverwriteOpt = False,
 ) -> None:
     """Which safety constraints conflict at a step: the least violation of each one's rows alone, of all but one, and
     of all, within the torque limits.
@@ -85,7 +86,7 @@ def feasibility_cmd(
         if figure is not None:
             if figure.suffix.lower() not in FIGURE_SUFFIXES:
                 raise UsageError(f"--figure {figure}: give a file name ending in {', '.join(FIGURE_SUFFIXES)}")
-            _check_folder(figure.parent)
+            _check_output(figure, overwrite, "figure", "--figure")
         robot = _load_robot(run.config, f"{run_path}:/config", stored=True)
         try:
             with console.status(f"simulating scenario {scenario} again, with its rows kept ..."):
