@@ -70,7 +70,8 @@ def test_shares_worst_excess_and_counts_on_hand_made_traces():
         k: impact_table(traces, CONFIG)[k] for k in ("samples", "positive_error_pct", "std_positive_error")}
     table2 = contact_table(traces, CONFIG)
     assert f["scenarios_with_contact"] == 2 == table2["scenarios_with_contact"]
-    assert f["contact_seconds"] == pytest.approx(3 * DT, rel=REL_TOL) and f["contact_seconds"] == table2["contact_seconds"]
+    assert f["contact_seconds"] == pytest.approx(3 * DT, rel=REL_TOL) and \
+        f["contact_seconds"] == table2["contact_seconds"]
     assert row["goal"]["reached"] == 1 and row["goal"]["mean_time"] == pytest.approx(3 * DT, rel=REL_TOL)
     assert row["qp"] == {"fallback_samples": 2, "slack_samples": 0, "step_cost_us": None}
 
@@ -145,7 +146,8 @@ def test_time_to_goal_vs_baseline_pairs_the_scenarios_both_reach():
     base = {"time": np.array([0.2, 0.3, 0.1, 0.0]), "timed": np.array([1.0, 1.0, 1.0, 0.0])}
     paired = paired_times(run, base, resample_weights(4, 200, 0))
     assert paired["both_reached"] == 2
-    assert paired["delay_mean"] == pytest.approx(-0.05, abs=1e-12) and paired["delay_median"] == pytest.approx(-0.05, abs=1e-12)
+    assert paired["delay_mean"] == pytest.approx(-0.05, abs=1e-12) and \
+        paired["delay_median"] == pytest.approx(-0.05, abs=1e-12)
     lo, hi = paired["delay_mean_ci"]
     assert -0.1 - 1e-12 <= lo <= paired["delay_mean"] <= hi <= 1e-12  # resamples of -0.1 and 0 only
     assert paired_times(run, {"time": np.zeros(4), "timed": np.zeros(4)}, resample_weights(4, 10, 0)) == {
@@ -162,8 +164,8 @@ def test_goals_within_the_limits_leave_out_scenarios_with_a_breach_of_either_lim
     energy = known_runs()
     set_contact(energy[1], 1, {5: 150.0})
     set_energy(energy[1], 0, [1.5, 2.0, NAN, NAN, NAN, 10.0])
-    comparison = build_comparison([("breached", breached, CONFIG), ("clean", clean, CONFIG), ("energy", energy, CONFIG)],
-                                  resamples=20)
+    comparison = build_comparison([("breached", breached, CONFIG), ("clean", clean, CONFIG),
+                                   ("energy", energy, CONFIG)], resamples=20)
     goals = [r["goal"] for r in comparison["rows"]]
     assert [g["reached"] for g in goals] == [1, 1, 1]
     assert [g["within_limits"] for g in goals] == [0, 1, 0]
@@ -380,7 +382,8 @@ def test_labels_of_alike_rows_are_file_names_and_arms():
     assert labels == ["a.h5, arm=without", "a.h5, arm=with", "b.h5, arm=without", "b.h5, arm=with"]
     soft = with_overrides(CONFIG, "limits", force_safe=120.0)
     assert row_labels([CONFIG, CONFIG, soft], ["without", "with", "with"], ["a", "a", "b"])[0] == [
-        "limits.force_safe=150.0, arm=without", "limits.force_safe=150.0, arm=with", "limits.force_safe=120.0, arm=with"]
+        "limits.force_safe=150.0, arm=without", "limits.force_safe=150.0, arm=with",
+        "limits.force_safe=120.0, arm=with"]
 
 
 def test_labels_of_lists_of_other_lengths_mark_the_missing_items():

@@ -77,7 +77,8 @@ def test_a_longer_run_judged_at_a_horizon_is_the_run_of_that_duration(robot, wir
                                                                             alone.goal_reached)
     # Each case does what it is named for, so that the checks above compared it.
     outcome = (long[0].status, truncated(long[0], 101, config.scenarios.success_tolerance,
-                                         config.scenarios.success_velocity, config.scenarios.success_samples).goal_reached)
+                                         config.scenarios.success_velocity,
+                                         config.scenarios.success_samples).goal_reached)
     assert outcome == {"as run": ("completed", False), "goal reached": ("completed", True),
                        "diverging": ("diverged", False)}[case]
 
@@ -127,11 +128,12 @@ def test_horizon_curves_sum_the_sets_of_a_label_and_refuse_other_time_grids(rng)
     # Two labels, each on a grid of its own: their curves could not be set against each other.
     with pytest.raises(ValueError, match="the curves cannot be compared: .*c.h5 \\(dt 0.002 s, 0.2 s\\)"):
         horizon_curves({"paper": [("a.h5", first, config)], "safest": [("c.h5", first, other)]})
-    assert [c.label for c in horizon_curves({"paper": [("a.h5", first, config)], "safest": [("c.h5", second, config)]})] \
-        == ["paper", "safest"]
+    assert [c.label for c in horizon_curves({"paper": [("a.h5", first, config)],
+                                             "safest": [("c.h5", second, config)]})] == ["paper", "safest"]
     # The table: goals at each whole second with a goal, then the end; differences to the first curve.
     late = HorizonCurve("late", ("c.h5",), 4, np.arange(5) * 1.0, np.array([0, 0, 1, 3, 2]))
     early = HorizonCurve("early", ("d.h5",), 4, np.arange(5) * 1.0, np.array([0, 1, 2, 4, 4]))
     assert table_horizons([late, early]) == [1.0, 2.0, 3.0, 4.0]
     assert horizon_table([late, early], [2.0, 4.0]) == (
-        ["run", "scenarios", "goals at 2 s", "goals at 4 s"], [["late", "4", "1", "2"], ["early", "4", "2 (+1)", "4 (+2)"]])
+        ["run", "scenarios", "goals at 2 s", "goals at 4 s"],
+        [["late", "4", "1", "2"], ["early", "4", "2 (+1)", "4 (+2)"]])

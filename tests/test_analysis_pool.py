@@ -40,7 +40,8 @@ def test_pool_sums_each_label_over_the_sets_with_the_mcnemar_p_of_the_sums():
     assert paper == {"label": "paper", "sets": 2, "scenarios": 250, "energy_breaches": 711, "force_breaches": 816,
                      "slack_samples": 320, "goals": 102, "goals_within_limits": 78, "vs_baseline": None,
                      "within_limits_vs_baseline": None}
-    assert (safest["scenarios"], safest["goals"], safest["goals_within_limits"], safest["slack_samples"]) == (250, 88, 88, 11)
+    assert (safest["scenarios"], safest["goals"], safest["goals_within_limits"],
+            safest["slack_samples"]) == (250, 88, 88, 11)
     # 5 + 14 lost and 2 + 3 gained: the p of the sums, not a combination of the sets' p-values.
     assert safest["vs_baseline"] == {"lost": 19, "gained": 5, "difference": -14, "mcnemar_p": mcnemar_p(19, 5)}
     assert safest["vs_baseline"]["mcnemar_p"] < 0.01 < mcnemar_p(5, 2)
@@ -70,14 +71,16 @@ def test_pooled_table_names_the_sets_and_marks_the_baseline():
 def test_goals_per_set_are_each_sets_own_with_its_lost_and_gained():
     pooled = pool_comparisons([SET_A, SET_B], ["paper_set", "heldout2"])
     assert pooled["per_set"][1] == {"set": "heldout2", "scenarios": 200, "goals": {
-        "no constraints": {"reached": 110, "lost": 2, "gained": 31}, "paper": {"reached": 81, "lost": None, "gained": None},
+        "no constraints": {"reached": 110, "lost": 2, "gained": 31},
+        "paper": {"reached": 81, "lost": None, "gained": None},
         "safest": {"reached": 70, "lost": 14, "gained": 3}}}
     # The per-set goals add up to the pooled rows: one source for both tables.
     for row in pooled["rows"]:
         assert sum(entry["goals"][row["label"]]["reached"] for entry in pooled["per_set"]) == row["goals"]
     headers, cells = per_set_cells(pooled)
     assert headers == ["set", "scenarios", "no constraints", "paper", "safest"]
-    assert cells == [["paper_set", "50", "25 (1 / 5)", "21", "18 (5 / 2)"], ["heldout2", "200", "110 (2 / 31)", "81", "70 (14 / 3)"]]
+    assert cells == [["paper_set", "50", "25 (1 / 5)", "21", "18 (5 / 2)"],
+                     ["heldout2", "200", "110 (2 / 31)", "81", "70 (14 / 3)"]]
     assert "| heldout2 | 200 | 110 (2 / 31) | 81 | 70 (14 / 3) |" in pooled_markdown(pooled)
 
 
@@ -91,7 +94,8 @@ def test_pool_refuses_what_it_cannot_sum():
     with pytest.raises(PoolError, match="different baselines .*'paper'.*'safest'"):
         pool_comparisons([SET_A, other_baseline], ["a", "c"])
     with pytest.raises(PoolError, match="no row label is in every comparison"):
-        pool_comparisons([SET_A, comparison("d", row("barrier", 50, 1, 1), row("speed", 50, 1, 1, vs=(0, 0)))], ["a", "d"])
+        pool_comparisons([SET_A, comparison("d", row("barrier", 50, 1, 1), row("speed", 50, 1, 1, vs=(0, 0)))],
+                         ["a", "d"])
     for not_rows in ({"tables": {}}, {"rows": [1]}, {"rows": [{"label": "paper", "goal": {}}]}):
         with pytest.raises(PoolError, match="d: not a compare.json"):
             pool_comparisons([SET_A, not_rows], ["a", "d"])

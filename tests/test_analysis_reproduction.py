@@ -127,5 +127,6 @@ def test_oscillation_is_an_acceleration_alternating_in_sign_over_three_samples_a
     trace.arrays["ddq"][:] = 0.0
     trace.arrays["ddq"][:, 1] = [0.0, big, -big, big, -big, 10.0, -10.0, 10.0]  # flips at 1-2, 2-3, 3-4; small after
     assert oscillating(trace).tolist() == [False, True, True, False, False, False, False, False]
-    trace.arrays["ddq"][:, 1] = [big, big, -big, -big, big, big, -big, -big]  # flips every other step: not the instability
+    # flips every other step: not the instability
+    trace.arrays["ddq"][:, 1] = [big, big, -big, -big, big, big, -big, -big]
     assert not oscillating(trace).any()

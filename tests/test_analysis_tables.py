@@ -216,7 +216,8 @@ def test_records_without_step_quantities_need_no_joint_trajectory_and_match_the_
     for trace in full_traces:
         for name in ("q", "dq", "tau", "tau_qp"):
             del trace.arrays[name]
-    lean_impact, lean_contact = impact_samples(full_traces, steps=False), contact_samples(full_traces, F_SAFE, steps=False)
+    lean_impact, lean_contact = (impact_samples(full_traces, steps=False),
+                                 contact_samples(full_traces, F_SAFE, steps=False))
     assert set(impact) - set(lean_impact) == set(STEP_NAMES) and set(contact) - set(lean_contact) == {"step_q"}
     for full, lean in ((impact, lean_impact), (contact, lean_contact)):
         assert full.count == lean.count > 0
@@ -271,7 +272,8 @@ def test_build_tables_layout_is_strict_json_and_markdown_has_both_arms():
     assert set(tables["table1"]["with"]) == {"samples", "positive_error_pct", "mean_positive_error",
                                              "std_positive_error"}  # fmt: skip
     assert set(tables["table2"]["without"]) == {"scenarios_with_contact", "contact_seconds", "samples",
-                                                "positive_error_pct", "mean_positive_error", "std_positive_error"}  # fmt: skip
+                                                "positive_error_pct", "mean_positive_error",
+                                                "std_positive_error"}  # fmt: skip
     json.dumps(tables, allow_nan=False)  # None, never NaN
     md = tables_markdown(tables)
     assert "Without constraints" in md and "With constraints" in md

@@ -60,4 +60,5 @@ def test_markdown_and_lines_name_every_entry_and_say_when_nothing_is_over():
     assert worst_lines(worst_scenarios({"with": _traces()}, CONFIG, [0, 1, 2], "r.h5"))[0][1][0].endswith(
         ": safeqp show r.h5 --scenario 0 --arm with")
     assert "(degenerate contact Jacobian)" in text
-    assert np.isfinite([e["excess"] for e in worst_scenarios({"with": _traces()}, CONFIG, [0, 1, 2], "r")["force"]]).all()
+    assert np.isfinite([e["excess"]
+                        for e in worst_scenarios({"with": _traces()}, CONFIG, [0, 1, 2], "r")["force"]]).all()

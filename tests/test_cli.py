@@ -786,7 +786,8 @@ def test_horizon_counts_the_goals_of_each_label_at_every_horizon(tmp_path, study
     # Two scenario sets (the study's, and the same renamed), each with a run whose scenario 0 reaches the
     # goal over samples 100-149 and the study's own run, where nothing does in 0.3 s.
     other = "e" * 64
-    arriving = [_arriving_copy(study, tmp_path / f"arriving_{i}.h5", sha, slice(100, 150)) for i, sha in enumerate((None, other))]
+    arriving = [_arriving_copy(study, tmp_path / f"arriving_{i}.h5", sha, slice(100, 150))
+                for i, sha in enumerate((None, other))]
     plain = [study["run"], _arriving_copy(study, tmp_path / "plain_1.h5", other, None)]
     labels = ("--label", "plain", "--label", "arriving") * 2
     out = tmp_path / "horizon"
@@ -809,7 +810,8 @@ def test_horizon_counts_the_goals_of_each_label_at_every_horizon(tmp_path, study
     assert "| arriving | 6 | 0 (+0) |" in md and "goals at 0.3 s" in md
     assert "Goals reached against the horizon" in result.text
     assert_usage_error(invoke("horizon", *files, *labels, "-o", out), str(out / "horizon.md"), "--overwrite")
-    assert_usage_error(invoke("horizon", *files, "--label", "one", "-o", tmp_path / "bad"), "--label given 1 times for 4")
+    assert_usage_error(invoke("horizon", *files, "--label", "one", "-o", tmp_path / "bad"),
+                       "--label given 1 times for 4")
     assert_usage_error(invoke("horizon", plain[0], arriving[0], "--label", "x", "--label", "x", "-o", tmp_path / "bad"),
                        str(arriving[0]), "--label 'x' already has a file of these scenarios")
     assert_usage_error(invoke("horizon", *files[:3], "--label", "plain", "--label", "arriving", "--label", "plain",

@@ -66,7 +66,8 @@ def test_primitive_geometry_gives_its_farthest_points():
     from a segment through the origin along z is then exact (to the rim's sampling for the cylinder)."""
     at = pin.SE3(np.eye(3), np.array([0.3, 0.0, 0.0]))
     corners, pad = _points(coal.Box(0.2, 0.4, 0.6), at)
-    assert pad == 0 and len(corners) == 8 and np.isclose(np.abs(corners - at.translation).max(axis=0), [0.1, 0.2, 0.3]).all()
+    assert pad == 0 and len(corners) == 8 and \
+        np.isclose(np.abs(corners - at.translation).max(axis=0), [0.1, 0.2, 0.3]).all()
     centre, pad = _points(coal.Sphere(0.05), at)
     assert pad == 0.05 and np.allclose(centre, [[0.3, 0, 0]])
     rims, pad = _points(coal.Cylinder(0.1, 0.4), at)

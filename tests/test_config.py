@@ -108,7 +108,8 @@ def test_shipped_configs_load():
     files = sorted(p for p in CONFIG_DIR.glob("**/*.yaml")
                    if p.name != "body_regions.yaml" and "humans" not in p.relative_to(CONFIG_DIR).parts)
     configs = {path.relative_to(CONFIG_DIR).as_posix(): load_config(path) for path in files}
-    assert {"paper.yaml", "quick.yaml", "safest.yaml", "ablation/fresh.yaml", "ablation/two_obstacles.yaml"} <= set(configs)
+    assert {"paper.yaml", "quick.yaml", "safest.yaml", "ablation/fresh.yaml",
+            "ablation/two_obstacles.yaml"} <= set(configs)
     assert configs["paper.yaml"] == Config()
     safest = configs["safest.yaml"]
     assert safest.model_dump(exclude={"constraints"}) == Config().model_dump(exclude={"constraints"})
@@ -118,7 +119,8 @@ def test_shipped_configs_load():
     # make reproduction's columns: each changes the one key its comment names
     paper = Config().model_dump()
     for name, (section, key, value) in {"paper_code": ("controller", "spring_wrench", "paper_code"),
-                                        "second_draw": ("scenarios", "seed", 1), "dt1": ("simulation", "dt", 0.001)}.items():
+                                        "second_draw": ("scenarios", "seed", 1),
+                                        "dt1": ("simulation", "dt", 0.001)}.items():
         dumped = configs[f"reproduction/{name}.yaml"].model_dump()
         assert dumped[section].pop(key) == value and paper[section].get(key) != value
         assert dumped == {**paper, section: {k: v for k, v in paper[section].items() if k != key}}
@@ -130,7 +132,8 @@ def test_shipped_configs_load():
         assert preset.constraints.degenerate_singular_value > 0
         assert combined.constraints == safest.constraints.model_copy(
             update={"degenerate_singular_value": preset.constraints.degenerate_singular_value})
-        assert combined.model_dump(exclude={"constraints"}) == configs[f"{arm}.yaml"].model_dump(exclude={"constraints"})
+        assert combined.model_dump(exclude={"constraints"}) == \
+            configs[f"{arm}.yaml"].model_dump(exclude={"constraints"})
 
 
 def test_safest_without_configs_take_back_one_option_each():
@@ -255,7 +258,8 @@ def test_radii_one_value_or_one_per_link():
 def test_a_key_given_twice_is_refused_in_the_file_that_repeats_it(tmp_path):
     """PyYAML would keep the second value silently; the config, an extends parent and a model file all refuse it."""
     (tmp_path / "twice.yaml").write_text("limits:\n  force_safe: 150\n  force_safe: 100\n")
-    with pytest.raises(ConfigError, match=r"twice.yaml: not valid YAML: line 3, .*'force_safe' twice \(first on line 2\)"):
+    with pytest.raises(ConfigError,
+                       match=r"twice.yaml: not valid YAML: line 3, .*'force_safe' twice \(first on line 2\)"):
         load_config(tmp_path / "twice.yaml")
     (tmp_path / "child.yaml").write_text("extends: twice.yaml\nlimits: {energy_safe: 2}\n")
     with pytest.raises(ConfigError, match=r"twice.yaml: not valid YAML: line 3, .*'force_safe' twice"):
@@ -274,7 +278,8 @@ def test_a_run_config_takes_the_scenario_draw_of_its_scenarios_file():
     run = with_scenarios_of(own, drawn)
     judged = {key: getattr(own.scenarios, key) for key in SUCCESS_KEYS}
     assert run.scenarios == drawn.scenarios.model_copy(update=judged)
-    assert (run.scenarios.seed, run.scenarios.count, run.scenarios.obstacles, run.scenarios.human_speed) == (1, 200, 2, 1.6)
+    assert (run.scenarios.seed, run.scenarios.count, run.scenarios.obstacles,
+            run.scenarios.human_speed) == (1, 200, 2, 1.6)
     assert run.simulation.duration == 8.0  # every other section is the run's own
     assert run.model_copy(update={"scenarios": own.scenarios}) == own
     assert with_scenarios_of(drawn, drawn) == drawn

@@ -38,7 +38,8 @@ def test_spring_end_is_linear_then_constant():
         np.testing.assert_array_equal(task.spring_end(t, T_STAR), goal)
     # The line is travelled at constant speed |goal - start| / T*.
     steps = np.array([task.spring_end(t, T_STAR) for t in np.arange(0.0, 2.5, 0.1)])
-    np.testing.assert_allclose(np.diff(steps, axis=0), np.tile(0.1 / T_STAR * (goal - start), (24, 1)), rtol=0, atol=1e-14)
+    np.testing.assert_allclose(np.diff(steps, axis=0), np.tile(0.1 / T_STAR * (goal - start), (24, 1)),
+                               rtol=0, atol=1e-14)
 
 
 def test_task_torque_at_rest(robot, data, rng, random_state):
@@ -117,7 +118,8 @@ def test_fallback_torque(robot, data, random_state):
     """The QP-failure fallback is gravity compensation plus joint damping, clipped to the limit."""
     q, dq = random_state(speed=3.0)
     state = compute_state(robot, data, q, dq)
-    np.testing.assert_array_equal(fallback_torque(state, CTRL, TAU_MAX), np.clip(state.gravity - B * dq, -TAU_MAX, TAU_MAX))
+    np.testing.assert_array_equal(fallback_torque(state, CTRL, TAU_MAX),
+                                  np.clip(state.gravity - B * dq, -TAU_MAX, TAU_MAX))
     np.testing.assert_array_equal(fallback_torque(state, CTRL, 1.0), np.clip(state.gravity - B * dq, -1.0, 1.0))
 
 

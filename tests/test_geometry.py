@@ -117,7 +117,8 @@ def test_closest_points_match_dense_sampling(robot, data, rng, random_state):
         sampled = np.linalg.norm(obstacle - pos, axis=2).min(axis=1)
         s, dist = closest_points(state.points, obstacle)
         assert np.all((s >= 0) & (s <= 1))
-        np.testing.assert_allclose(dist, np.linalg.norm(obstacle - points_at(state.points, s), axis=1), rtol=0, atol=1e-15)
+        np.testing.assert_allclose(dist, np.linalg.norm(obstacle - points_at(state.points, s), axis=1),
+                                   rtol=0, atol=1e-15)
         assert np.all(dist <= sampled + ROUND_TOL)
         assert np.all(sampled - dist <= SAMPLE_TOL)
 
@@ -142,7 +143,9 @@ def test_approaching_point_matches_dense_sampling(robot, data, rng, random_state
             continue
         found_cases += 1
         link, s, distance, direction = result
-        np.testing.assert_allclose(direction, (obstacle - points_at(state.points[link : link + 2], np.array([s]))[0]) / distance, atol=ROUND_TOL)
+        np.testing.assert_allclose(direction,
+                                   (obstacle - points_at(state.points[link : link + 2], np.array([s]))[0]) / distance,
+                                   atol=ROUND_TOL)
         assert 0 <= link < robot.n_links and 0.0 <= s <= 1.0
         point = points_at(state.points[link : link + 2], np.array([s]))[0]
         velocity = state.point_velocities[link] + s * (state.point_velocities[link + 1] - state.point_velocities[link])
@@ -345,7 +348,8 @@ def test_surface_point_approaches_at_its_axis_points_rate(capsule_robot, capsule
             axis = point_jacobian(state.point_jacobians, link, s)
             point = points_at(state.points[link : link + 2], np.array([s]))[0] + r * u
             fd = body_point_jacobian_fd(capsule_robot, state.q, link, point)
-            np.testing.assert_allclose(u @ fd @ state.dq, u @ axis @ state.dq, rtol=0, atol=FD_TOL * np.abs(state.dq).sum())
+            np.testing.assert_allclose(u @ fd @ state.dq, u @ axis @ state.dq, rtol=0,
+                                       atol=FD_TOL * np.abs(state.dq).sum())
             surface = surface_jacobians(axis[None], np.array([link]), u[None], state.radii, state.angular_jacobians)[0]
             np.testing.assert_allclose(u @ surface, u @ axis, rtol=0, atol=ROUND_TOL)
 

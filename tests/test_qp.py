@@ -128,9 +128,11 @@ def test_infeasible_pair_is_reported(rng, solver):
 def test_zero_rows(rng):
     """A zero row with b >= 0 is always true and dropped (closed form, bitwise); with b < 0 it is infeasible."""
     tau_star = rng.normal(0.0, 100.0, 6)
-    x, status = solve(torque_qp(tau_star, EPS, ConstraintRows(np.zeros((1, 6)), np.array([0.0]), "torque")), SolverConfig())
+    x, status = solve(torque_qp(tau_star, EPS, ConstraintRows(np.zeros((1, 6)), np.array([0.0]), "torque")),
+                      SolverConfig())
     assert status is QPStatus.SOLVED and np.all(x == tau_star / (1 + EPS))
-    x, status = solve(torque_qp(tau_star, EPS, ConstraintRows(np.zeros((1, 6)), np.array([-1.0]), "torque")), SolverConfig())
+    x, status = solve(torque_qp(tau_star, EPS, ConstraintRows(np.zeros((1, 6)), np.array([-1.0]), "torque")),
+                      SolverConfig())
     assert status is QPStatus.INFEASIBLE and np.all(np.isnan(x))
 
 

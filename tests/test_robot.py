@@ -128,7 +128,8 @@ def test_dynamics_cross_check_random_states(robot, data, rng, random_state):
         np.testing.assert_allclose(minv @ m, np.eye(6), rtol=0, atol=1e-9)
 
         g = pin.rnea(model, ref, q, np.zeros(6), np.zeros(6))
-        np.testing.assert_allclose(state.nonlinear, pin.rnea(model, ref, q, dq, np.zeros(6)), rtol=DYN_RTOL, atol=DYN_ATOL)
+        np.testing.assert_allclose(state.nonlinear, pin.rnea(model, ref, q, dq, np.zeros(6)),
+                                   rtol=DYN_RTOL, atol=DYN_ATOL)
         np.testing.assert_allclose(state.gravity, g, rtol=DYN_RTOL, atol=DYN_ATOL)
         columns = np.column_stack([pin.rnea(model, ref, q, np.zeros(6), e) - g for e in np.eye(6)])
         np.testing.assert_allclose(m, columns, rtol=DYN_RTOL, atol=DYN_ATOL)
@@ -272,8 +273,8 @@ def test_locked_joints_leave_the_model_and_keep_their_frames(tmp_path):
     with pytest.raises(RobotModelError, match="joint 'nope' is not in .*joint01"):
         load_robot(RobotConfig(locked_joints={"nope": 0.0}))
     # The default friction is the paper arm's six joints: the message says so, not that six were given.
-    with pytest.raises(RobotModelError, match=r"friction.viscous: the default's 6 values \(the paper arm's\) apply, but "
-                                              r".* has 5 joints once robot.locked_joints are locked"):
+    with pytest.raises(RobotModelError, match=r"friction.viscous: the default's 6 values \(the paper arm's\) "
+                                              r"apply, but .* has 5 joints once robot.locked_joints are locked"):
         load_robot(RobotConfig(locked_joints={"joint03": 0.7}))
     text = Path(DEFAULT_URDF).read_text().replace('lower="-1000" upper="1000"', 'lower="-1" upper="1"', 1)
     (tmp_path / "r.urdf").write_text(text)

@@ -23,7 +23,8 @@ CONDITION_TOL = 1e-8
 
 
 def _margins(robot, state, obstacle, limits=LIMITS, margin=0.0):
-    """h of every link's nearest point at ``state`` (on its capsule: d the surface distance), and its (J_p, v_lim) [m/s]."""
+    """h of every link's nearest point at ``state`` (on its capsule: d the surface distance), and its
+    (J_p, v_lim) [m/s]."""
     s, d = closest_points(state.points, obstacle, state.radii)
     out = []
     for link in range(robot.n_links):
@@ -47,7 +48,8 @@ def test_barrier_condition_holds_step_to_step_on_a_frozen_state(robot, data, rng
         state = compute_state(robot, data, q, dq)
         link = int(rng.integers(1, robot.n_links))
         base = points_at(state.points[link : link + 2], np.array([0.5]))[0]
-        obstacle = base + 0.2 * state.point_velocities[link + 1] / max(np.linalg.norm(state.point_velocities[link + 1]), 1e-9)
+        obstacle = base + 0.2 * state.point_velocities[link + 1] / max(
+            np.linalg.norm(state.point_velocities[link + 1]), 1e-9)
         context = safety_context(state, obstacle)
         rows, values = barrier.compute(context)
         if rows.count != robot.n_links:
@@ -104,5 +106,6 @@ def test_capsule_margins_use_the_surface_distance(capsule_robot, capsule_state, 
         rows, values = barrier.compute(safety_context(state, obstacle, model=capsule_robot))
         margins = [h for h, _, _ in _margins(capsule_robot, state, obstacle)]
         np.testing.assert_allclose(values["barrier_margin"], [min(margins)], rtol=1e-12)
-        wire, _ = barrier.compute(safety_context(dataclasses.replace(state, radii=None, angular_jacobians=None), obstacle))
+        wire, _ = barrier.compute(safety_context(dataclasses.replace(state, radii=None, angular_jacobians=None),
+                                                 obstacle))
         assert rows.count == wire.count and not np.allclose(rows.b, wire.b, rtol=1e-6, atol=0)

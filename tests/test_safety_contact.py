@@ -38,7 +38,8 @@ def test_force_map_recovers_forces_in_the_range_of_the_jacobian(robot, data, rng
     checked_links = set()
     for _ in range(30):
         link = int(rng.integers(1, robot.n_links))
-        state, obstacle = _contact_case(robot, data, rng, rng.uniform(-np.pi, np.pi, 6), link, rng.uniform(0.2, 0.8), 0.005)
+        state, obstacle = _contact_case(robot, data, rng, rng.uniform(-np.pi, np.pi, 6), link,
+                                        rng.uniform(0.2, 0.8), 0.005)
         contacts = find_contacts(state, obstacle, R_PHI)
         rows, diag = contact_force_rows(state, contacts, np.zeros(6), F_SAFE)
         assert rows.count == contacts.count >= 1
@@ -49,7 +50,8 @@ def test_force_map_recovers_forces_in_the_range_of_the_jacobian(robot, data, rng
             np.testing.assert_array_equal(rows.A[n], force_map)
             for _ in range(3):
                 force = jac @ rng.normal(0.0, 50.0, 6)
-                np.testing.assert_allclose(force_map @ (jac.T @ force), u_cphi @ force, rtol=0, atol=FORCE_TOL * (1 + np.abs(force).max()))
+                np.testing.assert_allclose(force_map @ (jac.T @ force), u_cphi @ force, rtol=0,
+                                           atol=FORCE_TOL * (1 + np.abs(force).max()))
             checked_links.add(int(contacts.link[n]))
         np.testing.assert_array_equal(rows.b, np.full(contacts.count, F_SAFE))
     assert {1, 2, 3, 4, 5} <= checked_links
@@ -346,7 +348,8 @@ def test_capsule_force_row_is_that_of_the_surface_point(capsule_robot, capsule_s
             force = fd @ rng.normal(0.0, 50.0, capsule_robot.nv)
             # fd's error (CAPSULE_FD_TOL per entry) moves fd^T F by up to 3 CAPSULE_FD_TOL |F|_max per joint, which
             # the row turns into at most |row|_1 times that; plus the projector's rounding (FORCE_TOL).
-            tol = 3 * CAPSULE_FD_TOL * np.abs(force).max() * np.abs(rows.A[c]).sum() + FORCE_TOL * (1 + np.abs(force).max())
+            tol = (3 * CAPSULE_FD_TOL * np.abs(force).max() * np.abs(rows.A[c]).sum()
+                   + FORCE_TOL * (1 + np.abs(force).max()))
             np.testing.assert_allclose(rows.A[c] @ (fd.T @ force), u_cphi @ force, rtol=0, atol=tol)
         axis_row = u_cphi @ np.linalg.pinv(point_jacobian(state.point_jacobians, link, contacts.s[c]).T)
         assert not np.allclose(rows.A[c], axis_row, rtol=1e-6, atol=0)

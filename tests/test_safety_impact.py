@@ -18,7 +18,8 @@ DT = 0.002  # the paper's time step [s]
 EPS = 0.01  # the paper's QP regularization
 LIMITS = LimitsConfig()
 HAND_TOL = 1e-12  # hand values at q = 0 are products of a few exact decimals and one 6x6 inverse: rounding only
-ROW_TOL = 1e-9  # row slack in m/s: solvers meet unit-norm rows to ~1e-8 N m, times |A| = dt |J_ap M^-1| ~ 1e-3 (measured 2e-12)
+# row slack in m/s: solvers meet unit-norm rows to ~1e-8 N m, times |A| = dt |J_ap M^-1| ~ 1e-3 (measured 2e-12)
+ROW_TOL = 1e-9
 VEL_TOL = 1e-9  # J_ap dq_{k+1} vs its bound [m/s]: the row is the bound rewritten, so only the row's slack remains
 # Accuracy of a QP minimiser [N m]: DAQP (active set) is exact up to rounding; Clarabel stops at a relative
 # duality gap of 1e-8, which can leave the minimiser ~1e-3 N m off (see test_qp.py). Feasibility stays tight.
@@ -324,7 +325,8 @@ def test_margin_scales_the_speed_limit(robot, data, rng, safety_context):
         context.tau_external = tau_e
         margined, _ = ImpactEnergy(ImpactEnergyConfig(margin=0.19), LIMITS).compute(context)
         np.testing.assert_array_equal(margined.A, rows.A)
-        np.testing.assert_allclose(rows.b - margined.b, (1.0 - np.sqrt(0.81)) * diag.speed_limit, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(rows.b - margined.b, (1.0 - np.sqrt(0.81)) * diag.speed_limit,
+                                   rtol=1e-12, atol=1e-15)
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
@@ -449,7 +451,8 @@ def test_axis_limit_gives_a_point_on_a_joint_axis_the_row_of_its_neighbours(robo
     obstacle = behind + np.cross(end - start, [0.0, 0.0, 1.0]) * 0.1
     context = safety_context(state, obstacle)
     options = dict(per_link=True, predict=True, margin=0.02)
-    plain, axis = ImpactEnergy(ImpactEnergyConfig(**options), LIMITS), ImpactEnergy(ImpactEnergyConfig(**options, axis_limit=True), LIMITS)
+    plain, axis = (ImpactEnergy(ImpactEnergyConfig(**options), LIMITS),
+                   ImpactEnergy(ImpactEnergyConfig(**options, axis_limit=True), LIMITS))
     then, points = axis.points(context)
     on = int(np.flatnonzero((points.link == 1) & (points.s == 0.0))[0])
     assert np.all(point_jacobian(then.point_jacobians, 1, 0.0) == 0)

@@ -132,7 +132,8 @@ def test_draw_goal_satisfies_the_acceptance_rules():
     assert np.all((goals[:, 2] >= 0.0) & (goals[:, 2] <= 2.5))
     assert np.all(np.abs(goals[:, :2]) <= 2.5)
     # Not degenerate: every quadrant, low and high goals, the whole radius band.
-    assert {(bool(x > 0), bool(y > 0)) for x, y in goals[:, :2]} == {(a, b) for a in (True, False) for b in (True, False)}
+    assert {(bool(x > 0), bool(y > 0)) for x, y in goals[:, :2]} == \
+        {(a, b) for a in (True, False) for b in (True, False)}
     assert goals[:, 2].min() < 0.1 and goals[:, 2].max() > 2.0
     assert radius.min() < 1.55 and radius.max() > 2.45
 

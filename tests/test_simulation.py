@@ -34,7 +34,8 @@ R_PHI = 0.01
 GOAL_TOL = 0.01  # SPEC section 7 step 3 [m]
 DYN_TOL = 1e-9  # recomputed M^-1 (tau + tau_e - gamma) vs recorded ddq: same Pinocchio terms, rounding only [rad/s^2]
 ROW_TOL = 1e-7  # recorded torque vs recomputed rows: Clarabel feasibility 1e-8 on unit-norm rows, torques ~1e2 N m
-FORMULATION_TOL = 1e-5  # torque vs acceleration formulation over 1 s: QP accuracy (~1e-8), amplified by the dynamics [N m]
+# torque vs acceleration formulation over 1 s: QP accuracy (~1e-8), amplified by the dynamics [N m]
+FORMULATION_TOL = 1e-5
 ROUND_VEL = 1e-12  # approach speed at the root of the rate, zero up to rounding of O(1) products [m/s]
 INACTIVE_TOL = 1e-6  # |tau_qp - tau*/(1 + eps)| above this means a row binds [N m]
 # Samples at which the recorded controller output is recomputed: the start, the first steps, the moving spring
@@ -237,7 +238,8 @@ def test_force_rows_enter_at_contact(robot_model, obstacle):
     """With only the force constraint enabled the robot still meets the obstacle (no impact row slows it):
     each sample has one force row per link in contact and no other, every QP is solved, and the applied
     torque satisfies u_cphi^T pinv(J_c^T) tau <= F_safe rebuilt from the recorded state."""
-    cfg = Config(constraints=ConstraintsConfig(safety=(ContactForceConfig(),)), simulation=SimulationConfig(duration=2.2))
+    cfg = Config(constraints=ConstraintsConfig(safety=(ContactForceConfig(),)),
+                 simulation=SimulationConfig(duration=2.2))
     trace = simulate(cfg, Scenario(Q0, GOAL, obstacle[None]), with_constraints=True, robot=robot_model)
     in_contact = np.isfinite(trace.contact_distance).sum(axis=(1, 2))
     assert in_contact.sum() > 0
