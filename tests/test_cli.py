@@ -481,8 +481,12 @@ def test_run_interrupted_then_resumed(tmp_path, study, monkeypatch, h5_dump, ass
     again = invoke("run", "-s", scen, "-o", out, "-j", "1", "--resume")
     assert again.exit_code == 0 and "already complete" in again.text and "nothing to resume" in again.text
     assert out.read_bytes() == before and not parts.exists()
-    # Without --resume it still needs --overwrite.
+    # Without --resume it still needs --overwrite; with both flags the run is made again.
     assert_usage_error(invoke("run", "-s", scen, "-o", out, "-j", "1"), "already holds the arm")
+    redone = invoke("run", "-s", scen, "-o", out, "-j", "1", "--resume", "--overwrite")
+    assert redone.exit_code == 0 and "already complete" not in redone.text and read_run(out).complete
+    # The early return still checks the options of the run.
+    assert_usage_error(invoke("run", "-s", scen, "-o", out, "-j", "0", "--resume"), "--workers")
 
 
 # ----------------------------------------------------------------------------- analyze

@@ -191,13 +191,14 @@ def test_feasibility_command_draws_the_examined_steps(constrained_run, tmp_path)
     assert invoke(*again, "--overwrite").exit_code == 0 and figure.read_bytes() != drawn  # steps 3 alone now
     (tmp_path / "folder.png").mkdir()
     assert_usage_error(invoke(*again[:-1], tmp_path / "folder.png"), "a folder", "another --figure")
+    assert_usage_error(invoke(*again[:-1], figure / "below.png"), "is not a folder", "another --figure")
 
 
 def test_feasibility_command_without_softened_steps_says_so(constrained_run, tmp_path):
-    result = invoke("feasibility", constrained_run, "--scenario", 0, "--figure", tmp_path / "none.png")
+    result = invoke("feasibility", constrained_run, "--scenario", 0, "--figure", tmp_path / "made" / "none.png")
     assert result.exit_code == 0, result.text
     assert "no step with qp_slack > 0" in result.text and "no figure written" in result.text
-    assert not (tmp_path / "none.png").exists()
+    assert not (tmp_path / "made").exists()  # not even its folder
 
 
 @pytest.mark.parametrize("args, fragments", [

@@ -324,6 +324,14 @@ def test_finished_is_a_complete_file_of_every_arm_of_the_same_run(tmp_path, sset
     writer.finish()
     assert writer.finished() and _writer(tmp_path, sset, arms=("with",)).finished()
     assert not _writer(tmp_path, sset, digest="e" * 64).finished()  # other scenarios
+    other = with_overrides(Config(), "simulation", duration=1.0)
+    assert not _writer(tmp_path, sset, config=other).finished()  # another config
+    writer.parts.mkdir()  # checkpoints left beside the file
+    assert not writer.finished()
+    writer.parts.rmdir()
+    with h5py.File(tmp_path / "run.h5", "r+") as f:  # an arm short of a scenario, still marked complete
+        del f["with"][sorted(f["with"])[-1]]
+    assert not writer.finished() and _writer(tmp_path, sset, arms=("without",)).finished()
     (tmp_path / "run.h5").write_bytes(b"not a run file")
     assert not writer.finished()
 

@@ -14,7 +14,9 @@ sample axis k (step k runs from sample k to sample k + 1):
 4. the effective mass m_ap [kg] of each approaching point: a mass that grows while the point keeps its
    speed raises E_imp = 1/2 m_ap v_ap^2 without any approach.
 
-v* = inf (a zero row that fails whatever the torque) is drawn as a cross at the top of its panel.
+v* = inf (a zero row that fails whatever the torque) is drawn as a cross near the top of its panel, each
+series' crosses in a row of their own. With several obstacles each has a colour of its own in panels 1
+and 4; an obstacle without an approaching point or contact in the window draws no line.
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ DPI = 130
 #: Linear range of the v* axis [N m]: within +-1 N m of a row's bound the symlog axis is linear.
 VIOLATION_LINTHRESH = 1.0
 BREACH = 1.01  # the compare table's threshold: 1 % over a limit
+INF_ROW_STEP = 0.05  # [axes fraction] between the rows of crosses (v* = inf) of two series
 RATIO_SYMLOG = 10.0  # largest |ratio| beyond which the ratio axis is symlog (a contact force may be negative)
 
 
@@ -112,18 +115,19 @@ def figure_series(trace: Trace, results: Sequence[StepFeasibility], config: Conf
         mass=a["approach_mass"][samples])  # fmt: skip
 
 
-def _steps_drawn(ax, steps: np.ndarray, values: np.ndarray, **style) -> None:
-    """Each finite value as a segment over its step [k, k + 1]; inf as a cross at the top of the axes."""
-    finite = np.isfinite(values)
-    if finite.any():
-        x = np.stack([steps[finite], steps[finite] + 1.0, np.full(finite.sum(), np.nan)], axis=1).ravel()
-        y = np.repeat(values[finite], 3)
-        ax.plot(x, y, **style)
-    infinite = np.isposinf(values)
+def _steps_drawn(ax, steps: np.ndarray, values: np.ndarray, row: int, **style) -> None:
+    """Each finite value as a segment over its step [k, k + 1]; inf as a cross near the top of the axes, the
+    crosses of series ``row`` = 0, 1, ... one below the other. One legend entry if anything is drawn; nothing
+    for a series without rows at these steps (all NaN)."""
+    finite, infinite = np.isfinite(values), np.isposinf(values)
+    if not (finite.any() or infinite.any()):
+        return
+    x = np.stack([steps[finite], steps[finite] + 1.0, np.full(finite.sum(), np.nan)], axis=1).ravel()
+    ax.plot(x, np.repeat(values[finite], 3), **style)
     if infinite.any():
         top = blended_transform_factory(ax.transData, ax.transAxes)
-        ax.plot(steps[infinite] + 0.5, np.full(infinite.sum(), 0.97), "x", transform=top, color=style.get("color"),
-                ms=7)
+        ax.plot(steps[infinite] + 0.5, np.full(infinite.sum(), 0.96 - INF_ROW_STEP * row), "x", transform=top,
+                color=style.get("color"), ms=7)
 
 
 def _shade(ax, samples: np.ndarray, softened: np.ndarray) -> None:
@@ -131,42 +135,54 @@ def _shade(ax, samples: np.ndarray, softened: np.ndarray) -> None:
         ax.axvspan(k, k + 1, color="tab:red", alpha=0.12, lw=0, zorder=0)
 
 
+def _per_obstacle(ax, samples: np.ndarray, values: np.ndarray, label: str, style: str, color_of) -> None:
+    """A line per obstacle that has a value in the window, coloured by obstacle (``color_of(j)``)."""
+    count = values.shape[1]
+    for j in range(count):
+        if np.isfinite(values[:, j]).any():
+            ax.plot(samples, values[:, j], style, ms=3, lw=1, color=color_of(j),
+                    label=label + (f", obstacle {j}" if count > 1 else ""))
+
+
 def feasibility_figure(trace: Trace, results: Sequence[StepFeasibility], config: Config, path: Path,
                        title: str) -> Path:
-    """Draw the figure of ``results`` (module docstring) to a PNG at ``path``."""
+    """Draw the figure of ``results`` (module docstring) to ``path`` (its suffix gives the format)."""
     s = figure_series(trace, results, config)
     # A bare Figure on its own Agg canvas (no pyplot): no global backend or figure manager is touched.
     fig = Figure(figsize=FIGSIZE, dpi=DPI, layout="constrained")
     FigureCanvasAgg(fig)
     ratio, violation, speed, mass = fig.subplots(4, 1, sharex=True, height_ratios=(1.0, 1.3, 1.0, 0.8))
-    for j in range(s.energy_ratio.shape[1]):
-        suffix = f", obstacle {j}" if s.energy_ratio.shape[1] > 1 else ""
-        ratio.plot(s.samples, s.energy_ratio[:, j], ".-", ms=3, lw=1, label=f"E_imp / E_lim{suffix}")
-        if np.isfinite(s.force_ratio[:, j]).any():
-            ratio.plot(s.samples, s.force_ratio[:, j], ".-", ms=3, lw=1, label=f"F / F_safe (max over links){suffix}")
-        if np.isfinite(s.degenerate_ratio[:, j]).any():
-            ratio.plot(s.samples, s.degenerate_ratio[:, j], ".--", ms=3, lw=1,
-                       label=f"F / F_safe, degenerate contact Jacobian{suffix}")
+    count = s.energy_ratio.shape[1]
+    # Obstacle j: a colour of its own in panels 1 and 4 (tab10 from C3, after the constraints' C0-C2 of panel 2).
+    shade = (lambda j: "0.25") if count == 1 else (lambda j: f"C{(j + 3) % 10}")
+    _per_obstacle(ratio, s.samples, s.energy_ratio, "E_imp / E_lim", ".-", shade if count > 1 else lambda j: "C0")
+    _per_obstacle(ratio, s.samples, s.force_ratio, "F / F_safe (max over links)", "s-",
+                  shade if count > 1 else lambda j: "C1")
+    _per_obstacle(ratio, s.samples, s.degenerate_ratio, "F / F_safe, degenerate contact Jacobian", "s--",
+                  shade if count > 1 else lambda j: "C1")
     drawn = np.concatenate([s.energy_ratio, s.force_ratio, s.degenerate_ratio], axis=None)
     if np.nanmax(np.abs(drawn), initial=0.0) > RATIO_SYMLOG:
         ratio.set_yscale("symlog", linthresh=1.0)
     ratio.axhline(1.0, color="black", lw=0.8, label="limit")
     ratio.axhline(BREACH, color="tab:red", lw=0.8, ls="--", label=f"{BREACH:g} x limit")
     ratio.set_ylabel("value / limit [-]")
+    # All rows under the constraints' own: where one constraint decides v*, its line lies on the black one.
+    _steps_drawn(violation, s.steps, s.together, 0, color="black", lw=3.0, alpha=0.35, label="all rows", zorder=2)
     for i, (name, values) in enumerate(s.alone.items()):
-        _steps_drawn(violation, s.steps, values, color=f"C{i}", lw=1.6, label=f"{name} alone")
-    _steps_drawn(violation, s.steps, s.together, color="black", lw=2.2, ls=(0, (4, 2)), label="all rows")
+        _steps_drawn(violation, s.steps, values, i + 1, color=f"C{i}", lw=1.4, label=f"{name} alone", zorder=3)
     violation.axhline(0.0, color="black", lw=0.8)
     violation.set_yscale("symlog", linthresh=VIOLATION_LINTHRESH)
-    violation.set_ylabel("least violation v* [N m]\n(> 0: no torque holds the rows)")
+    violation.set_ylabel("least violation v* [N m]\n(> 0: no torque holds the rows;\nx: inf, a zero row that fails)")
     for i in range(s.dq.shape[1]):
         speed.plot(s.samples, s.dq[:, i], lw=1, label=f"joint {i + 1}")
     if s.speed_limit is not None:
         for sign in (1.0, -1.0):
             speed.axhline(sign * s.speed_limit, color="tab:red", lw=0.8, ls="--")
     speed.set_ylabel("joint speeds dq [rad/s]")
-    mass.plot(s.samples, s.mass, lw=1.2, color="0.25")
-    if np.nanmax(s.mass, initial=0.0) > 100 * np.nanmin(s.mass, initial=np.inf):
+    # m_ap = inf (J_ap M^-1 J_ap^T = 0) is not drawn, so it must not decide the scale either.
+    finite_mass = s.mass[np.isfinite(s.mass)]
+    _per_obstacle(mass, s.samples, np.where(np.isfinite(s.mass), s.mass, np.nan), "m_ap", ".-", shade)
+    if finite_mass.size and finite_mass.max() > 100 * finite_mass.min() > 0:
         mass.set_yscale("log")
     mass.set_ylabel("m_ap [kg]")
     mass.set_xlabel("sample k (step k: sample k to k + 1; red: steps whose rows were softened)")
@@ -178,8 +194,10 @@ def feasibility_figure(trace: Trace, results: Sequence[StepFeasibility], config:
     for ax in (ratio, violation):
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=7, loc="best", ncols=2 if ax is violation else 1)
-    # Beside its panel: inside, it would hide the joints that run at the limit, along the panel's edges.
+    # Beside their panels: inside, they would hide the joints that run at the limit, along the panel's edges.
     speed.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
+    if count > 1 and mass.get_legend_handles_labels()[0]:
+        mass.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
     fig.suptitle(title, fontsize=10)
     fig.savefig(path, dpi=DPI)
     return path

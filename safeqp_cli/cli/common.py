@@ -70,12 +70,21 @@ def _check_labels(labels: list[str], distinct: bool = True) -> None:
             raise UsageError(f"--label {name!r} given twice; each row needs a name of its own")
 
 
-def _check_output(path: Path, overwrite: bool, what: str = "output file", option: str = "--out") -> None:
+def _check_output(path: Path, overwrite: bool, what: str = "output file", option: str = "--out",
+                  make_folder: bool = True) -> None:
     """Refuse an existing file without --overwrite, and a path that cannot be a file (``_check_writable``);
-    make sure its folder is writable now. ``option`` names the option that gave ``path``."""
+    make sure its folder is writable now (``make_folder`` False: that it could be made, without making it).
+    ``option`` names the option that gave ``path``."""
     if _check_writable(path, option) and not overwrite:
         raise UsageError(f"{path}: {what} exists; pass --overwrite to replace it, or choose another {option}")
-    _check_folder(path.parent)
+    if make_folder:
+        _check_folder(path.parent)
+        return
+    nearest = next(p for p in (path.parent.absolute(), *path.parent.absolute().parents) if p.exists())
+    if not nearest.is_dir():
+        raise UsageError(f"{path}: {nearest} is not a folder; choose another {option}")
+    if not os.access(nearest, os.W_OK | os.X_OK):
+        raise UsageError(f"{path.parent}: cannot write there (permission denied in {nearest})")
 
 
 def _check_writable(path: Path, option: str = "--out") -> bool:

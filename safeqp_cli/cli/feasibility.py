@@ -11,7 +11,9 @@ from typing import Annotated, Optional
 import numpy as np
 import typer
 
-from .common import _check_output, _load_robot, _table, _user_errors, app, console, out, OverwriteOpt, UsageError
+from .common import (
+    _check_folder, _check_output, _load_robot, _table, _user_errors, app, console, out, OverwriteOpt, UsageError,
+)
 
 #: Steps listed at most when --steps is not given (the first ones with qp_slack > 0).
 DEFAULT_STEPS_SHOWN = 40
@@ -86,7 +88,8 @@ def feasibility_cmd(
         if figure is not None:
             if figure.suffix.lower() not in FIGURE_SUFFIXES:
                 raise UsageError(f"--figure {figure}: give a file name ending in {', '.join(FIGURE_SUFFIXES)}")
-            _check_output(figure, overwrite, "figure", "--figure")
+            # Its folder is made when the figure is drawn: a command that draws none leaves nothing behind.
+            _check_output(figure, overwrite, "figure", "--figure", make_folder=False)
         robot = _load_robot(run.config, f"{run_path}:/config", stored=True)
         try:
             with console.status(f"simulating scenario {scenario} again, with its rows kept ..."):
@@ -108,6 +111,8 @@ def feasibility_cmd(
     if figure is not None:
         from ..analysis.feasibility_figure import feasibility_figure
 
+        with _user_errors():
+            _check_folder(figure.parent)
         feasibility_figure(trace, shown, run.config, figure,
                            f"{run_path}, scenario {scenario}: least violation of the rows within the torque limits")
         console.print(f"wrote {figure}")

@@ -191,11 +191,11 @@ def run_cmd(
         _check_folder(out_path.parent)
         _note_human(config, robot, sset.scenarios, stored_config.simulation.duration)
         writer = RunWriter(out_path, sset, digest, config, arms)
-        if resume and writer.finished():
+        jobs = _executor(executor, workers, scheduler)
+        if resume and not overwrite and writer.finished():
             out.print(f"{out_path}: the run is already complete ({sset.accepted} scenarios, arm(s) "
                       f"{', '.join(arms)}); nothing to resume")
             return
-        jobs = _executor(executor, workers, scheduler)
         writer.open(resume=resume, overwrite=overwrite)
         started = time.perf_counter()
         reached = {arm: 0 for arm in arms}

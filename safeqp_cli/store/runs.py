@@ -207,8 +207,8 @@ class RunWriter:
         return self.parts / "previous.h5"
 
     def finished(self) -> bool:
-        """Whether ``out`` already holds this whole run: complete, every arm of it, the same scenarios and config,
-        and no checkpoints left (what ``--resume`` finds after a run that ended)."""
+        """Whether ``out`` already holds this whole run: complete, every scenario of every arm of it, the same
+        scenarios and config, and no checkpoints left (what ``--resume`` finds after a run that ended)."""
         if self.parts.exists() or not self.out.exists():
             return False
         try:
@@ -217,7 +217,7 @@ class RunWriter:
         except StoreError:
             return False
         same = digest == self.scenarios_sha256 and text == self.config_text
-        return same and complete and all(arm in present for arm in self.arms)
+        return same and complete and all(present.get(arm) == self.scenario_set.accepted for arm in self.arms)
 
     def open(self, resume: bool = False, overwrite: bool = False) -> None:
         """Check ``out`` and the checkpoints against this run, then write the first index.
