@@ -212,12 +212,15 @@ class RunWriter:
         if self.parts.exists() or not self.out.exists():
             return False
         try:
-            digest, text, present = run_arms(self.out)
-            complete = run_complete(self.out)
+            same, present, complete = self._held()
         except StoreError:
             return False
-        same = digest == self.scenarios_sha256 and text == self.config_text
         return same and complete and all(present.get(arm) == self.scenario_set.accepted for arm in self.arms)
+
+    def _held(self) -> tuple[bool, dict[str, int], bool]:
+        """What ``out`` holds: (a run of the same scenarios and config, {arm: scenarios stored}, complete)."""
+        digest, text, present = run_arms(self.out)
+        return digest == self.scenarios_sha256 and text == self.config_text, present, run_complete(self.out)
 
     def open(self, resume: bool = False, overwrite: bool = False) -> None:
         """Check ``out`` and the checkpoints against this run, then write the first index.
@@ -245,13 +248,11 @@ class RunWriter:
         complete = True
         if self.out.exists():
             try:
-                digest, text, present = run_arms(self.out)
-                complete = run_complete(self.out)
+                compatible, present, complete = self._held()
             except StoreError:
                 if not overwrite:
                     raise
-                digest, text, present = "", "", {}
-            compatible = digest == self.scenarios_sha256 and text == self.config_text
+                compatible, present = False, {}
             if not compatible and not overwrite:
                 raise StoreError(
                     f"{self.out}: holds a run of other scenarios or another config; "
