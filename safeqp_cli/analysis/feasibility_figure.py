@@ -91,19 +91,16 @@ def figure_series(trace: Trace, results: Sequence[StepFeasibility], config: Conf
     steps = np.array([r.step for r in results])
     last = min(int(steps.max()) + 1, len(a["t"]) - 1)
     samples = np.arange(int(steps.min()), last + 1)
-    window = {int(k): i for i, k in enumerate(samples)}
-    count = a["approach_energy"].shape[1]
+    first, count = samples[0], a["approach_energy"].shape[1]
     energy_ratio, force_ratio, degenerate_ratio = (np.full((len(samples), count), np.nan) for _ in range(3))
     impact = impact_samples([trace], steps=False)
-    for k, j, e, lim in zip(impact.sample, impact.obstacle, impact.energy, impact.limit):
-        if int(k) in window:
-            energy_ratio[window[int(k)], j] = e / lim
+    rec = impact.where((impact.sample >= first) & (impact.sample <= last))
+    energy_ratio[rec.sample - first, rec.obstacle] = rec.energy / rec.limit
     contact = contact_samples([trace], part_table(config).force_safe, steps=False)
-    for k, j, f, lim, degenerate in zip(contact.sample, contact.obstacle, contact.force, contact.limit,
-                                        contact.degenerate):
-        if int(k) in window:
-            ratios = degenerate_ratio if degenerate else force_ratio
-            ratios[window[int(k)], j] = np.fmax(ratios[window[int(k)], j], f / lim)
+    rec = contact.where((contact.sample >= first) & (contact.sample <= last))
+    for ratios, drawn in ((force_ratio, ~rec.degenerate), (degenerate_ratio, rec.degenerate)):
+        # The largest over the links in contact (fmax: NaN where none was yet).
+        np.fmax.at(ratios, (rec.sample[drawn] - first, rec.obstacle[drawn]), rec.force[drawn] / rec.limit[drawn])
     names = list(results[0].alone)
     speed_limits = [entry.limit for entry in config.constraints.safety if entry.type == "joint_velocity"]
     return FeasibilitySeries(
