@@ -63,6 +63,7 @@ constraints:
   # combination that holds the limits.
   formulation: torque               # torque (eq. 24, 25) | acceleration (eq. 23, 26)
   torque_limit: clip                # clip: QP solution clipped to +-tau_max (eq. 53) | qp: limits inside the QP
+  correction_metric: torque         # torque: nearest |tau - tau*| (eq. 47) | inertia: nearest in the M^-1 norm [-]
   prediction_passes: 3              # most QP solves per step for rows at the predicted pose [-]
   slack_penalty: 100000.0           # cost per N m of slack of a softened safety row (torque_limit: qp) [N m]
   degenerate_jacobian_norm: 0.001   # contact Jacobians below this norm are flagged [m/rad]

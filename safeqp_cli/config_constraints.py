@@ -90,6 +90,13 @@ class ConstraintsConfig(_Section):
         description="'clip': the QP solution is clipped to +-tau_max (eq. 53); 'qp': |tau| <= tau_max inside the QP, "
         "the safety rows softened by slack variables when they cannot all hold",
     )
+    correction_metric: Literal["torque", "inertia"] = Field(
+        "torque",
+        description="the norm in which the QP's torque is nearest the controller's when rows bind: 'torque', the "
+        "paper's |tau - tau*|; 'inertia', the M^-1 norm of the change (Gauss's least constraint), which moves each "
+        "joint's acceleration as the rows' points need instead of loading the light joints; without binding rows "
+        "the torque is tau*/(1 + eps) either way. 'inertia' needs the end-point task alone (no controller.tasks)",
+    )
     prediction_passes: int = Field(
         3, ge=1, description="most QP solves per step when rows use the predicted pose: each pass after the first "
         "predicts the end of the step under the torque of the pass before (the first under the QP's minimiser "

@@ -14,7 +14,9 @@ when that minimiser already satisfies every row.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
+
 import numpy as np
 
 from .config import SolverConfig
@@ -23,19 +25,21 @@ from .tasks import Objective, end_point_objective
 from .trace import QPStatus
 
 __all__ = [
-    "QPSolver", "QPStatus", "QuadraticProgram", "acceleration_qp", "objective_qp", "safety_inequalities", "softened",
-    "solve", "task_objective", "torque_qp", "unit_rows",
+    "QPSolver", "QPStatus", "QuadraticProgram", "acceleration_qp", "inertia_metric", "objective_qp",
+    "safety_inequalities", "softened", "solve", "task_objective", "torque_qp", "unit_rows",
 ]
 
 
 @dataclass(frozen=True)
 class QuadraticProgram:
-    """min 1/2 x^T H x + f^T x s.t. rows; ``identity_scale`` = h when H = h I (torque form)."""
+    """min 1/2 x^T H x + f^T x s.t. rows; ``identity_scale`` = h when H = h I (torque form); ``minimizer``,
+    when known in closed form, -H^-1 f itself (what ``unconstrained_minimizer`` returns, bit for bit)."""
 
     hessian: np.ndarray | None
     f: np.ndarray
     rows: ConstraintRows
     identity_scale: float | None = None
+    minimizer: np.ndarray | None = None
 
     @property
     def H(self) -> np.ndarray:
@@ -46,14 +50,31 @@ class QuadraticProgram:
 
     def unconstrained_minimizer(self) -> np.ndarray:
         """-H^-1 f."""
+        if self.minimizer is not None:
+            return self.minimizer
         if self.identity_scale is not None:
             return -self.f / self.identity_scale
         return np.linalg.solve(self.H, -self.f)
 
 
+def inertia_metric(mass_matrix_inv: np.ndarray) -> np.ndarray:
+    """W = n M^-1 / tr(M^-1) [-]: the torque metric of ``constraints.correction_metric: inertia``.
+
+    Nearest in |dtau|_W = sqrt(dtau^T M^-1 dtau) = |M^-1/2 dtau| is the least change of the
+    acceleration dddq = M^-1 dtau in the kinetic-energy metric, dddq^T M dddq (Gauss's principle of least
+    constraint). For one binding row a^T tau <= b the correction is dtau = -mu W^-1 a; for an energy
+    row a = dt M^-1 J_p^T, so dtau is along J_p^T and dddq along M^-1 J_p^T, the dynamically consistent
+    direction, where the torque norm gives dtau along M^-1 J_p^T and dddq along M^-2 J_p^T, which
+    loads the joints of small inertia (docs/method.md). The scale (mean eigenvalue 1) leaves every
+    minimiser as it is and keeps the objective's multipliers of the order of the torque norm's, which
+    the slack penalty of a softened QP must exceed.
+    """
+    return mass_matrix_inv * (len(mass_matrix_inv) / np.trace(mass_matrix_inv))
+
+
 def objective_qp(
     objective: Objective, rows: ConstraintRows, mass_matrix: np.ndarray | None = None,
-    torque_offset: np.ndarray | None = None,
+    torque_offset: np.ndarray | None = None, metric: np.ndarray | None = None,
 ) -> QuadraticProgram:
     """The QP of an objective (H, c) on the torque (``task_objective``) and ``rows`` in the QP's variable.
 
@@ -61,9 +82,21 @@ def objective_qp(
     [rad/s^2] with tau = M ddq + torque_offset: H_x = M H M, f = M (H o + c). H as a float h (h I,
     the paper's objective) keeps the torque form on its closed form, and the acceleration form on the
     arithmetic it has always had: 2 s M M and 2 M (s o - tau*) with s = h/2 = 1 + eps.
+
+    ``metric`` W (``inertia_metric``) weighs an objective with H = h I: (h W, W c), whose minimiser
+    -c/h on the torque is unchanged (given to the torque form's QP in closed form) and whose
+    corrections, when rows bind, are nearest in the W norm.
     """
     hessian, c = objective
     scalar = not isinstance(hessian, np.ndarray)
+    if metric is not None:
+        if not scalar:
+            raise ValueError("a torque metric weighs an objective with H = h I (the end-point task alone)")
+        minimizer = -c / hessian
+        hessian, c = hessian * metric, metric @ c
+        if mass_matrix is None:
+            return QuadraticProgram(hessian, c, rows, minimizer=minimizer)
+        scalar = False
     if mass_matrix is None:
         if scalar:
             return QuadraticProgram(None, c, rows, identity_scale=hessian)
@@ -283,7 +316,7 @@ class QPSolver:
         (``softened``) and the minimiser of that QP is returned: the rows then hold as
         nearly as the hard rows allow.
         """
-        x, status = self.solve(QuadraticProgram(qp.hessian, qp.f, qp.rows.stack(hard), qp.identity_scale))
+        x, status = self.solve(dataclasses.replace(qp, rows=qp.rows.stack(hard)))
         if status.usable or qp.rows.count == 0:
             return x, status
         x, status = self.solve(softened(qp, hard, penalty))

@@ -30,7 +30,7 @@ from threadpoolctl import threadpool_limits
 
 from .config import Config
 from .controller import ImpedanceTask, fallback_torque, impedance_torque, matrix_times
-from .qp import QPSolver, objective_qp, safety_inequalities, task_objective
+from .qp import QPSolver, inertia_metric, objective_qp, safety_inequalities, task_objective
 from .obstacles import Obstacles, obstacle_set
 from .robot import (
     RobotModel,
@@ -357,10 +357,12 @@ def _solve_qps(
     task alone), inside the torque limits when tau* alone is, since tau* is clipped; the
     scenarios in ``states`` (row j -> its state and safety rows in the QP's variable and on the
     torque) that have a QP to solve are solved one by one, each with its own solver. With
-    ``constraints.torque_limit: qp`` the limits are rows of the QP.
+    ``constraints.torque_limit: qp`` the limits are rows of the QP; with ``constraints.correction_metric:
+    inertia`` the objective is weighed by ``qp.inertia_metric`` of the state.
     """
     ctrl, cons = config.controller, config.constraints
     torque_form, eps = cons.formulation == "torque", ctrl.regularization
+    inertia = cons.correction_metric == "inertia"
     tau_star, free, objectives = qp_inputs
     if not states:
         return free, int(QPStatus.SOLVED), 0
@@ -374,10 +376,11 @@ def _solve_qps(
         solver = solvers[run.active[j]]
         offset = None if torque_form else state.gamma - run.tau_e[j]
         objective = end_point_objective(tau_star[j], eps) if objective is None else objective
+        metric = inertia_metric(state.mass_matrix_inv) if inertia else None
         if torque_form:
-            qp = objective_qp(objective, rows)
+            qp = objective_qp(objective, rows, metric=metric)
         else:
-            qp = objective_qp(objective, rows, state.mass_matrix, offset)
+            qp = objective_qp(objective, rows, state.mass_matrix, offset, metric)
         if cons.torque_limit == "qp":
             box = _torque_box(tuple(limit))
             box = box if torque_form else box.in_acceleration(state.mass_matrix, offset)

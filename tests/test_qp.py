@@ -457,3 +457,113 @@ def test_a_binding_speed_row_is_met_with_a_change_of_acceleration_along_m_invers
         light = modes[:, -1]
         share = abs(light @ change) / np.linalg.norm(change)
         assert share > abs(light @ consistent) / np.linalg.norm(consistent)
+
+
+def test_inertia_metric_is_m_inverse_with_mean_eigenvalue_one(robot, data, random_state):
+    """W = n M^-1 / tr(M^-1): symmetric, positive definite, proportional to M^-1, trace n."""
+    for _ in range(5):
+        state = compute_state(robot, data, *random_state())
+        w = qp_module.inertia_metric(state.mass_matrix_inv)
+        np.testing.assert_array_equal(w, w.T)
+        assert np.trace(w) == pytest.approx(6.0, rel=1e-12)
+        assert np.linalg.eigvalsh(w).min() > 0
+        ratio = w / state.mass_matrix_inv
+        np.testing.assert_allclose(ratio, ratio[0, 0], rtol=1e-12)
+
+
+def test_inertia_metric_keeps_the_minimiser_bitwise(robot, data, rng, random_state):
+    """Weighed by W, the paper's objective keeps its minimiser tau*/(1 + eps) bit for bit, so rows that do
+    not bind return the closed form of the torque norm's QP, with either solver."""
+    for _ in range(5):
+        state = compute_state(robot, data, *random_state())
+        tau_star = rng.normal(0.0, 100.0, 6)
+        free = tau_star / (1 + EPS)
+        rows = ConstraintRows(rng.normal(size=(3, 6)), np.full(3, 1e9), "torque")  # far from binding
+        weighed = qp_module.objective_qp((2.0 * (1 + EPS), -2.0 * tau_star), rows,
+                                         metric=qp_module.inertia_metric(state.mass_matrix_inv))
+        np.testing.assert_array_equal(weighed.unconstrained_minimizer(), free)
+        for name in SOLVERS:
+            x, status = solve(weighed, SolverConfig(name=name))
+            assert status is QPStatus.SOLVED
+            np.testing.assert_array_equal(x, free)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_inertia_metric_meets_a_binding_speed_row_with_a_dynamically_consistent_change(robot, data, rng, solver):
+    """Under W = M^-1 (scaled) one binding row a tau <= b, a = dt J_p M^-1, is met by the W-projection
+    tau = t - (a.t - b) W^-1 a / (a W^-1 a^T): Delta tau along J_p^T, and the change of acceleration
+    M^-1 Delta tau along the dynamically consistent M^-1 J_p^T (the torque norm gives M^-2 J_p^T, the test
+    above); the mode of smallest inertia then gets a smaller share than under the torque norm."""
+    dt = 0.002
+    cfg = SolverConfig(name=solver)
+    for _ in range(5):
+        state = compute_state(robot, data, rng.uniform(-np.pi, np.pi, 6), rng.normal(0.0, 1.0, 6))
+        minv = state.mass_matrix_inv
+        j_p = rng.normal(size=6)
+        a = dt * j_p @ minv
+        tau_star = 50.0 * a / np.linalg.norm(a)
+        free = tau_star / (1 + EPS)
+        rows = ConstraintRows(a[None], np.array([a @ free - 1e-3]), "torque")  # binds: asks 1 mm/s less
+        metric = qp_module.inertia_metric(minv)
+        tau, status = solve(qp_module.objective_qp((2.0 * (1 + EPS), -2.0 * tau_star), rows, metric=metric), cfg)
+        assert status.usable
+        w_inv_a = np.linalg.solve(metric, a)
+        expected = free - (a @ free - rows.b[0]) * w_inv_a / (a @ w_inv_a)
+        np.testing.assert_allclose(tau, expected, rtol=0, atol=SOLUTION_TOL[solver])
+        change = tau - free
+        if solver == "daqp":  # the direction itself, to rounding (Clarabel's is within its accuracy above)
+            cosine = abs(change @ j_p) / (np.linalg.norm(change) * np.linalg.norm(j_p))
+            assert cosine == pytest.approx(1.0, abs=1e-9)
+        _, modes = np.linalg.eigh(minv)
+        light = modes[:, -1]
+        torque_norm_change = minv @ a  # M^-1 Delta tau of the torque norm, up to scale: M^-1 a^T
+        assert abs(light @ minv @ change) / np.linalg.norm(minv @ change) < \
+            abs(light @ torque_norm_change) / np.linalg.norm(torque_norm_change)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_inertia_metric_in_the_acceleration_form_gives_the_torque_forms_torque(robot, data, rng, random_state,
+                                                                              solver):
+    """Weighed by W, the acceleration QP (tau = M ddq + c) and the torque QP with the rows mapped give one
+    torque, as without the metric."""
+    cfg = SolverConfig(name=solver)
+    for _ in range(10):
+        state = compute_state(robot, data, *random_state())
+        m, minv = state.mass_matrix, state.mass_matrix_inv
+        metric = qp_module.inertia_metric(minv)
+        c = state.gamma - rng.normal(0.0, 5.0, 6)
+        tau_star = rng.normal(0.0, 100.0, 6)
+        torque_rows, _ = _random_feasible_rows(rng)
+        acc_rows = ConstraintRows(torque_rows.A @ m, torque_rows.b - torque_rows.A @ c, "acceleration")
+        mapped = ConstraintRows(acc_rows.A @ minv, acc_rows.b + acc_rows.A @ minv @ c, "torque")
+        objective = (2.0 * (1 + EPS), -2.0 * tau_star)
+        ddq, status = solve(qp_module.objective_qp(objective, acc_rows, m, c, metric), cfg)
+        assert status is QPStatus.SOLVED
+        tau, status = solve(qp_module.objective_qp(objective, mapped, metric=metric), cfg)
+        assert status is QPStatus.SOLVED
+        np.testing.assert_allclose(m @ ddq + c, tau, rtol=0, atol=ACC_TOL[solver])
+
+
+def test_inertia_metric_refuses_an_objective_with_a_matrix_hessian(rng):
+    """Only H = h I has a minimiser that the metric keeps: a matrix Hessian (added tasks) is refused."""
+    with pytest.raises(ValueError, match="H = h I"):
+        qp_module.objective_qp((2.0 * np.eye(6), rng.normal(size=6)), ConstraintRows.empty(6, "torque"),
+                               metric=np.eye(6))
+
+
+@pytest.mark.parametrize("name", SOLVERS)
+def test_inertia_metric_with_the_box_keeps_the_slack_zero_whenever_the_rows_can_hold(robot, data, rng,
+                                                                                  random_state, name):
+    """solve_within under W: rows that can hold with the torque limits hold (no softening), and the torque
+    is within the limits."""
+    solver = QPSolver(SolverConfig(name=name))
+    for _ in range(20):
+        state = compute_state(robot, data, *random_state())
+        rows, x0 = _random_feasible_rows(rng, scale=30.0)
+        tau_star = rng.normal(0.0, 150.0, 6)
+        qp = qp_module.objective_qp((2.0 * (1 + EPS), -2.0 * tau_star), rows,
+                                    metric=qp_module.inertia_metric(state.mass_matrix_inv))
+        x, status = solver.solve_within(qp, _box(), 1e5)
+        assert status is QPStatus.SOLVED
+        assert np.all(rows.A @ x - rows.b <= ROW_TOL * np.linalg.norm(rows.A, axis=1))
+        assert np.abs(x).max() <= 320.0 + ROW_TOL

@@ -661,3 +661,22 @@ def test_capsules_meet_the_obstacle_sooner_by_their_radius(obstacle, unconstrain
                                rtol=0, atol=DISTANCE_TOL)
     np.testing.assert_allclose(capsule.approach_energy[before], wire.approach_energy[before], rtol=1e-9, atol=1e-12)
     assert np.nanmax(capsule.contact_distance[touch]) < R_PHI
+
+
+def test_inertia_metric_changes_only_the_steps_whose_rows_bind(robot_model, obstacle, constrained_run):
+    """constraints.correction_metric: inertia keeps the paper's torque bit for bit until a row first binds
+    (the weighed objective has the same minimiser, returned in closed form), then meets the binding rows
+    with another torque, whose rows hold as the torque norm's do."""
+    weighed = with_overrides(Config(), "constraints", correction_metric="inertia")
+    trace = simulate(weighed, Scenario(Q0, GOAL, obstacle[None]), with_constraints=True, robot=robot_model)
+    binding = np.any(constrained_run.tau_qp != constrained_run.tau_des / (1 + EPS), axis=1)
+    first = int(np.argmax(binding))
+    assert binding.any() and first > 0
+    np.testing.assert_array_equal(trace.tau[:first], constrained_run.tau[:first])
+    np.testing.assert_array_equal(trace.q[: first + 1], constrained_run.q[: first + 1])
+    assert np.abs(trace.tau_qp[first] - constrained_run.tau_qp[first]).max() > INACTIVE_TOL
+    data = robot_model.create_data()
+    state = compute_state(robot_model, data, trace.q[first], trace.dq[first])
+    rows, _ = impact_energy_rows(state, obstacle[None], trace.tau_contact[first], Config().simulation.dt,
+                                 Config().limits)
+    assert rows.count and np.all(rows.A @ trace.tau_qp[first] - rows.b <= ROW_TOL * np.linalg.norm(rows.A, axis=1))
