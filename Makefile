@@ -44,7 +44,8 @@ paper: $(STAMP)
 # on the paper's 50 scenarios and a fresh set of 200; the combinations on a two-obstacle set; one compare
 # table per set. make heldout checks the combination on five held-out sets (docs/heldout.md).
 ABL      := results/ablation
-VARIANTS := per_link predict guard precontact force_predicted normal_guard torque_box acceleration dt1 dt05 joint_velocity
+VARIANTS := per_link predict guard precontact force_predicted normal_guard torque_box acceleration dt1 dt05 joint_velocity \
+            inertia
 RUN      := $(BIN)/safeqp run --overwrite --with-constraints
 LABELS   := --label "no constraints" --label paper $(foreach v,$(VARIANTS),--label $(v)) --label safest \
             --label safest_uncapped --label speed_barrier
@@ -90,12 +91,12 @@ ablation-report: $(STAMP)
 	$(INCLUDE) docs/ablation.in.md > docs/ablation.md; \
 	echo "make ablation-report: $(ABL)/{paper,fresh,two_obstacles}/compare/, docs/ablation.md"
 
-# The combination on five sets held out from the choice of its options (docs/heldout.md): the paper's
+# The combination on six sets held out from the choice of its options (docs/heldout.md): the paper's
 # setup and safest on each, and safest without its velocity limit on the first two; on the second,
-# safest with each other option taken back in turn; on every set and make ablation's, safest with its
-# velocity limit at 8 rad/s, which the fifth set was drawn to check, and the speed barrier (make ablation
-# runs it on its first two sets). Its page pools the first four sets with make ablation's, so that runs
-# first.
+# safest with each other option taken back in turn; on the first five and make ablation's, safest with
+# its velocity limit at 8 rad/s, which the fifth set was drawn to check, safest with the inertia metric,
+# which the sixth was drawn to check, and the speed barrier (make ablation runs it on its first two
+# sets). Its page pools the first four sets with make ablation's, so that runs first.
 WITHOUT := energy_margin per_link predict axis_limit force_margin precontact force_pose normal_guard torque_box \
            prediction_passes
 # Stops with a message naming the first of the files $(1) that is missing, the target $(2) that makes it
@@ -106,7 +107,7 @@ ABLATION_COMPARES := $(foreach s,paper fresh two_obstacles,$(ABL)/$(s)/compare/c
 NEEDS_ABLATION     = $(call needs,$(ABLATION_COMPARES),ablation,docs/heldout.md pools its sets with the held-out ones)
 
 heldout: $(STAMP)
-	@set -e; $(NEEDS_ABLATION); start=$$(date +%s); mkdir -p $(foreach s,$(HELDOUT) heldout5,$(ABL)/$(s)); \
+	@set -e; $(NEEDS_ABLATION); start=$$(date +%s); mkdir -p $(foreach s,$(HELDOUT) heldout5 heldout6,$(ABL)/$(s)); \
 	$(call combinations,heldout,uncapped) \
 	$(call combinations,heldout2,uncapped) \
 	for v in $(WITHOUT); do \
@@ -115,8 +116,11 @@ heldout: $(STAMP)
 	$(call combinations,heldout3,) \
 	$(call combinations,heldout4,) \
 	$(call combinations,heldout5,) \
+	$(call combinations,heldout6,) \
+	$(RUN) -s $(ABL)/heldout6/scenarios.h5 -c configs/ablation/safest_inertia.yaml -o $(ABL)/heldout6/safest_inertia.h5; \
 	for s in $(EVERY_SET); do \
 	  $(RUN) -s $(ABL)/$$s/scenarios.h5 -c configs/ablation/safest_cap8.yaml -o $(ABL)/$$s/safest_cap8.h5; \
+	  $(RUN) -s $(ABL)/$$s/scenarios.h5 -c configs/ablation/safest_inertia.yaml -o $(ABL)/$$s/safest_inertia.h5; \
 	done; \
 	for s in $(filter-out paper fresh,$(EVERY_SET)); do \
 	  $(RUN) -s $(ABL)/$$s/scenarios.h5 -c configs/ablation/speed_barrier.yaml -o $(ABL)/$$s/speed_barrier.h5; \
@@ -126,14 +130,15 @@ heldout: $(STAMP)
 
 # The compare tables, figures and page of make heldout from its run files (no simulation), with the goals
 # pooled over the held-out sets and over these and make ablation's; safest with its velocity limit at
-# 8 rad/s beside safest on every set, pooled.
+# 8 rad/s and with the inertia metric beside safest on every set, pooled.
 HELDOUT   := heldout heldout2 heldout3 heldout4
 EVERY_SET := paper fresh two_obstacles $(HELDOUT) heldout5
 heldout-report: $(STAMP)
 	@set -e; $(NEEDS_ABLATION); \
 	$(call needs,$(foreach r,paper safest safest_uncapped,$(ABL)/heldout/$(r).h5 $(ABL)/heldout2/$(r).h5) \
-	  $(foreach v,$(WITHOUT),$(ABL)/heldout2/without_$(v).h5) $(foreach s,heldout3 heldout4 heldout5,$(ABL)/$(s)/paper.h5 $(ABL)/$(s)/safest.h5) \
-	  $(foreach s,$(EVERY_SET),$(ABL)/$(s)/safest_cap8.h5 $(ABL)/$(s)/speed_barrier.h5),heldout); \
+	  $(foreach v,$(WITHOUT),$(ABL)/heldout2/without_$(v).h5) \
+	  $(foreach s,heldout3 heldout4 heldout5 heldout6,$(ABL)/$(s)/paper.h5 $(ABL)/$(s)/safest.h5) $(ABL)/heldout6/safest_inertia.h5 \
+	  $(foreach s,$(EVERY_SET),$(foreach r,safest_cap8 safest_inertia speed_barrier,$(ABL)/$(s)/$(r).h5)),heldout); \
 	mkdir -p docs/figures; \
 	$(call compare,heldout,paper safest safest_uncapped,$(COMBINED)) \
 	$(call compare,heldout2,paper safest safest_uncapped,$(COMBINED)) \
@@ -141,6 +146,8 @@ heldout-report: $(STAMP)
 	$(call compare,heldout4,paper safest,--label "no constraints" --label paper --label safest) \
 	$(call compare,heldout5,paper safest safest_cap8,--label "no constraints" --label paper --label safest \
 	  --label "safest at 8 rad/s") \
+	$(call compare,heldout6,paper safest safest_inertia,--label "no constraints" --label paper --label safest \
+	  --label "safest with the inertia metric") \
 	$(BIN)/safeqp compare $(ABL)/heldout2/safest.h5 $(ABL)/heldout2/safest_uncapped.h5 \
 	  $(foreach v,$(WITHOUT),$(ABL)/heldout2/without_$(v).h5) --label safest --label "without joint_velocity" \
 	  $(foreach v,$(WITHOUT),--label "without $(v)") --out $(ABL)/heldout2/without --overwrite > /dev/null; \
@@ -152,13 +159,18 @@ heldout-report: $(STAMP)
 	  --figure docs/figures/heldout4-scenario-196-feasibility.png --overwrite > /dev/null; \
 	$(BIN)/safeqp feasibility $(ABL)/heldout5/safest.h5 --scenario 185 --steps 785-808 \
 	  --figure docs/figures/heldout5-scenario-185-feasibility.png --overwrite > /dev/null; \
+	$(BIN)/safeqp feasibility $(ABL)/heldout5/safest_inertia.h5 --scenario 185 --steps 785-808 \
+	  --figure docs/figures/heldout5-scenario-185-inertia-feasibility.png --overwrite > /dev/null; \
+	$(BIN)/safeqp feasibility $(ABL)/heldout4/safest_inertia.h5 --scenario 196 --steps 1796-1830 \
+	  --figure docs/figures/heldout4-scenario-196-inertia-feasibility.png --overwrite > /dev/null; \
 	$(BIN)/safeqp pool $(foreach s,$(HELDOUT),$(ABL)/$(s)/compare/compare.json) --out $(ABL)/pool_heldout \
 	  --overwrite > /dev/null; \
 	$(BIN)/safeqp pool $(ABLATION_COMPARES) $(foreach s,$(HELDOUT),$(ABL)/$(s)/compare/compare.json) \
 	  --out $(ABL)/pool_all --overwrite > /dev/null; \
 	for s in $(EVERY_SET); do \
-	  $(BIN)/safeqp compare $(foreach r,paper safest safest_cap8 speed_barrier,$(ABL)/$$s/$(r).h5) --arm with \
-	    --label paper --label safest --label "safest at 8 rad/s" --label "speed barrier" --baseline paper \
+	  $(BIN)/safeqp compare $(foreach r,paper safest safest_cap8 safest_inertia speed_barrier,$(ABL)/$$s/$(r).h5) \
+	    --arm with --label paper --label safest --label "safest at 8 rad/s" --label "safest, inertia metric" \
+	    --label "speed barrier" --baseline paper \
 	    --out $(ABL)/every_set/$$s --overwrite > /dev/null; \
 	done; \
 	$(BIN)/safeqp pool $(foreach s,$(EVERY_SET),$(ABL)/every_set/$(s)/compare.json) --out $(ABL)/pool_every_set \
