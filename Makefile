@@ -2,7 +2,7 @@
 #   make test    create .venv, install safeqp with its test extra, run the tests
 #   make paper   create .venv if needed, install, run the paper's whole study
 #   make ablation  the constraint variants on three scenario sets -> results/ablation/, docs/ablation.md
-#   make heldout   the combination chosen to hold the limits, checked on five held-out sets -> docs/heldout.md
+#   make heldout   the combination chosen to hold the limits, checked on six held-out sets -> docs/heldout.md
 #   make horizon   the paper's constraints and the combination judged at 5 to 8 s -> docs/horizon.md
 #                (make ablation-report, heldout-report, horizon-report, robots-report, human-report: pages again
 #                from the run files)
@@ -42,7 +42,7 @@ paper: $(STAMP)
 # The ablation (docs/ablation.md): each constraint variant alone, the combination chosen to hold the
 # limits (configs/safest.yaml), that combination without its joint-velocity limit and the speed barrier,
 # on the paper's 50 scenarios and a fresh set of 200; the combinations on a two-obstacle set; one compare
-# table per set. make heldout checks the combination on five held-out sets (docs/heldout.md).
+# table per set. make heldout checks the combination on six held-out sets (docs/heldout.md).
 ABL      := results/ablation
 VARIANTS := per_link predict guard precontact force_predicted normal_guard torque_box acceleration dt1 dt05 joint_velocity \
             inertia

@@ -93,9 +93,10 @@ class ConstraintsConfig(_Section):
     correction_metric: Literal["torque", "inertia"] = Field(
         "torque",
         description="the norm in which the QP's torque is nearest the controller's when rows bind: 'torque', the "
-        "paper's |tau - tau*|; 'inertia', the M^-1 norm of the change (Gauss's least constraint), which moves each "
-        "joint's acceleration as the rows' points need instead of loading the light joints; without binding rows "
-        "the torque is tau*/(1 + eps) either way. 'inertia' needs the end-point task alone (no controller.tasks)",
+        "paper's |tau - tau*|; 'inertia', the M^-1 norm of the change (Gauss's least constraint), which changes the "
+        "acceleration along the dynamically consistent M^-1 J_p^T instead of loading the light joints; in the torque "
+        "form, without binding rows the torque is tau*/(1 + eps) bit for bit either way. 'inertia' needs the "
+        "end-point task alone (no controller.tasks)",
     )
     prediction_passes: int = Field(
         3, ge=1, description="most QP solves per step when rows use the predicted pose: each pass after the first "

@@ -60,12 +60,12 @@ class QuadraticProgram:
 def inertia_metric(mass_matrix_inv: np.ndarray) -> np.ndarray:
     """W = n M^-1 / tr(M^-1) [-]: the torque metric of ``constraints.correction_metric: inertia``.
 
-    Nearest in |dtau|_W = sqrt(dtau^T M^-1 dtau) = |M^-1/2 dtau| is the least change of the
-    acceleration dddq = M^-1 dtau in the kinetic-energy metric, dddq^T M dddq (Gauss's principle of least
-    constraint). For one binding row a^T tau <= b the correction is dtau = -mu W^-1 a; for an energy
-    row a = dt M^-1 J_p^T, so dtau is along J_p^T and dddq along M^-1 J_p^T, the dynamically consistent
-    direction, where the torque norm gives dtau along M^-1 J_p^T and dddq along M^-2 J_p^T, which
-    loads the joints of small inertia (docs/method.md). The scale (mean eigenvalue 1) leaves every
+    Nearest in |dtau|_W, proportional to sqrt(dtau^T M^-1 dtau) = |M^-1/2 dtau|, is the least change of
+    the acceleration Delta ddq = M^-1 dtau in the kinetic-energy metric, Delta ddq^T M Delta ddq (in the sense
+    of Gauss's principle of least constraint). For one binding row a^T tau <= b the correction is
+    dtau = -mu W^-1 a; for an energy row a = dt M^-1 J_p^T, so dtau is along J_p^T and Delta ddq along
+    M^-1 J_p^T, the dynamically consistent direction, where the torque norm gives dtau along M^-1 J_p^T
+    and Delta ddq along M^-2 J_p^T, which loads the joints of small inertia (docs/method.md). The scale (mean eigenvalue 1) leaves every
     minimiser as it is and keeps the objective's multipliers of the order of the torque norm's, which
     the slack penalty of a softened QP must exceed.
     """
@@ -93,7 +93,8 @@ def objective_qp(
         if not scalar:
             raise ValueError("a torque metric weighs an objective with H = h I (the end-point task alone)")
         minimizer = -c / hessian
-        hessian, c = hessian * metric, metric @ c
+        # Symmetrised as every matrix Hessian here: Clarabel reads the upper triangle, DAQP the whole matrix.
+        hessian, c = 0.5 * hessian * (metric + metric.T), metric @ c
         if mass_matrix is None:
             return QuadraticProgram(hessian, c, rows, minimizer=minimizer)
         scalar = False

@@ -20,6 +20,10 @@ ROW_TOL = 1e-6  # solver feasibility 1e-8 relative to the problem scale (~1e2 N 
 SOLUTION_TOL = {"daqp": 1e-8, "clarabel": 5e-3}
 # Torque from the acceleration QP [N m]: its Hessian 2 (1 + eps) M^2 has condition up to ~1e7, costing digits.
 ACC_TOL = {"daqp": 1e-6, "clarabel": 5e-3}
+# Part of a DAQP correction off its expected direction, relative to the torque it corrects: the correction is
+# a difference of torques of ~50 N m, exact up to their rounding (~1e-16 relative) amplified by the condition
+# of W (~1e3 here).
+DIRECTION_TOL = 1e-12
 
 
 def _random_feasible_rows(rng, nv=6, scale=100.0):
@@ -512,8 +516,8 @@ def test_inertia_metric_meets_a_binding_speed_row_with_a_dynamically_consistent_
         np.testing.assert_allclose(tau, expected, rtol=0, atol=SOLUTION_TOL[solver])
         change = tau - free
         if solver == "daqp":  # the direction itself, to rounding (Clarabel's is within its accuracy above)
-            cosine = abs(change @ j_p) / (np.linalg.norm(change) * np.linalg.norm(j_p))
-            assert cosine == pytest.approx(1.0, abs=1e-9)
+            along = (change @ j_p) / (j_p @ j_p) * j_p
+            assert np.linalg.norm(change - along) <= DIRECTION_TOL * np.linalg.norm(free)
         _, modes = np.linalg.eigh(minv)
         light = modes[:, -1]
         torque_norm_change = minv @ a  # M^-1 Delta tau of the torque norm, up to scale: M^-1 a^T
@@ -552,18 +556,27 @@ def test_inertia_metric_refuses_an_objective_with_a_matrix_hessian(rng):
 
 
 @pytest.mark.parametrize("name", SOLVERS)
-def test_inertia_metric_with_the_box_keeps_the_slack_zero_whenever_the_rows_can_hold(robot, data, rng,
-                                                                                  random_state, name):
-    """solve_within under W: rows that can hold with the torque limits hold (no softening), and the torque
-    is within the limits."""
-    solver = QPSolver(SolverConfig(name=name))
+def test_inertia_metric_with_the_box_is_the_hard_qp_whenever_the_rows_can_hold(robot, data, rng, random_state,
+                                                                            name):
+    """solve_within under W: where the rows can hold with the torque limits, its torque is the minimiser of the
+    weighed QP with the rows and the box as hard rows (no softening), and without binding rows it is the closed
+    form tau*/(1 + eps) bit for bit (the weighed QP keeps its minimiser when the box joins its rows)."""
+    cfg = SolverConfig(name=name)
+    solver = QPSolver(cfg)
     for _ in range(20):
         state = compute_state(robot, data, *random_state())
-        rows, x0 = _random_feasible_rows(rng, scale=30.0)
+        metric = qp_module.inertia_metric(state.mass_matrix_inv)
+        rows, _ = _random_feasible_rows(rng, scale=30.0)
         tau_star = rng.normal(0.0, 150.0, 6)
-        qp = qp_module.objective_qp((2.0 * (1 + EPS), -2.0 * tau_star), rows,
-                                    metric=qp_module.inertia_metric(state.mass_matrix_inv))
-        x, status = solver.solve_within(qp, _box(), 1e5)
-        assert status is QPStatus.SOLVED
-        assert np.all(rows.A @ x - rows.b <= ROW_TOL * np.linalg.norm(rows.A, axis=1))
+        objective = (2.0 * (1 + EPS), -2.0 * tau_star)
+        x, status = solver.solve_within(qp_module.objective_qp(objective, rows, metric=metric), _box(), 1e5)
+        hard, hard_status = solve(qp_module.objective_qp(objective, rows.stack(_box()), metric=metric), cfg)
+        assert status is QPStatus.SOLVED and hard_status is QPStatus.SOLVED
+        np.testing.assert_allclose(x, hard, rtol=0, atol=SOLUTION_TOL[name])
         assert np.abs(x).max() <= 320.0 + ROW_TOL
+
+        free = tau_star / (1 + EPS)
+        far = ConstraintRows(rng.normal(size=(3, 6)), np.full(3, 1e9), "torque")
+        x, status = solver.solve_within(qp_module.objective_qp(objective, far, metric=metric), _box(1e4), 1e5)
+        assert status is QPStatus.SOLVED
+        np.testing.assert_array_equal(x, free)
