@@ -65,9 +65,9 @@ def inertia_metric(mass_matrix_inv: np.ndarray) -> np.ndarray:
     of Gauss's principle of least constraint). For one binding row a^T tau <= b the correction is
     dtau = -mu W^-1 a; for an energy row a = dt M^-1 J_p^T, so dtau is along J_p^T and Delta ddq along
     M^-1 J_p^T, the dynamically consistent direction, where the torque norm gives dtau along M^-1 J_p^T
-    and Delta ddq along M^-2 J_p^T, which loads the joints of small inertia (docs/method.md). The scale (mean eigenvalue 1) leaves every
-    minimiser as it is and keeps the objective's multipliers of the order of the torque norm's, which
-    the slack penalty of a softened QP must exceed.
+    and Delta ddq along M^-2 J_p^T, which loads the joints of small inertia (docs/method.md). The scale
+    (mean eigenvalue 1) leaves every minimiser as it is and keeps the objective's multipliers of the order
+    of the torque norm's, which the slack penalty of a softened QP must exceed.
     """
     return mass_matrix_inv * (len(mass_matrix_inv) / np.trace(mass_matrix_inv))
 
