@@ -10,6 +10,7 @@ from safeqp_cli.config import SolverConfig
 from safeqp_cli.qp import QPSolver, QPStatus, acceleration_qp, solve, torque_qp
 from safeqp_cli.robot import compute_state
 from safeqp_cli.safety import ConstraintRows
+from safeqp_cli.tasks import end_point_objective
 
 EPS = 0.01  # the paper's regularization
 SOLVERS = ("clarabel", "daqp")
@@ -483,7 +484,7 @@ def test_inertia_metric_keeps_the_minimiser_bitwise(robot, data, rng, random_sta
         tau_star = rng.normal(0.0, 100.0, 6)
         free = tau_star / (1 + EPS)
         rows = ConstraintRows(rng.normal(size=(3, 6)), np.full(3, 1e9), "torque")  # far from binding
-        weighed = qp_module.objective_qp((2.0 * (1 + EPS), -2.0 * tau_star), rows,
+        weighed = qp_module.objective_qp(end_point_objective(tau_star, EPS), rows,
                                          metric=qp_module.inertia_metric(state.mass_matrix_inv))
         np.testing.assert_array_equal(weighed.unconstrained_minimizer(), free)
         for name in SOLVERS:
@@ -509,7 +510,7 @@ def test_inertia_metric_meets_a_binding_speed_row_with_a_dynamically_consistent_
         free = tau_star / (1 + EPS)
         rows = ConstraintRows(a[None], np.array([a @ free - 1e-3]), "torque")  # binds: asks 1 mm/s less
         metric = qp_module.inertia_metric(minv)
-        tau, status = solve(qp_module.objective_qp((2.0 * (1 + EPS), -2.0 * tau_star), rows, metric=metric), cfg)
+        tau, status = solve(qp_module.objective_qp(end_point_objective(tau_star, EPS), rows, metric=metric), cfg)
         assert status.usable
         w_inv_a = np.linalg.solve(metric, a)
         expected = free - (a @ free - rows.b[0]) * w_inv_a / (a @ w_inv_a)
@@ -540,7 +541,7 @@ def test_inertia_metric_in_the_acceleration_form_gives_the_torque_forms_torque(r
         torque_rows, _ = _random_feasible_rows(rng)
         acc_rows = ConstraintRows(torque_rows.A @ m, torque_rows.b - torque_rows.A @ c, "acceleration")
         mapped = ConstraintRows(acc_rows.A @ minv, acc_rows.b + acc_rows.A @ minv @ c, "torque")
-        objective = (2.0 * (1 + EPS), -2.0 * tau_star)
+        objective = end_point_objective(tau_star, EPS)
         ddq, status = solve(qp_module.objective_qp(objective, acc_rows, m, c, metric), cfg)
         assert status is QPStatus.SOLVED
         tau, status = solve(qp_module.objective_qp(objective, mapped, metric=metric), cfg)
@@ -568,7 +569,7 @@ def test_inertia_metric_with_the_box_is_the_hard_qp_whenever_the_rows_can_hold(r
         metric = qp_module.inertia_metric(state.mass_matrix_inv)
         rows, _ = _random_feasible_rows(rng, scale=30.0)
         tau_star = rng.normal(0.0, 150.0, 6)
-        objective = (2.0 * (1 + EPS), -2.0 * tau_star)
+        objective = end_point_objective(tau_star, EPS)
         x, status = solver.solve_within(qp_module.objective_qp(objective, rows, metric=metric), _box(), 1e5)
         hard, hard_status = solve(qp_module.objective_qp(objective, rows.stack(_box()), metric=metric), cfg)
         assert status is QPStatus.SOLVED and hard_status is QPStatus.SOLVED

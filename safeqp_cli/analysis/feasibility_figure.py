@@ -150,13 +150,15 @@ def feasibility_figure(trace: Trace, results: Sequence[StepFeasibility], config:
     FigureCanvasAgg(fig)
     ratio, violation, speed, mass = fig.subplots(4, 1, sharex=True, height_ratios=(1.0, 1.3, 1.0, 0.8))
     count = s.energy_ratio.shape[1]
-    # Obstacle j: a colour of its own in panels 1 and 4 (tab10 from C3, after the constraints' C0-C2 of panel 2).
-    shade = (lambda j: "0.25") if count == 1 else (lambda j: f"C{(j + 3) % 10}")
-    _per_obstacle(ratio, s.samples, s.energy_ratio, "E_imp / E_lim", ".-", shade if count > 1 else lambda j: "C0")
-    _per_obstacle(ratio, s.samples, s.force_ratio, "F / F_safe (max over links)", "s-",
-                  shade if count > 1 else lambda j: "C1")
+    # Obstacle j: a colour of its own in panels 1 and 4 (tab10 from C3, after the constraints' C0-C2 of panel 2);
+    # a single obstacle keeps each quantity's own colour.
+    def color_of(single: str):
+        return (lambda j: single) if count == 1 else (lambda j: f"C{(j + 3) % 10}")
+
+    _per_obstacle(ratio, s.samples, s.energy_ratio, "E_imp / E_lim", ".-", color_of("C0"))
+    _per_obstacle(ratio, s.samples, s.force_ratio, "F / F_safe (max over links)", "s-", color_of("C1"))
     _per_obstacle(ratio, s.samples, s.degenerate_ratio, "F / F_safe, degenerate contact Jacobian", "s--",
-                  shade if count > 1 else lambda j: "C1")
+                  color_of("C1"))
     drawn = np.concatenate([s.energy_ratio, s.force_ratio, s.degenerate_ratio], axis=None)
     if np.nanmax(np.abs(drawn), initial=0.0) > RATIO_SYMLOG:
         ratio.set_yscale("symlog", linthresh=1.0)
@@ -178,7 +180,7 @@ def feasibility_figure(trace: Trace, results: Sequence[StepFeasibility], config:
     speed.set_ylabel("joint speeds dq [rad/s]")
     # m_ap = inf (J_ap M^-1 J_ap^T = 0) is not drawn, so it must not decide the scale either.
     finite_mass = s.mass[np.isfinite(s.mass)]
-    _per_obstacle(mass, s.samples, np.where(np.isfinite(s.mass), s.mass, np.nan), "m_ap", ".-", shade)
+    _per_obstacle(mass, s.samples, np.where(np.isfinite(s.mass), s.mass, np.nan), "m_ap", ".-", color_of("0.25"))
     if finite_mass.size and finite_mass.max() > 100 * finite_mass.min() > 0:
         mass.set_yscale("log")
     mass.set_ylabel("m_ap [kg]")
