@@ -222,13 +222,6 @@ class Config(_Section):
                              f"human.mass or the part's mass); none for {', '.join(massless)}")
         return self
 
-    @model_validator(mode="after")
-    def _inertia_metric_needs_the_end_point_task_alone(self) -> Config:
-        if self.constraints.correction_metric == "inertia" and self.controller.tasks:
-            raise ValueError("constraints.correction_metric: inertia weighs the paper's end-point task alone; "
-                             "remove controller.tasks or use correction_metric: torque")
-        return self
-
     @field_validator("scenarios")
     @classmethod
     def _an_obstacle_per_sample(cls, scenarios: ScenariosConfig, info: ValidationInfo) -> ScenariosConfig:

@@ -95,8 +95,8 @@ class ConstraintsConfig(_Section):
         description="the norm in which the QP's torque is nearest the controller's when rows bind: 'torque', the "
         "paper's |tau - tau*|; 'inertia', the M^-1 norm of the change (Gauss's least constraint), which changes the "
         "acceleration along the dynamically consistent M^-1 J_p^T instead of loading the light joints; in the torque "
-        "form, without binding rows the torque is tau*/(1 + eps) bit for bit either way. 'inertia' needs the "
-        "end-point task alone (no controller.tasks)",
+        "form, without binding rows the torque is the objective's minimiser bit for bit either way. With "
+        "controller.tasks, 'inertia' weighs the end-point task's term and the added tasks keep theirs",
     )
     prediction_passes: int = Field(
         3, ge=1, description="most QP solves per step when rows use the predicted pose: each pass after the first "

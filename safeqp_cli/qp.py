@@ -75,6 +75,7 @@ def inertia_metric(mass_matrix_inv: np.ndarray) -> np.ndarray:
 def objective_qp(
     objective: Objective, rows: ConstraintRows, mass_matrix: np.ndarray | None = None,
     torque_offset: np.ndarray | None = None, metric: np.ndarray | None = None,
+    metric_weight: float | None = None,
 ) -> QuadraticProgram:
     """The QP of an objective (H, c) on the torque (``task_objective``) and ``rows`` in the QP's variable.
 
@@ -83,18 +84,28 @@ def objective_qp(
     the paper's objective) keeps the torque form on its closed form, and the acceleration form on the
     arithmetic it has always had: 2 s M M and 2 M (s o - tau*) with s = h/2 = 1 + eps.
 
-    ``metric`` W (``inertia_metric``) weighs an objective with H = h I: (h W, W c), whose minimiser
-    -c/h on the torque is unchanged (given to the torque form's QP in closed form) and whose
-    corrections, when rows bind, are nearest in the W norm.
+    ``metric`` W (``inertia_metric``) replaces the identity of the objective's h I term (the end-point
+    task's, h = ``metric_weight``; a float H is that term alone) around the same minimiser tau_0 = -H^-1 c:
+    H_W = H + h (W - I), c_W = -H_W tau_0, which is (h W, W c) for H = h I. tau_0, the torque the
+    QP returns when no row binds, is the unweighed objective's (given to the torque form's QP in closed
+    form); when rows bind, the end-point task's share of the correction is measured in the W norm and
+    the added tasks' terms keep theirs (H - h I is their sum, positive semidefinite, so H_W is definite).
     """
     hessian, c = objective
     scalar = not isinstance(hessian, np.ndarray)
     if metric is not None:
-        if not scalar:
-            raise ValueError("a torque metric weighs an objective with H = h I (the end-point task alone)")
-        minimizer = -c / hessian
-        # Symmetrised as every matrix Hessian here: Clarabel reads the upper triangle, DAQP the whole matrix.
-        hessian, c = 0.5 * hessian * (metric + metric.T), metric @ c
+        if scalar:
+            minimizer = -c / hessian
+            # Symmetrised as every matrix Hessian here: Clarabel reads the upper triangle, DAQP the whole.
+            hessian, c = 0.5 * hessian * (metric + metric.T), metric @ c
+        else:
+            if metric_weight is None:
+                raise ValueError("a torque metric on a matrix Hessian needs metric_weight, the scale h of the "
+                                 "h I term it replaces (tasks.end_point_weight)")
+            minimizer = np.linalg.solve(hessian, -c)
+            hessian = hessian + metric_weight * (0.5 * (metric + metric.T) - np.eye(len(c)))
+            hessian = 0.5 * (hessian + hessian.T)
+            c = -hessian @ minimizer
         if mass_matrix is None:
             return QuadraticProgram(hessian, c, rows, minimizer=minimizer)
         scalar = False

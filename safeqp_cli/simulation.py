@@ -47,7 +47,9 @@ from .safety.rows import read_only
 from .safety.measure import measure_step
 from .safety.registry import SafetyConstraint, build_constraints, constraint_fields
 from .scenario import Scenario
-from .tasks import Objective, TaskContext, build_tasks, end_point_objective, end_point_rotation, task_start
+from .tasks import (
+    Objective, TaskContext, build_tasks, end_point_objective, end_point_rotation, end_point_weight, task_start,
+)
 from .trace import QPStatus, Trace, allocate_traces, reached_goal
 
 #: A QP torque this close [N m] to the one the pose was predicted under moves the predicted pose by
@@ -358,11 +360,11 @@ def _solve_qps(
     scenarios in ``states`` (row j -> its state and safety rows in the QP's variable and on the
     torque) that have a QP to solve are solved one by one, each with its own solver. With
     ``constraints.torque_limit: qp`` the limits are rows of the QP; with ``constraints.correction_metric:
-    inertia`` the objective is weighed by ``qp.inertia_metric`` of the state.
+    inertia`` the end-point term of the objective is weighed by ``qp.inertia_metric`` of the state.
     """
     ctrl, cons = config.controller, config.constraints
     torque_form, eps = cons.formulation == "torque", ctrl.regularization
-    inertia = cons.correction_metric == "inertia"
+    inertia, weight = cons.correction_metric == "inertia", end_point_weight(eps)
     tau_star, free, objectives = qp_inputs
     if not states:
         return free, int(QPStatus.SOLVED), 0
@@ -378,9 +380,9 @@ def _solve_qps(
         objective = end_point_objective(tau_star[j], eps) if objective is None else objective
         metric = inertia_metric(state.mass_matrix_inv) if inertia else None
         if torque_form:
-            qp = objective_qp(objective, rows, metric=metric)
+            qp = objective_qp(objective, rows, metric=metric, metric_weight=weight)
         else:
-            qp = objective_qp(objective, rows, state.mass_matrix, offset, metric)
+            qp = objective_qp(objective, rows, state.mass_matrix, offset, metric, weight)
         if cons.torque_limit == "qp":
             box = _torque_box(tuple(limit))
             box = box if torque_form else box.in_acceleration(state.mass_matrix, offset)

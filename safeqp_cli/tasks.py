@@ -50,7 +50,12 @@ SINGULAR_RCOND = 1e-6
 
 def end_point_objective(tau_star: np.ndarray, regularization: float) -> Objective:
     """The paper's term ||tau* - tau||^2 + eps ||tau||^2 (eq. 47-48): (2 (1 + eps), -2 tau*), H as a float."""
-    return 2.0 * (1.0 + regularization), -2.0 * tau_star
+    return end_point_weight(regularization), -2.0 * tau_star
+
+
+def end_point_weight(regularization: float) -> float:
+    """h = 2 (1 + eps) [-]: the end-point term's Hessian h I, the term a torque metric weighs (``qp.objective_qp``)."""
+    return 2.0 * (1.0 + regularization)
 
 
 @dataclass(frozen=True)

@@ -232,7 +232,7 @@ def test_controller_tasks(tmp_path):
 def test_correction_metric(tmp_path):
     """constraints.correction_metric: torque (the paper's) or inertia; left out of Config.to_yaml at its default
     (a study that does not set it writes the config text, and so the content hashes, it wrote before the key),
-    written and read back when set; inertia with added tasks is refused with the fix named."""
+    written and read back when set, with added tasks too."""
     from safeqp_cli.config import config_from_text
 
     assert Config().constraints.correction_metric == "torque"
@@ -242,9 +242,9 @@ def test_correction_metric(tmp_path):
     assert config_from_text(config.to_yaml()) == config
     with pytest.raises(ConfigError, match="correction_metric"):
         config_from_text("constraints:\n  correction_metric: mass\n")
-    with pytest.raises(ConfigError, match="remove controller.tasks or use correction_metric: torque"):
-        config_from_text("constraints:\n  correction_metric: inertia\ncontroller:\n  tasks:\n"
-                         "    - {type: posture}\n")
+    with_tasks = config_from_text("constraints:\n  correction_metric: inertia\ncontroller:\n  tasks:\n"
+                                  "    - {type: posture}\n")
+    assert with_tasks.constraints.correction_metric == "inertia" and with_tasks.controller.tasks
 
 
 

@@ -10,7 +10,7 @@ from safeqp_cli.config import SolverConfig
 from safeqp_cli.qp import QPSolver, QPStatus, acceleration_qp, solve, torque_qp
 from safeqp_cli.robot import compute_state
 from safeqp_cli.safety import ConstraintRows
-from safeqp_cli.tasks import end_point_objective
+from safeqp_cli.tasks import end_point_objective, end_point_weight
 
 EPS = 0.01  # the paper's regularization
 SOLVERS = ("clarabel", "daqp")
@@ -549,11 +549,74 @@ def test_inertia_metric_in_the_acceleration_form_gives_the_torque_forms_torque(r
         np.testing.assert_allclose(m @ ddq + c, tau, rtol=0, atol=ACC_TOL[solver])
 
 
-def test_inertia_metric_refuses_an_objective_with_a_matrix_hessian(rng):
-    """Only H = h I has a minimiser that the metric keeps: a matrix Hessian (added tasks) is refused."""
-    with pytest.raises(ValueError, match="H = h I"):
-        qp_module.objective_qp((2.0 * np.eye(6), rng.normal(size=6)), ConstraintRows.empty(6, "torque"),
-                               metric=np.eye(6))
+def _task_objective(rng, nv=6, rank=2):
+    """The paper's term plus a positive semidefinite task term of rank ``rank`` (a posture task's P^T P is
+    one): (h I + B^T B, c), h = 2 (1 + eps)."""
+    b = rng.normal(0.0, 1.0, (rank, nv))
+    hessian = end_point_weight(EPS) * np.eye(nv) + b.T @ b
+    return hessian, rng.normal(0.0, 100.0, nv)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_inertia_metric_with_added_tasks_weighs_the_end_point_term_around_the_same_minimiser(
+        robot, data, rng, random_state, solver):
+    """With a matrix Hessian H = h I + sum H_i the metric replaces the end-point term's I alone:
+    H_W = H + h (W - I), around the same minimiser -H^-1 c (bit for bit, as the torque norm's QP computes
+    it); a binding row is met by the H_W-projection; for H = h I as a matrix it is the float form's QP."""
+    cfg = SolverConfig(name=solver)
+    h = end_point_weight(EPS)
+    for _ in range(5):
+        state = compute_state(robot, data, *random_state())
+        metric = qp_module.inertia_metric(state.mass_matrix_inv)
+        hessian, c = _task_objective(rng)
+        far = ConstraintRows(rng.normal(size=(3, 6)), np.full(3, 1e9), "torque")
+        weighed = qp_module.objective_qp((hessian, c), far, metric=metric, metric_weight=h)
+        plain = qp_module.objective_qp((hessian, c), far)
+        np.testing.assert_array_equal(weighed.unconstrained_minimizer(), plain.unconstrained_minimizer())
+        x, status = solve(weighed, cfg)
+        assert status is QPStatus.SOLVED
+        np.testing.assert_array_equal(x, plain.unconstrained_minimizer())
+        np.testing.assert_allclose(weighed.H, hessian + h * (metric - np.eye(6)), rtol=1e-14, atol=1e-12)
+        assert np.linalg.eigvalsh(weighed.H).min() > 0.0
+        free = plain.unconstrained_minimizer()
+        a = rng.normal(size=6)
+        rows = ConstraintRows(a[None], np.array([a @ free - 1.0]), "torque")  # binds: 1 N m less along a
+        tau, status = solve(qp_module.objective_qp((hessian, c), rows, metric=metric, metric_weight=h), cfg)
+        assert status.usable
+        h_inv_a = np.linalg.solve(weighed.H, a)
+        expected = free - (a @ free - rows.b[0]) * h_inv_a / (a @ h_inv_a)
+        np.testing.assert_allclose(tau, expected, rtol=0, atol=SOLUTION_TOL[solver])
+        identity = qp_module.objective_qp((h * np.eye(6), c), rows, metric=metric, metric_weight=h)
+        scalar = qp_module.objective_qp((h, c), rows, metric=metric)
+        np.testing.assert_allclose(identity.H, scalar.H, rtol=1e-14, atol=1e-12)
+        np.testing.assert_allclose(identity.f, scalar.f, rtol=1e-12, atol=1e-9)
+
+
+def test_inertia_metric_with_added_tasks_in_the_acceleration_form_gives_the_torque_forms_torque(
+        robot, data, rng, random_state):
+    """With a matrix Hessian too, the weighed acceleration QP and the weighed torque QP give one torque."""
+    cfg = SolverConfig(name="daqp")
+    for _ in range(5):
+        state = compute_state(robot, data, *random_state())
+        m, minv = state.mass_matrix, state.mass_matrix_inv
+        metric, objective = qp_module.inertia_metric(minv), _task_objective(rng)
+        offset = state.gamma - rng.normal(0.0, 5.0, 6)
+        torque_rows, _ = _random_feasible_rows(rng)
+        acc_rows = ConstraintRows(torque_rows.A @ m, torque_rows.b - torque_rows.A @ offset, "acceleration")
+        mapped = ConstraintRows(acc_rows.A @ minv, acc_rows.b + acc_rows.A @ minv @ offset, "torque")
+        ddq, status = solve(qp_module.objective_qp(objective, acc_rows, m, offset, metric, end_point_weight(EPS)),
+                            cfg)
+        assert status is QPStatus.SOLVED
+        tau, status = solve(qp_module.objective_qp(objective, mapped, metric=metric,
+                                                   metric_weight=end_point_weight(EPS)), cfg)
+        assert status is QPStatus.SOLVED
+        np.testing.assert_allclose(m @ ddq + offset, tau, rtol=0, atol=ACC_TOL["daqp"])
+
+
+def test_inertia_metric_on_a_matrix_hessian_needs_the_weight_it_replaces(rng):
+    """A matrix Hessian does not say which h I term the metric replaces: without metric_weight it is refused."""
+    with pytest.raises(ValueError, match="metric_weight"):
+        qp_module.objective_qp(_task_objective(rng), ConstraintRows.empty(6, "torque"), metric=np.eye(6))
 
 
 @pytest.mark.parametrize("name", SOLVERS)

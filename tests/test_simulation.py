@@ -663,6 +663,24 @@ def test_capsules_meet_the_obstacle_sooner_by_their_radius(obstacle, unconstrain
     assert np.nanmax(capsule.contact_distance[touch]) < R_PHI
 
 
+def test_inertia_metric_with_tasks_changes_only_the_steps_whose_rows_bind(robot_model, obstacle):
+    """With a posture and an orientation task the weighed QP keeps the tasks' minimiser: the run is the
+    torque norm's bit for bit until the torque norm's QP first leaves the free run's torque (a row binds),
+    and differs there."""
+    base = with_overrides(with_overrides(Config(), "controller", tasks=TASKS), "simulation", duration=2.4)
+    scenario = Scenario(Q0, GOAL, obstacle[None])
+    free = simulate(base, scenario, with_constraints=False, robot=robot_model)
+    plain = simulate(base, scenario, with_constraints=True, robot=robot_model)
+    weighed = simulate(with_overrides(base, "constraints", correction_metric="inertia"), scenario,
+                       with_constraints=True, robot=robot_model)
+    binding = np.any(plain.tau_qp != free.tau_qp, axis=1)
+    first = int(np.argmax(binding))
+    assert binding.any() and first > 0
+    np.testing.assert_array_equal(weighed.tau[:first], plain.tau[:first])
+    np.testing.assert_array_equal(weighed.q[: first + 1], plain.q[: first + 1])
+    assert np.abs(weighed.tau_qp[first] - plain.tau_qp[first]).max() > INACTIVE_TOL
+
+
 def test_inertia_metric_changes_only_the_steps_whose_rows_bind(robot_model, obstacle, constrained_run):
     """constraints.correction_metric: inertia keeps the paper's torque bit for bit until a row first binds
     (the weighed objective has the same minimiser, returned in closed form), then meets the binding rows
