@@ -238,8 +238,9 @@ reproduction: $(STAMP)
 	echo "make reproduction: $$(( $$(date +%s) - start )) s -> $(REP)/report/, docs/reproduction.md"
 
 # The study on real arms (docs/robots.md): the paper's 50 scenarios drawn for each robot (the paper's
-# arm, configs/ur5.yaml, configs/panda.yaml), both arms, and the constraints of configs/safest.yaml;
-# then the step costs of each (safeqp bench, one session).
+# arm, configs/ur5.yaml, configs/panda.yaml), both arms, the constraints of configs/safest.yaml and
+# those with the inertia metric (configs/ablation/safest_inertia.yaml); then the step costs of each
+# (safeqp bench, one session).
 ROB := results/robots
 
 robots: $(STAMP)
@@ -247,10 +248,13 @@ robots: $(STAMP)
 	for arm in paper ur5 panda; do \
 	  dir=$(ROB)/$$arm; mkdir -p $$dir; \
 	  if [ $$arm = paper ]; then config=configs/paper.yaml; safest=configs/safest.yaml; \
-	  else config=configs/$$arm.yaml; safest=configs/robots/$${arm}_safest.yaml; fi; \
+	    inertia=configs/ablation/safest_inertia.yaml; \
+	  else config=configs/$$arm.yaml; safest=configs/robots/$${arm}_safest.yaml; \
+	    inertia=configs/robots/$${arm}_safest_inertia.yaml; fi; \
 	  $(BIN)/safeqp find-scenarios $$config --out $$dir/scenarios.h5 --overwrite; \
 	  $(BIN)/safeqp run --overwrite -s $$dir/scenarios.h5 -c $$config -o $$dir/run.h5; \
-	  $(BIN)/safeqp run --overwrite --with-constraints -s $$dir/scenarios.h5 -c $$safest -o $$dir/safest.h5; \
+	  $(RUN) -s $$dir/scenarios.h5 -c $$safest -o $$dir/safest.h5; \
+	  $(RUN) -s $$dir/scenarios.h5 -c $$inertia -o $$dir/safest_inertia.h5; \
 	done; \
 	for arm in paper ur5 panda; do \
 	  echo "### $$arm (\`safeqp bench --config configs/$$arm.yaml --no-study\`)"; echo; \
@@ -261,11 +265,14 @@ robots: $(STAMP)
 
 # The compare tables, figures and page of make robots from its run files and bench.md (seconds; no simulation).
 robots-report: $(STAMP)
-	@set -e; mkdir -p docs/figures; \
+	@set -e; $(call needs,$(foreach a,paper ur5 panda,$(ROB)/$(a)/run.h5 $(ROB)/$(a)/safest.h5 $(ROB)/$(a)/safest_inertia.h5) \
+	  $(ROB)/bench.md,robots); \
+	mkdir -p docs/figures; \
 	for arm in paper ur5 panda; do \
 	  dir=$(ROB)/$$arm; \
-	  $(BIN)/safeqp compare $$dir/run.h5 $$dir/safest.h5 --arm both --label "no constraints" --label paper \
-	    --label safest --baseline paper --out $$dir/compare --overwrite > /dev/null; \
+	  $(BIN)/safeqp compare $$dir/run.h5 $$dir/safest.h5 $$dir/safest_inertia.h5 --arm both \
+	    --label "no constraints" --label paper --label safest --label "safest, inertia metric" \
+	    --baseline paper --out $$dir/compare --overwrite > /dev/null; \
 	  cp $$dir/compare/compare.png docs/figures/robots-$$arm.png; \
 	done; \
 	$(INCLUDE) docs/robots.in.md > docs/robots.md; \
@@ -275,7 +282,9 @@ robots-report: $(STAMP)
 # ISO/TS 15066 body regions (clamped; hands and chest also free), the standing human of body parts (on
 # the paper's scenarios and on a search of its own, which rejects starts inside the human), and the
 # human walking toward the robot at 0.5 and 1.6 m/s; each with no constraints, the paper's and
-# configs/safest.yaml's; one compare table per scenario set, and the body-region tables.
+# configs/safest.yaml's, the standing and walking humans also with safest's constraints and the inertia
+# metric (configs/ablation/safest_inertia.yaml); one compare table per scenario set, and the body-region
+# tables.
 HUM     := results/human
 HS      := configs/human_study
 REGIONS := hands_clamped chest_clamped skull_clamped hands_free chest_free
@@ -292,11 +301,13 @@ human: $(STAMP)
 	  $(BIN)/safeqp run --overwrite -s $(HUM)/paper/scenarios.h5 -c $(HS)/$$r.yaml -o $(HUM)/paper/$$r.h5; \
 	  $(RUN) -s $(HUM)/paper/scenarios.h5 -c $(HS)/$${r}_safest.yaml -o $(HUM)/paper/$${r}_safest.h5; \
 	done; \
+	$(RUN) -s $(HUM)/paper/scenarios.h5 -c $(HS)/standing_safest_inertia.yaml -o $(HUM)/paper/standing_safest_inertia.h5; \
 	for set in standing walk_0.5 walk_1.6; do \
 	  dir=$(HUM)/$$set; \
 	  $(BIN)/safeqp find-scenarios $(HS)/$$set.yaml --out $$dir/scenarios.h5 --overwrite; \
 	  $(BIN)/safeqp run --overwrite -s $$dir/scenarios.h5 -o $$dir/run.h5; \
 	  $(RUN) -s $$dir/scenarios.h5 -c $(HS)/$${set}_safest.yaml -o $$dir/safest.h5; \
+	  $(RUN) -s $$dir/scenarios.h5 -c $(HS)/$${set}_safest_inertia.yaml -o $$dir/safest_inertia.h5; \
 	done; \
 	$(RUN) -s $(HUM)/standing/scenarios.h5 -c $(HS)/standing_whole_force.yaml -o $(HUM)/standing/safest_whole_force.h5; \
 	$(RUN) -s $(HUM)/standing/scenarios.h5 -c $(HS)/standing_barrier.yaml -o $(HUM)/standing/speed_barrier.h5; \
@@ -305,23 +316,29 @@ human: $(STAMP)
 
 # The tables, figures and page of make human from its run files (seconds; no simulation).
 human-report: $(STAMP)
-	@set -e; mkdir -p docs/figures; \
+	@set -e; $(call needs,$(foreach r,paper $(REGIONS) standing,$(HUM)/paper/$(r).h5 $(HUM)/paper/$(r)_safest.h5) \
+	  $(HUM)/paper/standing_safest_inertia.h5 $(foreach s,standing walk_0.5 walk_1.6,$(HUM)/$(s)/run.h5 \
+	  $(HUM)/$(s)/safest.h5 $(HUM)/$(s)/safest_inertia.h5) $(HUM)/standing/safest_whole_force.h5 \
+	  $(HUM)/standing/speed_barrier.h5,human); \
+	mkdir -p docs/figures; \
 	$(BIN)/safeqp compare $(foreach r,paper $(REGIONS),$(HUM)/paper/$(r).h5 $(HUM)/paper/$(r)_safest.h5) --arm both \
 	  $(foreach r,paper $(REGIONS),--label "$(r): none" --label "$(r): paper" --label "$(r): safest") \
 	  --baseline "paper: paper" --out $(HUM)/paper/compare --overwrite > /dev/null; \
 	cp $(HUM)/paper/compare/compare.png docs/figures/human-regions.png; \
-	$(BIN)/safeqp compare $(HUM)/paper/standing.h5 $(HUM)/paper/standing_safest.h5 --arm both \
-	  --label "standing: none" --label "standing: paper" --label "standing: safest" --baseline "standing: paper" \
+	$(BIN)/safeqp compare $(HUM)/paper/standing.h5 $(HUM)/paper/standing_safest.h5 \
+	  $(HUM)/paper/standing_safest_inertia.h5 --arm both --label "standing: none" --label "standing: paper" \
+	  --label "standing: safest" --label "standing: safest, inertia metric" --baseline "standing: paper" \
 	  --out $(HUM)/paper/compare_standing --overwrite > /dev/null; \
 	$(BIN)/safeqp compare $(HUM)/standing/run.h5 $(HUM)/standing/safest.h5 $(HUM)/standing/safest_whole_force.h5 \
-	  $(HUM)/standing/speed_barrier.h5 --arm both --label "standing: none" --label "standing: paper" \
-	  --label "standing: safest" --label "standing: safest, whole force" --label "standing: speed barrier" \
+	  $(HUM)/standing/speed_barrier.h5 $(HUM)/standing/safest_inertia.h5 --arm both --label "standing: none" \
+	  --label "standing: paper" --label "standing: safest" --label "standing: safest, whole force" \
+	  --label "standing: speed barrier" --label "standing: safest, inertia metric" \
 	  --baseline "standing: paper" --out $(HUM)/standing/compare \
 	  --overwrite > /dev/null; \
 	for set in walk_0.5 walk_1.6; do \
-	  $(BIN)/safeqp compare $(HUM)/$$set/run.h5 $(HUM)/$$set/safest.h5 --arm both --label "$$set: none" \
-	    --label "$$set: paper" --label "$$set: safest" --baseline "$$set: paper" --out $(HUM)/$$set/compare \
-	    --overwrite > /dev/null; \
+	  $(BIN)/safeqp compare $(HUM)/$$set/run.h5 $(HUM)/$$set/safest.h5 $(HUM)/$$set/safest_inertia.h5 --arm both \
+	    --label "$$set: none" --label "$$set: paper" --label "$$set: safest" --label "$$set: safest, inertia metric" \
+	    --baseline "$$set: paper" --out $(HUM)/$$set/compare --overwrite > /dev/null; \
 	done; \
 	for run in standing/run standing/safest; do \
 	  $(BIN)/safeqp analyze $(HUM)/$$run.h5 --out $(HUM)/$$run-analysis --overwrite > /dev/null; \
