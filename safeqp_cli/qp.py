@@ -85,15 +85,18 @@ def objective_qp(
     arithmetic it has always had: 2 s M M and 2 M (s o - tau*) with s = h/2 = 1 + eps.
 
     ``metric`` W (``inertia_metric``) replaces the identity of the objective's h I term (the end-point
-    task's, h = ``metric_weight``; a float H is that term alone) around the same minimiser tau_0 = -H^-1 c:
-    H_W = H + h (W - I), c_W = -H_W tau_0, which is (h W, W c) for H = h I. tau_0, the torque the
-    QP returns when no row binds, is the unweighed objective's (given to the torque form's QP in closed
-    form); when rows bind, the end-point task's share of the correction is measured in the W norm and
-    the added tasks' terms keep theirs (H - h I is their sum, positive semidefinite, so H_W is definite).
+    task's, h = ``metric_weight``; by default a float H, which is then that term alone) around the same
+    minimiser tau_0 = -H^-1 c: H_W = H + h (W - I), c_W = -H_W tau_0, which is (h W, W c) for H = h I.
+    tau_0, the torque the QP returns when no row binds, is the unweighed objective's, bit for bit (given
+    to the torque form's QP in closed form); when rows bind, the end-point task's share of the correction
+    is measured in the W norm and the added tasks' terms keep theirs (H - h I is their sum, positive
+    semidefinite, so H_W is definite).
     """
     hessian, c = objective
     scalar = not isinstance(hessian, np.ndarray)
     if metric is not None:
+        if scalar and metric_weight not in (None, hessian):
+            hessian, scalar = hessian * np.eye(len(c)), False  # float task terms besides the end-point term's
         if scalar:
             minimizer = -c / hessian
             # Symmetrised as every matrix Hessian here: Clarabel reads the upper triangle, DAQP the whole.
@@ -102,9 +105,9 @@ def objective_qp(
             if metric_weight is None:
                 raise ValueError("a torque metric on a matrix Hessian needs metric_weight, the scale h of the "
                                  "h I term it replaces (tasks.end_point_weight)")
-            minimizer = np.linalg.solve(hessian, -c)
-            hessian = hessian + metric_weight * (0.5 * (metric + metric.T) - np.eye(len(c)))
             hessian = 0.5 * (hessian + hessian.T)
+            minimizer = np.linalg.solve(hessian, -c)  # as the unweighed QP's unconstrained_minimizer solves it
+            hessian = hessian + metric_weight * (0.5 * (metric + metric.T) - np.eye(len(c)))
             c = -hessian @ minimizer
         if mass_matrix is None:
             return QuadraticProgram(hessian, c, rows, minimizer=minimizer)

@@ -409,7 +409,7 @@ def test_general_objective_in_both_forms(robot, data, rng, random_state, solver)
     torque limits inside the QP (solve_within) hold with the rows."""
     cfg, other = SolverConfig(name=solver), SolverConfig(name=[s for s in SOLVERS if s != solver][0])
     for _ in range(10):
-        hessian = 2.0 * (1.0 + EPS) * np.eye(6) + _null_space_like_hessian(rng)
+        hessian = end_point_weight(EPS) * np.eye(6) + _null_space_like_hessian(rng)
         c = rng.normal(0.0, 200.0, 6)
         free, status = solve(qp_module.objective_qp((hessian, c), ConstraintRows.empty(6, "torque")), cfg)
         assert status is QPStatus.SOLVED
@@ -549,12 +549,14 @@ def test_inertia_metric_in_the_acceleration_form_gives_the_torque_forms_torque(r
         np.testing.assert_allclose(m @ ddq + c, tau, rtol=0, atol=ACC_TOL[solver])
 
 
-def _task_objective(rng, nv=6, rank=2):
-    """The paper's term plus a positive semidefinite task term of rank ``rank`` (a posture task's P^T P is
-    one): (h I + B^T B, c), h = 2 (1 + eps)."""
-    b = rng.normal(0.0, 1.0, (rank, nv))
-    hessian = end_point_weight(EPS) * np.eye(nv) + b.T @ b
-    return hessian, rng.normal(0.0, 100.0, nv)
+def _task_objective(rng):
+    """The paper's term plus an added task's (``_null_space_like_hessian``): (h I + 2 w P, c), h = 2 (1 + eps)."""
+    return end_point_weight(EPS) * np.eye(6) + _null_space_like_hessian(rng), rng.normal(0.0, 100.0, 6)
+
+
+#: The weighed Hessian against H + h (W - I) written out, and the matrix form of H = h I against the float form:
+#: the same products in another order, entries ~1-10 (f ~1e2-1e3), so rounding only.
+HESSIAN_TOL, GRADIENT_TOL = 1e-12, 1e-9
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
@@ -576,7 +578,7 @@ def test_inertia_metric_with_added_tasks_weighs_the_end_point_term_around_the_sa
         x, status = solve(weighed, cfg)
         assert status is QPStatus.SOLVED
         np.testing.assert_array_equal(x, plain.unconstrained_minimizer())
-        np.testing.assert_allclose(weighed.H, hessian + h * (metric - np.eye(6)), rtol=1e-14, atol=1e-12)
+        np.testing.assert_allclose(weighed.H, hessian + h * (metric - np.eye(6)), rtol=0, atol=HESSIAN_TOL)
         assert np.linalg.eigvalsh(weighed.H).min() > 0.0
         free = plain.unconstrained_minimizer()
         a = rng.normal(size=6)
@@ -588,8 +590,8 @@ def test_inertia_metric_with_added_tasks_weighs_the_end_point_term_around_the_sa
         np.testing.assert_allclose(tau, expected, rtol=0, atol=SOLUTION_TOL[solver])
         identity = qp_module.objective_qp((h * np.eye(6), c), rows, metric=metric, metric_weight=h)
         scalar = qp_module.objective_qp((h, c), rows, metric=metric)
-        np.testing.assert_allclose(identity.H, scalar.H, rtol=1e-14, atol=1e-12)
-        np.testing.assert_allclose(identity.f, scalar.f, rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(identity.H, scalar.H, rtol=0, atol=HESSIAN_TOL)
+        np.testing.assert_allclose(identity.f, scalar.f, rtol=0, atol=GRADIENT_TOL)
 
 
 def test_inertia_metric_with_added_tasks_in_the_acceleration_form_gives_the_torque_forms_torque(
@@ -611,6 +613,26 @@ def test_inertia_metric_with_added_tasks_in_the_acceleration_form_gives_the_torq
                                                    metric_weight=end_point_weight(EPS)), cfg)
         assert status is QPStatus.SOLVED
         np.testing.assert_allclose(m @ ddq + offset, tau, rtol=0, atol=ACC_TOL["daqp"])
+
+
+def test_inertia_metric_keeps_the_minimiser_of_any_task_hessian_and_weighs_the_end_point_term_alone(rng):
+    """The minimiser is the unweighed QP's bit for bit also for a Hessian that is not exactly symmetric (both
+    solve with its symmetric part), and a float Hessian with float task terms besides the end-point term's
+    (h + 1) is weighed as its matrix: only h I gets the metric."""
+    h, metric = end_point_weight(EPS), qp_module.inertia_metric(np.diag(rng.uniform(0.5, 5.0, 6)))
+    far = ConstraintRows.empty(6, "torque")
+    for _ in range(5):
+        hessian, c = _task_objective(rng)
+        hessian = hessian + 1e-3 * rng.normal(size=(6, 6))  # a product such as (J^T K) J, symmetric to rounding
+        weighed = qp_module.objective_qp((hessian, c), far, metric=metric, metric_weight=h)
+        plain = qp_module.objective_qp((hessian, c), far)
+        assert weighed.unconstrained_minimizer().tobytes() == plain.unconstrained_minimizer().tobytes()
+        floats = qp_module.objective_qp((h + 1.0, c), far, metric=metric, metric_weight=h)
+        matrix = qp_module.objective_qp(((h + 1.0) * np.eye(6), c), far, metric=metric, metric_weight=h)
+        np.testing.assert_array_equal(floats.H, matrix.H)
+        np.testing.assert_array_equal(floats.f, matrix.f)
+        np.testing.assert_allclose(floats.H, (h + 1.0) * np.eye(6) + h * (metric - np.eye(6)), rtol=0,
+                                   atol=HESSIAN_TOL)
 
 
 def test_inertia_metric_on_a_matrix_hessian_needs_the_weight_it_replaces(rng):

@@ -38,6 +38,9 @@ ROW_TOL = 1e-7  # recorded torque vs recomputed rows: Clarabel feasibility 1e-8 
 FORMULATION_TOL = 1e-5
 ROUND_VEL = 1e-12  # approach speed at the root of the rate, zero up to rounding of O(1) products [m/s]
 INACTIVE_TOL = 1e-6  # |tau_qp - tau*/(1 + eps)| above this means a row binds [N m]
+# Clarabel's polished optimum vs DAQP's of the same rebuilt QP: both exact on the active set up to rounding of
+# ~1e2 N m torques through a 6x6 KKT solve [N m]
+METRIC_TOL = 1e-8
 # Samples at which the recorded controller output is recomputed: the start, the first steps, the moving spring
 # end (t < T* = 2.5 s, sample 1250) including the middle of the run and the obstacle's sample, the moment the spring
 # end stops, and the settled end.
@@ -543,6 +546,45 @@ def _task_minimizer(config, robot_model, data, trace, k, start):
                         ConstraintRows.empty(6, "torque")).unconstrained_minimizer()
 
 
+def test_inertia_metric_with_tasks_weighs_the_end_point_term_where_rows_bind(tasked):
+    """With added tasks the weighed QP keeps the tasks' minimiser: the run is the torque norm's bit for bit
+    until the torque norm's QP first leaves the free run's torque (a row binds); there its torque is the
+    optimum of the tasks' objective with the end-point term's identity replaced by W (h = 2 (1 + eps)),
+    rebuilt from the recorded sample, and not that of another weight."""
+    from safeqp_cli.qp import SolverConfig, inertia_metric, objective_qp, solve, task_objective
+    from safeqp_cli.tasks import TaskContext, build_tasks, end_point_rotation, end_point_weight, task_start
+
+    config, robot_model, free, obstacle = tasked
+    scenario = Scenario(Q0, GOAL, obstacle[None])
+    plain = simulate(config, scenario, with_constraints=True, robot=robot_model)
+    weighed = simulate(with_overrides(config, "constraints", correction_metric="inertia"), scenario,
+                       with_constraints=True, robot=robot_model)
+    binding = np.any(plain.tau_qp != free.tau_qp, axis=1)
+    first = int(np.argmax(binding))
+    assert binding.any() and first > 0
+    np.testing.assert_array_equal(weighed.tau[:first], plain.tau[:first])
+    np.testing.assert_array_equal(weighed.q[: first + 1], plain.q[: first + 1])
+    assert np.abs(weighed.tau_qp[first] - plain.tau_qp[first]).max() > INACTIVE_TOL
+    data = robot_model.create_data()
+    state = compute_state(robot_model, data, weighed.q[first], weighed.dq[first])
+    context = TaskContext(state, end_point_rotation(robot_model, data, weighed.q[first]), weighed.tau_des[first],
+                          EPS, task_start(robot_model, data, np.array(Q0)))
+    objective = task_objective(build_tasks(config, robot_model), context)
+    assert np.all(weighed.tau_contact[first] == 0)  # before contact: the energy rows are the step's only rows
+    rows, _ = impact_energy_rows(state, obstacle[None], weighed.tau_contact[first], config.simulation.dt,
+                                 config.limits)
+    metric = inertia_metric(state.mass_matrix_inv)
+
+    def optimum(weight):
+        tau, status = solve(objective_qp(objective, rows, metric=metric, metric_weight=weight),
+                            SolverConfig(name="daqp"))
+        assert status is QPStatus.SOLVED
+        return tau
+
+    np.testing.assert_allclose(weighed.tau_qp[first], optimum(end_point_weight(EPS)), rtol=0, atol=METRIC_TOL)
+    assert np.abs(weighed.tau_qp[first] - optimum(EPS)).max() > 1e3 * METRIC_TOL
+
+
 def test_tasks_set_the_torque_without_rows(tasked):
     """With added tasks, a free motion applies the tasks' unconstrained optimum (a linear solve, no solver), bit for
     bit as rebuilt from the recorded sample, and every sample records a solved QP without rows."""
@@ -661,24 +703,6 @@ def test_capsules_meet_the_obstacle_sooner_by_their_radius(obstacle, unconstrain
                                rtol=0, atol=DISTANCE_TOL)
     np.testing.assert_allclose(capsule.approach_energy[before], wire.approach_energy[before], rtol=1e-9, atol=1e-12)
     assert np.nanmax(capsule.contact_distance[touch]) < R_PHI
-
-
-def test_inertia_metric_with_tasks_changes_only_the_steps_whose_rows_bind(robot_model, obstacle):
-    """With a posture and an orientation task the weighed QP keeps the tasks' minimiser: the run is the
-    torque norm's bit for bit until the torque norm's QP first leaves the free run's torque (a row binds),
-    and differs there."""
-    base = with_overrides(with_overrides(Config(), "controller", tasks=TASKS), "simulation", duration=2.4)
-    scenario = Scenario(Q0, GOAL, obstacle[None])
-    free = simulate(base, scenario, with_constraints=False, robot=robot_model)
-    plain = simulate(base, scenario, with_constraints=True, robot=robot_model)
-    weighed = simulate(with_overrides(base, "constraints", correction_metric="inertia"), scenario,
-                       with_constraints=True, robot=robot_model)
-    binding = np.any(plain.tau_qp != free.tau_qp, axis=1)
-    first = int(np.argmax(binding))
-    assert binding.any() and first > 0
-    np.testing.assert_array_equal(weighed.tau[:first], plain.tau[:first])
-    np.testing.assert_array_equal(weighed.q[: first + 1], plain.q[: first + 1])
-    assert np.abs(weighed.tau_qp[first] - plain.tau_qp[first]).max() > INACTIVE_TOL
 
 
 def test_inertia_metric_changes_only_the_steps_whose_rows_bind(robot_model, obstacle, constrained_run):
