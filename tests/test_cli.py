@@ -904,6 +904,39 @@ def _search_config(tmp_path, write_config):
                         success_velocity=1e3)
 
 
+def test_find_scenarios_on_a_full_device_resumes_from_its_last_checkpoint(tmp_path, write_config, h5_dump,
+                                                                           assert_same_datasets):
+    """A device that fills up at the search's second checkpoint: exit code 1, a message naming the file and
+    --resume, no traceback; the file keeps the first checkpoint (an incomplete search), and --resume, once there
+    is space, ends with the uninterrupted search's datasets."""
+    import errno
+
+    import safeqp_cli.store
+
+    cfg = _search_config(tmp_path, write_config)
+    full = tmp_path / "full.h5"
+    assert invoke("find-scenarios", cfg, "-o", full, "-j", "1").exit_code == 0
+    out, real, calls = tmp_path / "s.h5", safeqp_cli.store.write_scenarios, []
+
+    def filling(path, *args, **kwargs):
+        calls.append(path)
+        if len(calls) == 2:
+            raise OSError(errno.ENOSPC, "No space left on device", str(path))
+        return real(path, *args, **kwargs)
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(safeqp_cli.store, "write_scenarios", filling)  # the command imports it when it runs
+        result = invoke("find-scenarios", cfg, "-o", out, "-j", "1")
+    assert result.exit_code == 1, result.text
+    assert "no space left on the device" in result.text and "--resume" in result.text
+    assert "Traceback" not in result.text
+    partial, _, _ = read_scenarios(out)
+    assert not partial.complete
+    resumed = invoke("find-scenarios", cfg, "-o", out, "-j", "1", "--resume")
+    assert resumed.exit_code == 0, resumed.text
+    assert_same_datasets(h5_dump(full)[0], h5_dump(out)[0])
+
+
 @pytest.mark.parametrize("stop_at", [0, 4], ids=["before-any-acceptance", "after-some"])
 def test_find_scenarios_interrupted_then_resumed(tmp_path, write_config, monkeypatch, h5_dump,
                                                  assert_same_datasets, robot, stop_at):

@@ -10,6 +10,7 @@ relaxed success tests on short free motions; the subprocess studies run for a fe
 from __future__ import annotations
 
 import datetime as dt
+import errno
 import importlib.metadata
 import json
 import os
@@ -587,6 +588,56 @@ def test_executor_options_that_cannot_work_are_refused_before_any_work(tmp_path,
     assert_usage_error(invoke("run", "-s", scen, "-o", tmp_path / "r.h5", "--executor", "dask", "--scheduler",
                               "tcp://host:abc"), "--scheduler 'tcp://host:abc': its port is not a number")
     assert not (tmp_path / "r.h5").exists()
+
+
+def _no_space(path):
+    return OSError(errno.ENOSPC, "No space left on device", str(path))
+
+
+def test_run_on_a_full_device_keeps_its_checkpoints_and_resumes(tmp_path, study, monkeypatch, h5_dump,
+                                                                 assert_same_datasets):
+    """A device that fills up at the third checkpoint of a run ends it with exit code 1 and a message that names
+    the file and --resume, not a traceback; the two scenarios checkpointed before stay, and --resume, once there
+    is space, gives the uninterrupted run's datasets."""
+    from safeqp_cli.store.runs import RunWriter, read_run
+
+    (scen,) = _copy(study, tmp_path, "scenarios")
+    out = tmp_path / "run.h5"
+    real, calls = RunWriter.save_encoded, []
+
+    def filling(self, arm, index, blob):
+        calls.append((arm, index))
+        if len(calls) == 3:
+            raise _no_space(self._part(arm, index))
+        real(self, arm, index, blob)
+
+    monkeypatch.setattr(RunWriter, "save_encoded", filling)
+    result = invoke("run", "-s", scen, "-o", out, "-j", "1")
+    assert result.exit_code == 1, result.text
+    assert "no space left on the device" in result.text and "--resume" in result.text and str(out) in result.text
+    assert "Traceback" not in result.text
+    partial = read_run(out)
+    assert not partial.complete and sum(len(t) for t in partial.arms.values()) == 2
+    monkeypatch.setattr(RunWriter, "save_encoded", real)
+    resumed = invoke("run", "-s", scen, "-o", out, "-j", "1", "--resume")
+    assert resumed.exit_code == 0, resumed.text
+    assert_same_datasets(h5_dump(study["run"])[0], h5_dump(out)[0])
+
+
+def test_find_scenarios_on_a_full_device_says_so(tmp_path, study, monkeypatch):
+    """A full device when the scenario file is written: exit code 1 and the file named; explicit scenarios are
+    written whole or not at all, so the message says to run the command again (nothing to resume)."""
+    import safeqp_cli.store
+
+    def full(path, *args, **kwargs):
+        raise _no_space(path)
+
+    monkeypatch.setattr(safeqp_cli.store, "write_scenarios", full)  # the command imports it when it runs
+    out = tmp_path / "scenarios.h5"
+    result = invoke("find-scenarios", study["config"], "-o", out)
+    assert result.exit_code == 1, result.text
+    assert "no space left on the device" in result.text and "run the command again" in result.text
+    assert "Traceback" not in result.text and not out.exists()
 
 
 # ----------------------------------------------------------------------------- interruptions (real processes)

@@ -559,12 +559,7 @@ def test_inertia_metric_with_tasks_weighs_the_end_point_term_where_rows_bind(tas
     plain = simulate(config, scenario, with_constraints=True, robot=robot_model)
     weighed = simulate(with_overrides(config, "constraints", correction_metric="inertia"), scenario,
                        with_constraints=True, robot=robot_model)
-    binding = np.any(plain.tau_qp != free.tau_qp, axis=1)
-    first = int(np.argmax(binding))
-    assert binding.any() and first > 0
-    np.testing.assert_array_equal(weighed.tau[:first], plain.tau[:first])
-    np.testing.assert_array_equal(weighed.q[: first + 1], plain.q[: first + 1])
-    assert np.abs(weighed.tau_qp[first] - plain.tau_qp[first]).max() > INACTIVE_TOL
+    first = _first_binding_step(weighed, plain, free.tau_qp)
     data = robot_model.create_data()
     state = compute_state(robot_model, data, weighed.q[first], weighed.dq[first])
     context = TaskContext(state, end_point_rotation(robot_model, data, weighed.q[first]), weighed.tau_des[first],
@@ -705,18 +700,25 @@ def test_capsules_meet_the_obstacle_sooner_by_their_radius(obstacle, unconstrain
     assert np.nanmax(capsule.contact_distance[touch]) < R_PHI
 
 
+def _first_binding_step(weighed, plain, unbound_tau_qp) -> int:
+    """The first step k at which ``plain``'s QP torque leaves ``unbound_tau_qp`` (its torque without binding
+    rows): a row binds. ``weighed`` must be ``plain`` bit for bit before it and differ there."""
+    binding = np.any(plain.tau_qp != unbound_tau_qp, axis=1)
+    first = int(np.argmax(binding))
+    assert binding.any() and first > 0
+    np.testing.assert_array_equal(weighed.tau[:first], plain.tau[:first])
+    np.testing.assert_array_equal(weighed.q[: first + 1], plain.q[: first + 1])
+    assert np.abs(weighed.tau_qp[first] - plain.tau_qp[first]).max() > INACTIVE_TOL
+    return first
+
+
 def test_inertia_metric_changes_only_the_steps_whose_rows_bind(robot_model, obstacle, constrained_run):
     """constraints.correction_metric: inertia keeps the paper's torque bit for bit until a row first binds
     (the weighed objective has the same minimiser, returned in closed form), then meets the binding rows
     with another torque, whose rows hold as the torque norm's do."""
     weighed = with_overrides(Config(), "constraints", correction_metric="inertia")
     trace = simulate(weighed, Scenario(Q0, GOAL, obstacle[None]), with_constraints=True, robot=robot_model)
-    binding = np.any(constrained_run.tau_qp != constrained_run.tau_des / (1 + EPS), axis=1)
-    first = int(np.argmax(binding))
-    assert binding.any() and first > 0
-    np.testing.assert_array_equal(trace.tau[:first], constrained_run.tau[:first])
-    np.testing.assert_array_equal(trace.q[: first + 1], constrained_run.q[: first + 1])
-    assert np.abs(trace.tau_qp[first] - constrained_run.tau_qp[first]).max() > INACTIVE_TOL
+    first = _first_binding_step(trace, constrained_run, constrained_run.tau_des / (1 + EPS))
     data = robot_model.create_data()
     state = compute_state(robot_model, data, trace.q[first], trace.dq[first])
     rows, _ = impact_energy_rows(state, obstacle[None], trace.tau_contact[first], Config().simulation.dt,

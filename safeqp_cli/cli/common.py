@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 import os
 from contextlib import contextmanager
 from pathlib import Path
@@ -50,6 +51,28 @@ def _user_errors() -> Iterator[None]:
     except (ConfigError, StoreError, RobotModelError, UsageError, SchedulerUnreachable) as exc:
         console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
         raise typer.Exit(EXIT_USAGE) from None
+
+
+#: errno of a full device and of an exhausted disk quota.
+_NO_SPACE = (errno.ENOSPC, errno.EDQUOT)
+
+
+@contextmanager
+def _space_errors(out_path: Path, kept: str, resume: bool = True) -> Iterator[None]:
+    """A device that fills up while a long command writes ``out_path``: an error that names the file and says
+    what is kept (``kept``, e.g. "the finished scenarios") and, with ``resume``, that --resume goes on from
+    there; exit code 1 instead of a traceback. Checkpoints and index files are each written under a temporary
+    name and renamed (store), so what was written before the failing write is whole."""
+    try:
+        yield
+    except OSError as exc:
+        # h5py reports the errno in its message ("errno = 28") rather than in exc.errno.
+        if exc.errno not in _NO_SPACE and "errno = 28" not in str(exc) and "No space left" not in str(exc):
+            raise
+        then = "continue with --resume" if resume else "run the command again"
+        console.print(f"[bold red]error:[/] no space left on the device writing {exc.filename or out_path}: "
+                      f"{out_path} keeps {kept}; free space and {then}", highlight=False, soft_wrap=True)
+        raise typer.Exit(1) from None
 
 
 def _distinct(paths: list[Path]) -> list[Path]:

@@ -15,7 +15,7 @@ from ..interrupts import interruptible
 
 from .common import (
     app, _check_folder, _check_output, _check_writable, console, _executor, ExecutorOpt, _load_robot, out, OverwriteOpt,
-    _progress, SchedulerOpt, UsageError, _user_errors, WorkersOpt,
+    _progress, SchedulerOpt, _space_errors, UsageError, _user_errors, WorkersOpt,
 )
 
 
@@ -79,33 +79,37 @@ def find_scenarios_cmd(
                           "can arrive; lengthen simulation.duration, or list scenarios under scenarios.explicit",
                           soft_wrap=True)
         started = time.perf_counter()
-        if sc.explicit:
-            sset = explicit_scenarios(config)
-            check_scenarios(sset.scenarios, robot, source=str(config_path), key="scenarios.explicit")
-            console.print(f"{sset.accepted} explicit scenarios from {config_path}")
-        else:
-            jobs = _executor(executor, workers, scheduler)
-            with _progress() as progress, interruptible() as check_interrupt:
-                task = progress.add_task("scenarios", total=sc.count, info="")
+        kept = "what it held before" if sc.explicit else "the search up to its last checkpoint (marked incomplete)"
+        with _space_errors(out_path, kept, resume=not sc.explicit):
+            if sc.explicit:
+                sset = explicit_scenarios(config)
+                check_scenarios(sset.scenarios, robot, source=str(config_path), key="scenarios.explicit")
+                console.print(f"{sset.accepted} explicit scenarios from {config_path}")
+            else:
+                jobs = _executor(executor, workers, scheduler)
+                with _progress() as progress, interruptible() as check_interrupt:
+                    task = progress.add_task("scenarios", total=sc.count, info="")
 
-                def on_try(result, accepted: int) -> None:
-                    check_interrupt()
-                    tries = result.index + 1
-                    progress.update(task, completed=accepted,
-                                    info=f"tries {tries}  accepted {accepted}  rate {100 * accepted / tries:.1f} %")
+                    def on_try(result, accepted: int) -> None:
+                        check_interrupt()
+                        tries = result.index + 1
+                        rate = 100 * accepted / tries
+                        progress.update(task, completed=accepted,
+                                        info=f"tries {tries}  accepted {accepted}  rate {rate:.1f} %")
 
-                try:
-                    sset = search_scenarios(config, workers=jobs, on_try=on_try, resume_from=previous,
-                                            on_checkpoint=lambda partial: write_scenarios(out_path, partial, config))
-                    check_interrupt()  # one that came while the workers were being ended
-                except (RuntimeError, ConfigError) as exc:
-                    raise UsageError(f"{config_path}: {exc}") from None
-                except KeyboardInterrupt:
-                    progress.stop()
-                    console.print(f"[yellow]interrupted:[/] {out_path} holds the search so far (marked incomplete); "
-                                  "continue with --resume", soft_wrap=True)
-                    raise typer.Exit(130) from None
-        write_scenarios(out_path, sset, config)
+                    try:
+                        sset = search_scenarios(config, workers=jobs, on_try=on_try, resume_from=previous,
+                                                on_checkpoint=lambda partial: write_scenarios(out_path, partial,
+                                                                                              config))
+                        check_interrupt()  # one that came while the workers were being ended
+                    except (RuntimeError, ConfigError) as exc:
+                        raise UsageError(f"{config_path}: {exc}") from None
+                    except KeyboardInterrupt:
+                        progress.stop()
+                        console.print(f"[yellow]interrupted:[/] {out_path} holds the search so far (marked "
+                                      "incomplete); continue with --resume", soft_wrap=True)
+                        raise typer.Exit(130) from None
+            write_scenarios(out_path, sset, config)
     elapsed = time.perf_counter() - started
     out.print(
         f"{sset.accepted} scenarios from {sset.tries} tries "
@@ -199,29 +203,30 @@ def run_cmd(
         writer.open(resume=resume, overwrite=overwrite)
         started = time.perf_counter()
         reached = {arm: 0 for arm in arms}
-        with _progress() as progress, interruptible() as check_interrupt:
-            task = progress.add_task("scenarios", total=sset.accepted * len(arms), info="")
+        with _space_errors(out_path, "the finished scenarios (marked incomplete)"):
+            with _progress() as progress, interruptible() as check_interrupt:
+                task = progress.add_task("scenarios", total=sset.accepted * len(arms), info="")
 
-            def on_done(arm: str, index: int, outcome) -> None:
-                check_interrupt()
-                if outcome is not None and outcome.goal_reached:
-                    reached[arm] += 1
-                info = "  ".join(f"{a}: goal {n}" for a, n in reached.items())
-                progress.update(task, advance=1, info=info + ("" if outcome is not None else "  (resumed)"))
+                def on_done(arm: str, index: int, outcome) -> None:
+                    check_interrupt()
+                    if outcome is not None and outcome.goal_reached:
+                        reached[arm] += 1
+                    info = "  ".join(f"{a}: goal {n}" for a, n in reached.items())
+                    progress.update(task, advance=1, info=info + ("" if outcome is not None else "  (resumed)"))
 
-            try:
-                run_arms(config, sset, arms, writer, workers=jobs, resume=resume, on_done=on_done)
-                check_interrupt()  # one that came while the workers were being ended
-            except KeyboardInterrupt:
-                progress.stop()
-                writer.sync()  # the signal may have come between a checkpoint and its index
-                console.print(
-                    f"[yellow]interrupted:[/] {out_path} holds the finished scenarios (marked incomplete); "
-                    "continue with --resume",
-                    soft_wrap=True,
-                )
-                raise typer.Exit(130) from None
-            complete = writer.finish()
+                try:
+                    run_arms(config, sset, arms, writer, workers=jobs, resume=resume, on_done=on_done)
+                    check_interrupt()  # one that came while the workers were being ended
+                except KeyboardInterrupt:
+                    progress.stop()
+                    writer.sync()  # the signal may have come between a checkpoint and its index
+                    console.print(
+                        f"[yellow]interrupted:[/] {out_path} holds the finished scenarios (marked incomplete); "
+                        "continue with --resume",
+                        soft_wrap=True,
+                    )
+                    raise typer.Exit(130) from None
+                complete = writer.finish()
     note = "" if complete else " (incomplete: an arm kept from the earlier file is partial)"
     out.print(f"{sset.accepted} scenarios x {len(arms)} arm(s) in {time.perf_counter() - started:.1f} s -> "
               f"{out_path}{note}")
