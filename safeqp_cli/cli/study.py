@@ -203,30 +203,30 @@ def run_cmd(
         writer.open(resume=resume, overwrite=overwrite)
         started = time.perf_counter()
         reached = {arm: 0 for arm in arms}
-        with _space_errors(out_path, "the finished scenarios (marked incomplete)"):
-            with _progress() as progress, interruptible() as check_interrupt:
-                task = progress.add_task("scenarios", total=sset.accepted * len(arms), info="")
+        with _space_errors(out_path, "the finished scenarios (marked incomplete)"), _progress() as progress, \
+                interruptible() as check_interrupt:
+            task = progress.add_task("scenarios", total=sset.accepted * len(arms), info="")
 
-                def on_done(arm: str, index: int, outcome) -> None:
-                    check_interrupt()
-                    if outcome is not None and outcome.goal_reached:
-                        reached[arm] += 1
-                    info = "  ".join(f"{a}: goal {n}" for a, n in reached.items())
-                    progress.update(task, advance=1, info=info + ("" if outcome is not None else "  (resumed)"))
+            def on_done(arm: str, index: int, outcome) -> None:
+                check_interrupt()
+                if outcome is not None and outcome.goal_reached:
+                    reached[arm] += 1
+                info = "  ".join(f"{a}: goal {n}" for a, n in reached.items())
+                progress.update(task, advance=1, info=info + ("" if outcome is not None else "  (resumed)"))
 
-                try:
-                    run_arms(config, sset, arms, writer, workers=jobs, resume=resume, on_done=on_done)
-                    check_interrupt()  # one that came while the workers were being ended
-                except KeyboardInterrupt:
-                    progress.stop()
-                    writer.sync()  # the signal may have come between a checkpoint and its index
-                    console.print(
-                        f"[yellow]interrupted:[/] {out_path} holds the finished scenarios (marked incomplete); "
-                        "continue with --resume",
-                        soft_wrap=True,
-                    )
-                    raise typer.Exit(130) from None
-                complete = writer.finish()
+            try:
+                run_arms(config, sset, arms, writer, workers=jobs, resume=resume, on_done=on_done)
+                check_interrupt()  # one that came while the workers were being ended
+            except KeyboardInterrupt:
+                progress.stop()
+                writer.sync()  # the signal may have come between a checkpoint and its index
+                console.print(
+                    f"[yellow]interrupted:[/] {out_path} holds the finished scenarios (marked incomplete); "
+                    "continue with --resume",
+                    soft_wrap=True,
+                )
+                raise typer.Exit(130) from None
+            complete = writer.finish()
     note = "" if complete else " (incomplete: an arm kept from the earlier file is partial)"
     out.print(f"{sset.accepted} scenarios x {len(arms)} arm(s) in {time.perf_counter() - started:.1f} s -> "
               f"{out_path}{note}")
