@@ -94,9 +94,9 @@ ablation-report: $(STAMP)
 # The combination on six sets held out from the choice of its options (docs/heldout.md): the paper's
 # setup and safest on each, and safest without its velocity limit on the first two; on the second,
 # safest with each other option taken back in turn; on the first five and make ablation's, safest with
-# its velocity limit at 8 rad/s, which the fifth set was drawn to check, safest with the inertia metric,
-# which the sixth was drawn to check, and the speed barrier (make ablation runs it on its first two
-# sets). Its page pools the first four sets with make ablation's, so that runs first.
+# its velocity limit at 8 rad/s, safest in the plain torque norm (the combination as chosen, which the
+# fifth set breaks and the sixth was drawn after) and the speed barrier (make ablation runs it on its
+# first two sets). Its page pools the first four sets with make ablation's, so that runs first.
 WITHOUT := energy_margin per_link predict axis_limit force_margin precontact force_pose normal_guard torque_box \
            prediction_passes
 # Stops with a message naming the first of the files $(1) that is missing, the target $(2) that makes it
@@ -117,10 +117,10 @@ heldout: $(STAMP)
 	$(call combinations,heldout4,) \
 	$(call combinations,heldout5,) \
 	$(call combinations,heldout6,) \
-	$(RUN) -s $(ABL)/heldout6/scenarios.h5 -c configs/ablation/safest_inertia.yaml -o $(ABL)/heldout6/safest_inertia.h5; \
+	$(RUN) -s $(ABL)/heldout6/scenarios.h5 -c configs/ablation/safest_torque.yaml -o $(ABL)/heldout6/safest_torque.h5; \
 	for s in $(EVERY_SET); do \
 	  $(RUN) -s $(ABL)/$$s/scenarios.h5 -c configs/ablation/safest_cap8.yaml -o $(ABL)/$$s/safest_cap8.h5; \
-	  $(RUN) -s $(ABL)/$$s/scenarios.h5 -c configs/ablation/safest_inertia.yaml -o $(ABL)/$$s/safest_inertia.h5; \
+	  $(RUN) -s $(ABL)/$$s/scenarios.h5 -c configs/ablation/safest_torque.yaml -o $(ABL)/$$s/safest_torque.h5; \
 	done; \
 	for s in $(filter-out paper fresh,$(EVERY_SET)); do \
 	  $(RUN) -s $(ABL)/$$s/scenarios.h5 -c configs/ablation/speed_barrier.yaml -o $(ABL)/$$s/speed_barrier.h5; \
@@ -130,15 +130,17 @@ heldout: $(STAMP)
 
 # The compare tables, figures and page of make heldout from its run files (no simulation), with the goals
 # pooled over the held-out sets and over these and make ablation's; safest with its velocity limit at
-# 8 rad/s and with the inertia metric beside safest on every set, pooled.
+# 8 rad/s and in the torque norm beside safest on every set, pooled.
 HELDOUT   := heldout heldout2 heldout3 heldout4
+# A variable, since a label's comma would split the arguments of $(call compare,...).
+SIXTH_LABELS := --label "no constraints" --label paper --label safest --label "safest, torque norm"
 EVERY_SET := paper fresh two_obstacles $(HELDOUT) heldout5
 heldout-report: $(STAMP)
 	@set -e; $(NEEDS_ABLATION); \
 	$(call needs,$(foreach r,paper safest safest_uncapped,$(ABL)/heldout/$(r).h5 $(ABL)/heldout2/$(r).h5) \
 	  $(foreach v,$(WITHOUT),$(ABL)/heldout2/without_$(v).h5) \
-	  $(foreach s,heldout3 heldout4 heldout5 heldout6,$(ABL)/$(s)/paper.h5 $(ABL)/$(s)/safest.h5) $(ABL)/heldout6/safest_inertia.h5 \
-	  $(foreach s,$(EVERY_SET),$(foreach r,safest_cap8 safest_inertia speed_barrier,$(ABL)/$(s)/$(r).h5)),heldout); \
+	  $(foreach s,heldout3 heldout4 heldout5 heldout6,$(ABL)/$(s)/paper.h5 $(ABL)/$(s)/safest.h5) $(ABL)/heldout6/safest_torque.h5 \
+	  $(foreach s,$(EVERY_SET),$(foreach r,safest_cap8 safest_torque speed_barrier,$(ABL)/$(s)/$(r).h5)),heldout); \
 	mkdir -p docs/figures; \
 	$(call compare,heldout,paper safest safest_uncapped,$(COMBINED)) \
 	$(call compare,heldout2,paper safest safest_uncapped,$(COMBINED)) \
@@ -146,30 +148,30 @@ heldout-report: $(STAMP)
 	$(call compare,heldout4,paper safest,--label "no constraints" --label paper --label safest) \
 	$(call compare,heldout5,paper safest safest_cap8,--label "no constraints" --label paper --label safest \
 	  --label "safest at 8 rad/s") \
-	$(call compare,heldout6,paper safest safest_inertia,--label "no constraints" --label paper --label safest \
-	  --label "safest with the inertia metric") \
+	$(call compare,heldout6,paper safest safest_torque,$(SIXTH_LABELS)) \
 	$(BIN)/safeqp compare $(ABL)/heldout2/safest.h5 $(ABL)/heldout2/safest_uncapped.h5 \
-	  $(foreach v,$(WITHOUT),$(ABL)/heldout2/without_$(v).h5) --label safest --label "without joint_velocity" \
-	  $(foreach v,$(WITHOUT),--label "without $(v)") --out $(ABL)/heldout2/without --overwrite > /dev/null; \
+	  $(foreach v,$(WITHOUT),$(ABL)/heldout2/without_$(v).h5) $(ABL)/heldout2/safest_torque.h5 --label safest \
+	  --label "without joint_velocity" $(foreach v,$(WITHOUT),--label "without $(v)") \
+	  --label "without correction_metric (torque norm)" --out $(ABL)/heldout2/without --overwrite > /dev/null; \
 	cp $(ABL)/heldout2/without/compare.png docs/figures/heldout2-without.png; \
 	$(BIN)/safeqp show $(ABL)/heldout4/safest.h5 --scenario 196 --video none --out $(ABL)/heldout4/show \
 	  --overwrite > /dev/null; \
 	cp $(ABL)/heldout4/show/scenario-196-dashboard.png docs/figures/heldout4-scenario-196.png; \
-	$(BIN)/safeqp feasibility $(ABL)/heldout4/safest.h5 --scenario 196 --steps 1196-1222 \
+	$(BIN)/safeqp feasibility $(ABL)/heldout4/safest.h5 --scenario 196 --steps 1796-1830 \
 	  --figure docs/figures/heldout4-scenario-196-feasibility.png --overwrite > /dev/null; \
+	$(BIN)/safeqp feasibility $(ABL)/heldout4/safest_torque.h5 --scenario 196 --steps 1196-1222 \
+	  --figure docs/figures/heldout4-scenario-196-torque-feasibility.png --overwrite > /dev/null; \
 	$(BIN)/safeqp feasibility $(ABL)/heldout5/safest.h5 --scenario 185 --steps 785-808 \
 	  --figure docs/figures/heldout5-scenario-185-feasibility.png --overwrite > /dev/null; \
-	$(BIN)/safeqp feasibility $(ABL)/heldout5/safest_inertia.h5 --scenario 185 --steps 785-808 \
-	  --figure docs/figures/heldout5-scenario-185-inertia-feasibility.png --overwrite > /dev/null; \
-	$(BIN)/safeqp feasibility $(ABL)/heldout4/safest_inertia.h5 --scenario 196 --steps 1796-1830 \
-	  --figure docs/figures/heldout4-scenario-196-inertia-feasibility.png --overwrite > /dev/null; \
+	$(BIN)/safeqp feasibility $(ABL)/heldout5/safest_torque.h5 --scenario 185 --steps 785-808 \
+	  --figure docs/figures/heldout5-scenario-185-torque-feasibility.png --overwrite > /dev/null; \
 	$(BIN)/safeqp pool $(foreach s,$(HELDOUT),$(ABL)/$(s)/compare/compare.json) --out $(ABL)/pool_heldout \
 	  --overwrite > /dev/null; \
 	$(BIN)/safeqp pool $(ABLATION_COMPARES) $(foreach s,$(HELDOUT),$(ABL)/$(s)/compare/compare.json) \
 	  --out $(ABL)/pool_all --overwrite > /dev/null; \
 	for s in $(EVERY_SET); do \
-	  $(BIN)/safeqp compare $(foreach r,paper safest safest_cap8 safest_inertia speed_barrier,$(ABL)/$$s/$(r).h5) \
-	    --arm with --label paper --label safest --label "safest at 8 rad/s" --label "safest, inertia metric" \
+	  $(BIN)/safeqp compare $(foreach r,paper safest safest_cap8 safest_torque speed_barrier,$(ABL)/$$s/$(r).h5) \
+	    --arm with --label paper --label safest --label "safest at 8 rad/s" --label "safest, torque norm" \
 	    --label "speed barrier" --baseline paper \
 	    --out $(ABL)/every_set/$$s --overwrite > /dev/null; \
 	done; \
@@ -239,7 +241,7 @@ reproduction: $(STAMP)
 
 # The study on real arms (docs/robots.md): the paper's 50 scenarios drawn for each robot (the paper's
 # arm, configs/ur5.yaml, configs/panda.yaml), both arms, the constraints of configs/safest.yaml and
-# those with the inertia metric (configs/ablation/safest_inertia.yaml); then the step costs of each
+# those in the plain torque norm (configs/ablation/safest_torque.yaml); then the step costs of each
 # (safeqp bench, one session).
 ROB := results/robots
 
@@ -248,13 +250,13 @@ robots: $(STAMP)
 	for arm in paper ur5 panda; do \
 	  dir=$(ROB)/$$arm; mkdir -p $$dir; \
 	  if [ $$arm = paper ]; then config=configs/paper.yaml; safest=configs/safest.yaml; \
-	    inertia=configs/ablation/safest_inertia.yaml; \
+	    torque=configs/ablation/safest_torque.yaml; \
 	  else config=configs/$$arm.yaml; safest=configs/robots/$${arm}_safest.yaml; \
-	    inertia=configs/robots/$${arm}_safest_inertia.yaml; fi; \
+	    torque=configs/robots/$${arm}_safest_torque.yaml; fi; \
 	  $(BIN)/safeqp find-scenarios $$config --out $$dir/scenarios.h5 --overwrite; \
 	  $(BIN)/safeqp run --overwrite -s $$dir/scenarios.h5 -c $$config -o $$dir/run.h5; \
 	  $(RUN) -s $$dir/scenarios.h5 -c $$safest -o $$dir/safest.h5; \
-	  $(RUN) -s $$dir/scenarios.h5 -c $$inertia -o $$dir/safest_inertia.h5; \
+	  $(RUN) -s $$dir/scenarios.h5 -c $$torque -o $$dir/safest_torque.h5; \
 	done; \
 	for arm in paper ur5 panda; do \
 	  echo "### $$arm (\`safeqp bench --config configs/$$arm.yaml --no-study\`)"; echo; \
@@ -265,13 +267,13 @@ robots: $(STAMP)
 
 # The compare tables, figures and page of make robots from its run files and bench.md (seconds; no simulation).
 robots-report: $(STAMP)
-	@set -e; $(call needs,$(foreach a,paper ur5 panda,$(ROB)/$(a)/run.h5 $(ROB)/$(a)/safest.h5 $(ROB)/$(a)/safest_inertia.h5) \
+	@set -e; $(call needs,$(foreach a,paper ur5 panda,$(ROB)/$(a)/run.h5 $(ROB)/$(a)/safest.h5 $(ROB)/$(a)/safest_torque.h5) \
 	  $(ROB)/bench.md,robots); \
 	mkdir -p docs/figures; \
 	for arm in paper ur5 panda; do \
 	  dir=$(ROB)/$$arm; \
-	  $(BIN)/safeqp compare $$dir/run.h5 $$dir/safest.h5 $$dir/safest_inertia.h5 --arm both \
-	    --label "no constraints" --label paper --label safest --label "safest, inertia metric" \
+	  $(BIN)/safeqp compare $$dir/run.h5 $$dir/safest.h5 $$dir/safest_torque.h5 --arm both \
+	    --label "no constraints" --label paper --label safest --label "safest, torque norm" \
 	    --baseline paper --out $$dir/compare --overwrite > /dev/null; \
 	  cp $$dir/compare/compare.png docs/figures/robots-$$arm.png; \
 	done; \
@@ -282,8 +284,8 @@ robots-report: $(STAMP)
 # ISO/TS 15066 body regions (clamped; hands and chest also free), the standing human of body parts (on
 # the paper's scenarios and on a search of its own, which rejects starts inside the human), and the
 # human walking toward the robot at 0.5 and 1.6 m/s; each with no constraints, the paper's and
-# configs/safest.yaml's, the standing and walking humans also with safest's constraints and the inertia
-# metric (configs/ablation/safest_inertia.yaml); one compare table per scenario set, and the body-region
+# configs/safest.yaml's, the standing and walking humans also with safest's constraints in the plain
+# torque norm (configs/ablation/safest_torque.yaml); one compare table per scenario set, and the body-region
 # tables.
 HUM     := results/human
 HS      := configs/human_study
@@ -301,13 +303,13 @@ human: $(STAMP)
 	  $(BIN)/safeqp run --overwrite -s $(HUM)/paper/scenarios.h5 -c $(HS)/$$r.yaml -o $(HUM)/paper/$$r.h5; \
 	  $(RUN) -s $(HUM)/paper/scenarios.h5 -c $(HS)/$${r}_safest.yaml -o $(HUM)/paper/$${r}_safest.h5; \
 	done; \
-	$(RUN) -s $(HUM)/paper/scenarios.h5 -c $(HS)/standing_safest_inertia.yaml -o $(HUM)/paper/standing_safest_inertia.h5; \
+	$(RUN) -s $(HUM)/paper/scenarios.h5 -c $(HS)/standing_safest_torque.yaml -o $(HUM)/paper/standing_safest_torque.h5; \
 	for set in standing walk_0.5 walk_1.6; do \
 	  dir=$(HUM)/$$set; \
 	  $(BIN)/safeqp find-scenarios $(HS)/$$set.yaml --out $$dir/scenarios.h5 --overwrite; \
 	  $(BIN)/safeqp run --overwrite -s $$dir/scenarios.h5 -o $$dir/run.h5; \
 	  $(RUN) -s $$dir/scenarios.h5 -c $(HS)/$${set}_safest.yaml -o $$dir/safest.h5; \
-	  $(RUN) -s $$dir/scenarios.h5 -c $(HS)/$${set}_safest_inertia.yaml -o $$dir/safest_inertia.h5; \
+	  $(RUN) -s $$dir/scenarios.h5 -c $(HS)/$${set}_safest_torque.yaml -o $$dir/safest_torque.h5; \
 	done; \
 	$(RUN) -s $(HUM)/standing/scenarios.h5 -c $(HS)/standing_whole_force.yaml -o $(HUM)/standing/safest_whole_force.h5; \
 	$(RUN) -s $(HUM)/standing/scenarios.h5 -c $(HS)/standing_barrier.yaml -o $(HUM)/standing/speed_barrier.h5; \
@@ -317,8 +319,8 @@ human: $(STAMP)
 # The tables, figures and page of make human from its run files (seconds; no simulation).
 human-report: $(STAMP)
 	@set -e; $(call needs,$(foreach r,paper $(REGIONS) standing,$(HUM)/paper/$(r).h5 $(HUM)/paper/$(r)_safest.h5) \
-	  $(HUM)/paper/standing_safest_inertia.h5 $(foreach s,standing walk_0.5 walk_1.6,$(HUM)/$(s)/run.h5 \
-	  $(HUM)/$(s)/safest.h5 $(HUM)/$(s)/safest_inertia.h5) $(HUM)/standing/safest_whole_force.h5 \
+	  $(HUM)/paper/standing_safest_torque.h5 $(foreach s,standing walk_0.5 walk_1.6,$(HUM)/$(s)/run.h5 \
+	  $(HUM)/$(s)/safest.h5 $(HUM)/$(s)/safest_torque.h5) $(HUM)/standing/safest_whole_force.h5 \
 	  $(HUM)/standing/speed_barrier.h5,human); \
 	mkdir -p docs/figures; \
 	$(BIN)/safeqp compare $(foreach r,paper $(REGIONS),$(HUM)/paper/$(r).h5 $(HUM)/paper/$(r)_safest.h5) --arm both \
@@ -326,18 +328,18 @@ human-report: $(STAMP)
 	  --baseline "paper: paper" --out $(HUM)/paper/compare --overwrite > /dev/null; \
 	cp $(HUM)/paper/compare/compare.png docs/figures/human-regions.png; \
 	$(BIN)/safeqp compare $(HUM)/paper/standing.h5 $(HUM)/paper/standing_safest.h5 \
-	  $(HUM)/paper/standing_safest_inertia.h5 --arm both --label "standing: none" --label "standing: paper" \
-	  --label "standing: safest" --label "standing: safest, inertia metric" --baseline "standing: paper" \
+	  $(HUM)/paper/standing_safest_torque.h5 --arm both --label "standing: none" --label "standing: paper" \
+	  --label "standing: safest" --label "standing: safest, torque norm" --baseline "standing: paper" \
 	  --out $(HUM)/paper/compare_standing --overwrite > /dev/null; \
 	$(BIN)/safeqp compare $(HUM)/standing/run.h5 $(HUM)/standing/safest.h5 $(HUM)/standing/safest_whole_force.h5 \
-	  $(HUM)/standing/speed_barrier.h5 $(HUM)/standing/safest_inertia.h5 --arm both --label "standing: none" \
+	  $(HUM)/standing/speed_barrier.h5 $(HUM)/standing/safest_torque.h5 --arm both --label "standing: none" \
 	  --label "standing: paper" --label "standing: safest" --label "standing: safest, whole force" \
-	  --label "standing: speed barrier" --label "standing: safest, inertia metric" \
+	  --label "standing: speed barrier" --label "standing: safest, torque norm" \
 	  --baseline "standing: paper" --out $(HUM)/standing/compare \
 	  --overwrite > /dev/null; \
 	for set in walk_0.5 walk_1.6; do \
-	  $(BIN)/safeqp compare $(HUM)/$$set/run.h5 $(HUM)/$$set/safest.h5 $(HUM)/$$set/safest_inertia.h5 --arm both \
-	    --label "$$set: none" --label "$$set: paper" --label "$$set: safest" --label "$$set: safest, inertia metric" \
+	  $(BIN)/safeqp compare $(HUM)/$$set/run.h5 $(HUM)/$$set/safest.h5 $(HUM)/$$set/safest_torque.h5 --arm both \
+	    --label "$$set: none" --label "$$set: paper" --label "$$set: safest" --label "$$set: safest, torque norm" \
 	    --baseline "$$set: paper" --out $(HUM)/$$set/compare --overwrite > /dev/null; \
 	done; \
 	for run in standing/run standing/safest; do \

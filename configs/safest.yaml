@@ -1,8 +1,9 @@
-# The constraint options chosen to hold the limits (docs/ablation.md; on the sets drawn after them, two
-# scenarios of 900 breach, docs/heldout.md): the paper's setup, limits (E_safe, d_safe, kappa_E, F_safe),
-# controller and dt = 2 ms, changing only the constraints.
+# The constraint options chosen to hold the limits (docs/ablation.md, docs/heldout.md: of the 1400
+# scenarios of nine sets one breaches, a start inside the obstacle): the paper's setup, limits (E_safe,
+# d_safe, kappa_E, F_safe), controller and dt = 2 ms, changing only the constraints.
 # Keys not given here keep the paper's values (configs/paper.yaml).
 constraints:
+  correction_metric: inertia        # when rows bind, the torque nearest tau* in the M^-1 norm (docs/method.md)
   torque_limit: qp                  # |tau| <= tau_max inside the QP; rows softened only if they cannot hold
   prediction_passes: 3              # rows at the pose the applied torque leads to [-]
   safety:

@@ -153,6 +153,33 @@ def test_safest_without_configs_take_back_one_option_each():
         assert [k for k in safest if variant[k] != safest[k]] == [changed[path.stem]], path.name
 
 
+def test_safest_neighbours_differ_from_safest_by_one_option():
+    """The configs beside safest.yaml on the pages differ from it, or from their own preset's safest, only by
+    the option their name says: the torque norm (safest_torque, the combination as it was chosen), the
+    velocity limit at 8 rad/s (safest_cap8) or no velocity rows (safest_uncapped)."""
+    safest = load_config(CONFIG_DIR / "safest.yaml")
+    assert safest.constraints.correction_metric == "inertia"
+
+    def in_torque_norm(config):
+        return config.model_copy(update={"constraints": config.constraints.model_copy(
+            update={"correction_metric": "torque"})})
+
+    pairs = [("safest.yaml", "ablation/safest_torque.yaml")]
+    pairs += [(f"robots/{arm}_safest.yaml", f"robots/{arm}_safest_torque.yaml") for arm in ("ur5", "panda")]
+    pairs += [(f"human_study/{h}_safest.yaml", f"human_study/{h}_safest_torque.yaml")
+              for h in ("standing", "walk_0.5", "walk_1.6")]
+    for metric, torque in pairs:
+        assert load_config(CONFIG_DIR / torque) == in_torque_norm(load_config(CONFIG_DIR / metric)), torque
+    flat = flatten(safest.model_dump())
+    cap8 = flatten(load_config(CONFIG_DIR / "ablation" / "safest_cap8.yaml").model_dump())
+    assert {k: cap8[k] for k in flat if cap8[k] != flat[k]} == {"constraints.safety.2.limit": 8.0}
+    uncapped = load_config(CONFIG_DIR / "ablation" / "safest_uncapped.yaml")
+    assert [c.type for c in safest.constraints.safety] == ["impact_energy", "contact_force", "joint_velocity"]
+    assert uncapped.constraints.safety == safest.constraints.safety[:2]
+    assert uncapped.model_copy(update={"constraints": uncapped.constraints.model_copy(
+        update={"safety": safest.constraints.safety})}) == safest
+
+
 def test_extends_merges_files_below_this_one(tmp_path):
     """extends: mappings merge key by key in order, lists are replaced, paths resolve in their own file's folder,
     and a file may not extend itself."""

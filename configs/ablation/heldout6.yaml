@@ -1,4 +1,4 @@
-# A sixth held-out set, drawn after the inertia metric (configs/ablation/safest_inertia.yaml) was tried on
+# A sixth held-out set, drawn after the inertia metric (configs/safest.yaml, correction_metric) was tried on
 # the eight sets before it: 200 scenarios drawn as the paper's, from seed 8 (docs/heldout.md).
 scenarios:
   count: 200                        # scenarios to find

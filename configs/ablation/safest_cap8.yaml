@@ -1,7 +1,8 @@
 # configs/safest.yaml with its joint-velocity limit at 8 rad/s instead of 6: tried after the fourth
-# held-out set, whose one breaching scenario (196) it keeps within the limits (docs/heldout.md). Keys
-# not given here keep the paper's values.
+# held-out set, whose one breaching scenario (196) it kept within the limits in the torque norm; with the
+# inertia metric it does not (docs/heldout.md). Keys not given here keep the paper's values.
 constraints:
+  correction_metric: inertia        # as configs/safest.yaml [-]
   torque_limit: qp
   prediction_passes: 3
   safety:

@@ -1,6 +1,8 @@
-# configs/safest.yaml without its joint-velocity limit: the combination as it was before the cap, kept
-# to show what the cap removes (docs/ablation.md). Keys not given here keep the paper's values.
+# configs/safest.yaml without its joint-velocity limit, kept to show what the cap removes (docs/ablation.md:
+# runaway joints in the torque norm; with the inertia metric, softened steps). Keys not given here keep the
+# paper's values.
 constraints:
+  correction_metric: inertia        # as configs/safest.yaml [-]
   torque_limit: qp
   prediction_passes: 3
   safety:

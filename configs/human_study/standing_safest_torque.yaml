@@ -1,0 +1,3 @@
+# standing.yaml with the constraints of configs/ablation/safest_torque.yaml: safest with the QP's torque
+# nearest tau* in the plain torque norm, as it was chosen (docs/human.md).
+extends: [standing.yaml, ../ablation/safest_torque.yaml]
