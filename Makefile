@@ -169,6 +169,8 @@ heldout-report: $(STAMP)
 	  --overwrite > /dev/null; \
 	$(BIN)/safeqp pool $(ABLATION_COMPARES) $(foreach s,$(HELDOUT),$(ABL)/$(s)/compare/compare.json) \
 	  --out $(ABL)/pool_all --overwrite > /dev/null; \
+	$(BIN)/safeqp pool $(ABLATION_COMPARES) $(foreach s,$(HELDOUT) heldout5 heldout6,$(ABL)/$(s)/compare/compare.json) \
+	  --out $(ABL)/pool_nine --overwrite > /dev/null; \
 	for s in $(EVERY_SET); do \
 	  $(BIN)/safeqp compare $(foreach r,paper safest safest_cap8 safest_torque speed_barrier,$(ABL)/$$s/$(r).h5) \
 	    --arm with --label paper --label safest --label "safest at 8 rad/s" --label "safest, torque norm" \

@@ -65,7 +65,11 @@ def test_pooled_table_names_the_sets_and_marks_the_baseline():
     assert cells[2][column] == f"19 / 5 (-14; p {mcnemar_p(19, 5):.2g})"
     md = pooled_markdown(pooled)
     assert "paper_set, heldout2" in md and "| safest | 2 | 250 | 0 | 0 | 11 | 88 |" in md
-    assert "left out: per_link" in md
+    assert "left out: `per_link`." in md
+    # A label with a comma stays one name in the list.
+    torque = comparison("a", *SET_A["rows"], row("safest, torque norm", 50, 18, 18, vs=(5, 2), within_vs=(3, 6)))
+    assert "left out: `per_link`, `safest, torque norm`." in pooled_markdown(
+        pool_comparisons([torque, SET_B], ["paper_set", "heldout2"]))
 
 
 def test_goals_per_set_are_each_sets_own_with_its_lost_and_gained():
