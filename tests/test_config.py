@@ -159,25 +159,20 @@ def test_safest_neighbours_differ_from_safest_by_one_option():
     velocity limit at 8 rad/s (safest_cap8) or no velocity rows (safest_uncapped)."""
     safest = load_config(CONFIG_DIR / "safest.yaml")
     assert safest.constraints.correction_metric == "inertia"
-
-    def in_torque_norm(config):
-        return config.model_copy(update={"constraints": config.constraints.model_copy(
-            update={"correction_metric": "torque"})})
-
     pairs = [("safest.yaml", "ablation/safest_torque.yaml")]
     pairs += [(f"robots/{arm}_safest.yaml", f"robots/{arm}_safest_torque.yaml") for arm in ("ur5", "panda")]
     pairs += [(f"human_study/{h}_safest.yaml", f"human_study/{h}_safest_torque.yaml")
               for h in ("standing", "walk_0.5", "walk_1.6")]
     for metric, torque in pairs:
-        assert load_config(CONFIG_DIR / torque) == in_torque_norm(load_config(CONFIG_DIR / metric)), torque
+        assert load_config(CONFIG_DIR / torque) == with_overrides(load_config(CONFIG_DIR / metric), "constraints",
+                                                                  correction_metric="torque"), torque
     flat = flatten(safest.model_dump())
     cap8 = flatten(load_config(CONFIG_DIR / "ablation" / "safest_cap8.yaml").model_dump())
     assert {k: cap8[k] for k in flat if cap8[k] != flat[k]} == {"constraints.safety.2.limit": 8.0}
     uncapped = load_config(CONFIG_DIR / "ablation" / "safest_uncapped.yaml")
     assert [c.type for c in safest.constraints.safety] == ["impact_energy", "contact_force", "joint_velocity"]
     assert uncapped.constraints.safety == safest.constraints.safety[:2]
-    assert uncapped.model_copy(update={"constraints": uncapped.constraints.model_copy(
-        update={"safety": safest.constraints.safety})}) == safest
+    assert with_overrides(uncapped, "constraints", safety=safest.constraints.model_dump()["safety"]) == safest
 
 
 def test_extends_merges_files_below_this_one(tmp_path):
