@@ -129,8 +129,8 @@ heldout: $(STAMP)
 	echo "make heldout: $$(( $$(date +%s) - start )) s -> $(ABL)/heldout*/compare/, docs/heldout.md"
 
 # The compare tables, figures and page of make heldout from its run files (no simulation), with the goals
-# pooled over the held-out sets and over these and make ablation's; safest with its velocity limit at
-# 8 rad/s and in the torque norm beside safest on every set, pooled.
+# pooled over the first four held-out sets, over these and make ablation's, and over all nine sets; safest
+# with its velocity limit at 8 rad/s and in the torque norm beside safest on every set, pooled.
 HELDOUT   := heldout heldout2 heldout3 heldout4
 # A variable, since a label's comma would split the arguments of $(call compare,...).
 SIXTH_LABELS := --label "no constraints" --label paper --label safest --label "safest, torque norm"
