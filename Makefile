@@ -96,7 +96,7 @@ ablation-report: $(STAMP)
 # safest with each other option taken back in turn; on the first five and make ablation's, safest with
 # its velocity limit at 8 rad/s, safest in the plain torque norm (the combination as chosen, which the
 # fifth set breaks and the sixth was drawn after) and the speed barrier (make ablation runs it on its
-# first two sets). Its page pools the first four sets with make ablation's, so that runs first.
+# first two sets); on every set but the second (which has it above) safest without the normal guard. Its page pools the first four sets with make ablation's, so that runs first.
 WITHOUT := energy_margin per_link predict axis_limit force_margin precontact force_pose normal_guard torque_box \
            prediction_passes
 # Stops with a message naming the first of the files $(1) that is missing, the target $(2) that makes it
@@ -125,6 +125,10 @@ heldout: $(STAMP)
 	for s in $(filter-out paper fresh,$(EVERY_SET)); do \
 	  $(RUN) -s $(ABL)/$$s/scenarios.h5 -c configs/ablation/speed_barrier.yaml -o $(ABL)/$$s/speed_barrier.h5; \
 	done; \
+	for s in $(filter-out heldout2,$(EVERY_SET)) heldout6; do \
+	  $(RUN) -s $(ABL)/$$s/scenarios.h5 -c configs/ablation/safest_without/normal_guard.yaml \
+	    -o $(ABL)/$$s/without_normal_guard.h5; \
+	done; \
 	$(REPORT) heldout-report; \
 	echo "make heldout: $$(( $$(date +%s) - start )) s -> $(ABL)/heldout*/compare/, docs/heldout.md"
 
@@ -133,14 +137,16 @@ heldout: $(STAMP)
 # with its velocity limit at 8 rad/s and in the torque norm beside safest on every set, pooled.
 HELDOUT   := heldout heldout2 heldout3 heldout4
 # A variable, since a label's comma would split the arguments of $(call compare,...).
-SIXTH_LABELS := --label "no constraints" --label paper --label safest --label "safest, torque norm"
+SIXTH_LABELS := --label "no constraints" --label paper --label safest --label "safest, torque norm" \
+                --label "safest without the normal guard"
 EVERY_SET := paper fresh two_obstacles $(HELDOUT) heldout5
 heldout-report: $(STAMP)
 	@set -e; $(NEEDS_ABLATION); \
 	$(call needs,$(foreach r,paper safest safest_uncapped,$(ABL)/heldout/$(r).h5 $(ABL)/heldout2/$(r).h5) \
 	  $(foreach v,$(WITHOUT),$(ABL)/heldout2/without_$(v).h5) \
 	  $(foreach s,heldout3 heldout4 heldout5 heldout6,$(ABL)/$(s)/paper.h5 $(ABL)/$(s)/safest.h5) $(ABL)/heldout6/safest_torque.h5 \
-	  $(foreach s,$(EVERY_SET),$(foreach r,safest_cap8 safest_torque speed_barrier,$(ABL)/$(s)/$(r).h5)),heldout); \
+	  $(foreach s,$(EVERY_SET),$(foreach r,safest_cap8 safest_torque speed_barrier without_normal_guard,$(ABL)/$(s)/$(r).h5)) \
+	  $(ABL)/heldout6/without_normal_guard.h5,heldout); \
 	mkdir -p docs/figures; \
 	$(call compare,heldout,paper safest safest_uncapped,$(COMBINED)) \
 	$(call compare,heldout2,paper safest safest_uncapped,$(COMBINED)) \
@@ -148,7 +154,7 @@ heldout-report: $(STAMP)
 	$(call compare,heldout4,paper safest,--label "no constraints" --label paper --label safest) \
 	$(call compare,heldout5,paper safest safest_cap8,--label "no constraints" --label paper --label safest \
 	  --label "safest at 8 rad/s") \
-	$(call compare,heldout6,paper safest safest_torque,$(SIXTH_LABELS)) \
+	$(call compare,heldout6,paper safest safest_torque without_normal_guard,$(SIXTH_LABELS)) \
 	$(BIN)/safeqp compare $(ABL)/heldout2/safest.h5 $(ABL)/heldout2/safest_uncapped.h5 \
 	  $(foreach v,$(WITHOUT),$(ABL)/heldout2/without_$(v).h5) $(ABL)/heldout2/safest_torque.h5 --label safest \
 	  --label "without joint_velocity" $(foreach v,$(WITHOUT),--label "without $(v)") \
@@ -172,9 +178,10 @@ heldout-report: $(STAMP)
 	$(BIN)/safeqp pool $(ABLATION_COMPARES) $(foreach s,$(HELDOUT) heldout5 heldout6,$(ABL)/$(s)/compare/compare.json) \
 	  --out $(ABL)/pool_nine --overwrite > /dev/null; \
 	for s in $(EVERY_SET); do \
-	  $(BIN)/safeqp compare $(foreach r,paper safest safest_cap8 safest_torque speed_barrier,$(ABL)/$$s/$(r).h5) \
+	  $(BIN)/safeqp compare \
+	    $(foreach r,paper safest safest_cap8 safest_torque speed_barrier without_normal_guard,$(ABL)/$$s/$(r).h5) \
 	    --arm with --label paper --label safest --label "safest at 8 rad/s" --label "safest, torque norm" \
-	    --label "speed barrier" --baseline paper \
+	    --label "speed barrier" --label "safest without the normal guard" --baseline paper \
 	    --out $(ABL)/every_set/$$s --overwrite > /dev/null; \
 	done; \
 	$(BIN)/safeqp pool $(foreach s,$(EVERY_SET),$(ABL)/every_set/$(s)/compare.json) --out $(ABL)/pool_every_set \
