@@ -2,7 +2,7 @@
 #   make test    create .venv, install safeqp with its test extra, run the tests
 #   make paper   create .venv if needed, install, run the paper's whole study
 #   make ablation  the constraint variants on three scenario sets -> results/ablation/, docs/ablation.md
-#   make heldout   the combination chosen to hold the limits, checked on six held-out sets -> docs/heldout.md
+#   make heldout   the combination chosen to hold the limits, checked on seven held-out sets -> docs/heldout.md
 #   make horizon   the paper's constraints and the combination judged at 5 to 8 s -> docs/horizon.md
 #                (make ablation-report, heldout-report, horizon-report, robots-report, human-report: pages again
 #                from the run files)
@@ -42,7 +42,7 @@ paper: $(STAMP)
 # The ablation (docs/ablation.md): each constraint variant alone, the combination chosen to hold the
 # limits (configs/safest.yaml), that combination without its joint-velocity limit and the speed barrier,
 # on the paper's 50 scenarios and a fresh set of 200; the combinations on a two-obstacle set; one compare
-# table per set. make heldout checks the combination on six held-out sets (docs/heldout.md).
+# table per set. make heldout checks the combination on seven held-out sets (docs/heldout.md).
 ABL      := results/ablation
 VARIANTS := per_link predict guard precontact force_predicted normal_guard torque_box acceleration dt1 dt05 joint_velocity \
             inertia
@@ -91,13 +91,15 @@ ablation-report: $(STAMP)
 	$(INCLUDE) docs/ablation.in.md > docs/ablation.md; \
 	echo "make ablation-report: $(ABL)/{paper,fresh,two_obstacles}/compare/, docs/ablation.md"
 
-# The combination on six sets held out from the choice of its options (docs/heldout.md): the paper's
+# The combination on seven sets held out from the choice of its options (docs/heldout.md): the paper's
 # setup and safest on each, and safest without its velocity limit on the first two; on the second,
 # safest with each other option taken back in turn; on the first five and make ablation's, safest with
-# its velocity limit at 8 rad/s, safest in the plain torque norm (the combination as chosen, which the
-# fifth set breaks and the sixth was drawn after) and the speed barrier (make ablation runs it on its
-# first two sets); on every set but the second (which has it above) safest without the normal guard. Its page pools the first four sets with make ablation's, so that runs first.
-WITHOUT := energy_margin per_link predict axis_limit force_margin precontact force_pose normal_guard torque_box \
+# its velocity limit at 8 rad/s, the combination as it was chosen (the torque norm and the force normal
+# guard, which the fifth set breaks and the sixth was drawn after) and the speed barrier (make ablation runs
+# it on its first two sets); on every set safest with the normal guard, which it had until the sixth set,
+# and the combination as chosen on the sixth and seventh too. Its page pools the first four sets with make
+# ablation's, so that runs first.
+WITHOUT := energy_margin per_link predict axis_limit force_margin precontact force_pose torque_box \
            prediction_passes
 # Stops with a message naming the first of the files $(1) that is missing, the target $(2) that makes it
 # and, if given, why it is needed ($(3)).
@@ -107,7 +109,7 @@ ABLATION_COMPARES := $(foreach s,paper fresh two_obstacles,$(ABL)/$(s)/compare/c
 NEEDS_ABLATION     = $(call needs,$(ABLATION_COMPARES),ablation,docs/heldout.md pools its sets with the held-out ones)
 
 heldout: $(STAMP)
-	@set -e; $(NEEDS_ABLATION); start=$$(date +%s); mkdir -p $(foreach s,$(HELDOUT) heldout5 heldout6,$(ABL)/$(s)); \
+	@set -e; $(NEEDS_ABLATION); start=$$(date +%s); mkdir -p $(foreach s,$(HELDOUT) heldout5 $(LATER),$(ABL)/$(s)); \
 	$(call combinations,heldout,uncapped) \
 	$(call combinations,heldout2,uncapped) \
 	for v in $(WITHOUT); do \
@@ -117,7 +119,10 @@ heldout: $(STAMP)
 	$(call combinations,heldout4,) \
 	$(call combinations,heldout5,) \
 	$(call combinations,heldout6,) \
-	$(RUN) -s $(ABL)/heldout6/scenarios.h5 -c configs/ablation/safest_torque.yaml -o $(ABL)/heldout6/safest_torque.h5; \
+	$(call combinations,heldout7,) \
+	for s in heldout6 heldout7; do \
+	  $(RUN) -s $(ABL)/$$s/scenarios.h5 -c configs/ablation/safest_torque.yaml -o $(ABL)/$$s/safest_torque.h5; \
+	done; \
 	for s in $(EVERY_SET); do \
 	  $(RUN) -s $(ABL)/$$s/scenarios.h5 -c configs/ablation/safest_cap8.yaml -o $(ABL)/$$s/safest_cap8.h5; \
 	  $(RUN) -s $(ABL)/$$s/scenarios.h5 -c configs/ablation/safest_torque.yaml -o $(ABL)/$$s/safest_torque.h5; \
@@ -125,28 +130,31 @@ heldout: $(STAMP)
 	for s in $(filter-out paper fresh,$(EVERY_SET)); do \
 	  $(RUN) -s $(ABL)/$$s/scenarios.h5 -c configs/ablation/speed_barrier.yaml -o $(ABL)/$$s/speed_barrier.h5; \
 	done; \
-	for s in $(filter-out heldout2,$(EVERY_SET)) heldout6; do \
-	  $(RUN) -s $(ABL)/$$s/scenarios.h5 -c configs/ablation/safest_without/normal_guard.yaml \
-	    -o $(ABL)/$$s/without_normal_guard.h5; \
+	for s in $(EVERY_SET) heldout6 heldout7; do \
+	  $(RUN) -s $(ABL)/$$s/scenarios.h5 -c configs/ablation/safest_normal_guard.yaml \
+	    -o $(ABL)/$$s/safest_normal_guard.h5; \
 	done; \
 	$(REPORT) heldout-report; \
 	echo "make heldout: $$(( $$(date +%s) - start )) s -> $(ABL)/heldout*/compare/, docs/heldout.md"
 
 # The compare tables, figures and page of make heldout from its run files (no simulation), with the goals
-# pooled over the first four held-out sets, over these and make ablation's, and over all nine sets; safest
-# with its velocity limit at 8 rad/s and in the torque norm beside safest on every set, pooled.
+# pooled over the first four held-out sets, over these and make ablation's, and over all ten sets; safest
+# with its velocity limit at 8 rad/s, with the normal guard and as chosen beside safest on every set, pooled.
 HELDOUT   := heldout heldout2 heldout3 heldout4
+# The sets drawn after options were tried on the sets before them: the sixth (the inertia metric), the
+# seventh (safest without the normal guard).
+LATER     := heldout6 heldout7
 # A variable, since a label's comma would split the arguments of $(call compare,...).
-SIXTH_LABELS := --label "no constraints" --label paper --label safest --label "safest, torque norm" \
-                --label "safest without the normal guard"
+LATER_LABELS := --label "no constraints" --label paper --label safest --label "safest with the normal guard" \
+                --label "as chosen (torque norm)"
 EVERY_SET := paper fresh two_obstacles $(HELDOUT) heldout5
 heldout-report: $(STAMP)
 	@set -e; $(NEEDS_ABLATION); \
 	$(call needs,$(foreach r,paper safest safest_uncapped,$(ABL)/heldout/$(r).h5 $(ABL)/heldout2/$(r).h5) \
 	  $(foreach v,$(WITHOUT),$(ABL)/heldout2/without_$(v).h5) \
-	  $(foreach s,heldout3 heldout4 heldout5 heldout6,$(ABL)/$(s)/paper.h5 $(ABL)/$(s)/safest.h5) $(ABL)/heldout6/safest_torque.h5 \
-	  $(foreach s,$(EVERY_SET),$(foreach r,safest_cap8 safest_torque speed_barrier without_normal_guard,$(ABL)/$(s)/$(r).h5)) \
-	  $(ABL)/heldout6/without_normal_guard.h5,heldout); \
+	  $(foreach s,heldout3 heldout4 heldout5 $(LATER),$(ABL)/$(s)/paper.h5 $(ABL)/$(s)/safest.h5) \
+	  $(foreach s,$(EVERY_SET),$(foreach r,safest_cap8 speed_barrier,$(ABL)/$(s)/$(r).h5)) \
+	  $(foreach s,$(EVERY_SET) $(LATER),$(foreach r,safest_torque safest_normal_guard,$(ABL)/$(s)/$(r).h5)),heldout); \
 	mkdir -p docs/figures; \
 	$(call compare,heldout,paper safest safest_uncapped,$(COMBINED)) \
 	$(call compare,heldout2,paper safest safest_uncapped,$(COMBINED)) \
@@ -154,17 +162,19 @@ heldout-report: $(STAMP)
 	$(call compare,heldout4,paper safest,--label "no constraints" --label paper --label safest) \
 	$(call compare,heldout5,paper safest safest_cap8,--label "no constraints" --label paper --label safest \
 	  --label "safest at 8 rad/s") \
-	$(call compare,heldout6,paper safest safest_torque without_normal_guard,$(SIXTH_LABELS)) \
+	$(call compare,heldout6,paper safest safest_normal_guard safest_torque,$(LATER_LABELS)) \
+	$(call compare,heldout7,paper safest safest_normal_guard safest_torque,$(LATER_LABELS)) \
 	$(BIN)/safeqp compare $(ABL)/heldout2/safest.h5 $(ABL)/heldout2/safest_uncapped.h5 \
-	  $(foreach v,$(WITHOUT),$(ABL)/heldout2/without_$(v).h5) $(ABL)/heldout2/safest_torque.h5 --label safest \
-	  --label "without joint_velocity" $(foreach v,$(WITHOUT),--label "without $(v)") \
-	  --label "without correction_metric (torque norm)" --out $(ABL)/heldout2/without --overwrite > /dev/null; \
+	  $(foreach v,$(WITHOUT),$(ABL)/heldout2/without_$(v).h5) $(ABL)/heldout2/safest_normal_guard.h5 \
+	  $(ABL)/heldout2/safest_torque.h5 --label safest --label "without joint_velocity" \
+	  $(foreach v,$(WITHOUT),--label "without $(v)") --label "with normal_guard" \
+	  --label "as chosen (torque norm, normal_guard)" --out $(ABL)/heldout2/without --overwrite > /dev/null; \
 	cp $(ABL)/heldout2/without/compare.png docs/figures/heldout2-without.png; \
-	$(BIN)/safeqp show $(ABL)/heldout4/safest.h5 --scenario 196 --video none --out $(ABL)/heldout4/show \
+	$(BIN)/safeqp show $(ABL)/heldout4/safest_normal_guard.h5 --scenario 196 --video none --out $(ABL)/heldout4/show \
 	  --overwrite > /dev/null; \
-	cp $(ABL)/heldout4/show/scenario-196-dashboard.png docs/figures/heldout4-scenario-196.png; \
-	$(BIN)/safeqp feasibility $(ABL)/heldout4/safest.h5 --scenario 196 --steps 1796-1830 \
-	  --figure docs/figures/heldout4-scenario-196-feasibility.png --overwrite > /dev/null; \
+	cp $(ABL)/heldout4/show/scenario-196-dashboard.png docs/figures/heldout4-scenario-196-guard.png; \
+	$(BIN)/safeqp feasibility $(ABL)/heldout4/safest_normal_guard.h5 --scenario 196 --steps 1796-1830 \
+	  --figure docs/figures/heldout4-scenario-196-guard-feasibility.png --overwrite > /dev/null; \
 	$(BIN)/safeqp feasibility $(ABL)/heldout4/safest_torque.h5 --scenario 196 --steps 1196-1222 \
 	  --figure docs/figures/heldout4-scenario-196-torque-feasibility.png --overwrite > /dev/null; \
 	$(BIN)/safeqp feasibility $(ABL)/heldout5/safest.h5 --scenario 185 --steps 785-808 \
@@ -175,13 +185,13 @@ heldout-report: $(STAMP)
 	  --overwrite > /dev/null; \
 	$(BIN)/safeqp pool $(ABLATION_COMPARES) $(foreach s,$(HELDOUT),$(ABL)/$(s)/compare/compare.json) \
 	  --out $(ABL)/pool_all --overwrite > /dev/null; \
-	$(BIN)/safeqp pool $(ABLATION_COMPARES) $(foreach s,$(HELDOUT) heldout5 heldout6,$(ABL)/$(s)/compare/compare.json) \
-	  --out $(ABL)/pool_nine --overwrite > /dev/null; \
+	$(BIN)/safeqp pool $(ABLATION_COMPARES) $(foreach s,$(HELDOUT) heldout5 $(LATER),$(ABL)/$(s)/compare/compare.json) \
+	  --out $(ABL)/pool_ten --overwrite > /dev/null; \
 	for s in $(EVERY_SET); do \
 	  $(BIN)/safeqp compare \
-	    $(foreach r,paper safest safest_cap8 safest_torque speed_barrier without_normal_guard,$(ABL)/$$s/$(r).h5) \
-	    --arm with --label paper --label safest --label "safest at 8 rad/s" --label "safest, torque norm" \
-	    --label "speed barrier" --label "safest without the normal guard" --baseline paper \
+	    $(foreach r,paper safest safest_cap8 safest_normal_guard safest_torque speed_barrier,$(ABL)/$$s/$(r).h5) \
+	    --arm with --label paper --label safest --label "safest at 8 rad/s" --label "safest with the normal guard" \
+	    --label "as chosen (torque norm)" --label "speed barrier" --baseline paper \
 	    --out $(ABL)/every_set/$$s --overwrite > /dev/null; \
 	done; \
 	$(BIN)/safeqp pool $(foreach s,$(EVERY_SET),$(ABL)/every_set/$(s)/compare.json) --out $(ABL)/pool_every_set \
@@ -250,7 +260,8 @@ reproduction: $(STAMP)
 
 # The study on real arms (docs/robots.md): the paper's 50 scenarios drawn for each robot (the paper's
 # arm, configs/ur5.yaml, configs/panda.yaml), both arms, the constraints of configs/safest.yaml and
-# those in the plain torque norm (configs/ablation/safest_torque.yaml); then the step costs of each
+# the combination as it was chosen (configs/ablation/safest_torque.yaml: the torque norm and the force
+# normal guard); then the step costs of each
 # (safeqp bench, one session).
 ROB := results/robots
 
@@ -282,7 +293,7 @@ robots-report: $(STAMP)
 	for arm in paper ur5 panda; do \
 	  dir=$(ROB)/$$arm; \
 	  $(BIN)/safeqp compare $$dir/run.h5 $$dir/safest.h5 $$dir/safest_torque.h5 --arm both \
-	    --label "no constraints" --label paper --label safest --label "safest, torque norm" \
+	    --label "no constraints" --label paper --label safest --label "as chosen (torque norm)" \
 	    --baseline paper --out $$dir/compare --overwrite > /dev/null; \
 	  cp $$dir/compare/compare.png docs/figures/robots-$$arm.png; \
 	done; \
@@ -293,9 +304,9 @@ robots-report: $(STAMP)
 # ISO/TS 15066 body regions (clamped; hands and chest also free), the standing human of body parts (on
 # the paper's scenarios and on a search of its own, which rejects starts inside the human), and the
 # human walking toward the robot at 0.5 and 1.6 m/s; each with no constraints, the paper's and
-# configs/safest.yaml's, the standing and walking humans also with safest's constraints in the plain
-# torque norm (configs/ablation/safest_torque.yaml); one compare table per scenario set, and the body-region
-# tables.
+# configs/safest.yaml's, the standing and walking humans also with the combination as it was chosen
+# (configs/ablation/safest_torque.yaml: the torque norm and the force normal guard); one compare table per
+# scenario set, and the body-region tables.
 HUM     := results/human
 HS      := configs/human_study
 REGIONS := hands_clamped chest_clamped skull_clamped hands_free chest_free
@@ -338,17 +349,17 @@ human-report: $(STAMP)
 	cp $(HUM)/paper/compare/compare.png docs/figures/human-regions.png; \
 	$(BIN)/safeqp compare $(HUM)/paper/standing.h5 $(HUM)/paper/standing_safest.h5 \
 	  $(HUM)/paper/standing_safest_torque.h5 --arm both --label "standing: none" --label "standing: paper" \
-	  --label "standing: safest" --label "standing: safest, torque norm" --baseline "standing: paper" \
+	  --label "standing: safest" --label "standing: as chosen (torque norm)" --baseline "standing: paper" \
 	  --out $(HUM)/paper/compare_standing --overwrite > /dev/null; \
 	$(BIN)/safeqp compare $(HUM)/standing/run.h5 $(HUM)/standing/safest.h5 $(HUM)/standing/safest_whole_force.h5 \
 	  $(HUM)/standing/speed_barrier.h5 $(HUM)/standing/safest_torque.h5 --arm both --label "standing: none" \
 	  --label "standing: paper" --label "standing: safest" --label "standing: safest, whole force" \
-	  --label "standing: speed barrier" --label "standing: safest, torque norm" \
+	  --label "standing: speed barrier" --label "standing: as chosen (torque norm)" \
 	  --baseline "standing: paper" --out $(HUM)/standing/compare \
 	  --overwrite > /dev/null; \
 	for set in walk_0.5 walk_1.6; do \
 	  $(BIN)/safeqp compare $(HUM)/$$set/run.h5 $(HUM)/$$set/safest.h5 $(HUM)/$$set/safest_torque.h5 --arm both \
-	    --label "$$set: none" --label "$$set: paper" --label "$$set: safest" --label "$$set: safest, torque norm" \
+	    --label "$$set: none" --label "$$set: paper" --label "$$set: safest" --label "$$set: as chosen (torque norm)" \
 	    --baseline "$$set: paper" --out $(HUM)/$$set/compare --overwrite > /dev/null; \
 	done; \
 	for run in standing/run standing/safest; do \

@@ -1,6 +1,8 @@
-# The constraint options chosen to hold the limits (docs/ablation.md, docs/heldout.md: of the 1400
-# scenarios of nine sets one breaches, a start inside the obstacle): the paper's setup, limits (E_safe,
-# d_safe, kappa_E, F_safe), controller and dt = 2 ms, changing only the constraints.
+# The constraint options chosen to hold the limits (docs/ablation.md, docs/heldout.md: no sample of the
+# 1600 scenarios of ten sets is over a limit): the paper's setup, limits (E_safe, d_safe, kappa_E, F_safe),
+# controller and dt = 2 ms, changing only the constraints. Without the force normal guard, which the
+# combination had as it was chosen (configs/ablation/safest_normal_guard.yaml; docs/heldout.md, "Why safest
+# has no normal guard").
 # Keys not given here keep the paper's values (configs/paper.yaml).
 constraints:
   correction_metric: inertia        # when rows bind, the torque nearest tau* in the M^-1 norm (docs/method.md)
@@ -16,6 +18,5 @@ constraints:
       activation_distance: 0.002    # rows 2 mm before contact: the first contact sample is limited [m]
       pose: both                    # contact points and Jacobians of now and of the next sample
       margin: 0.02                  # F <= 0.98 F_safe [-]
-      normal_guard: 0.002           # within 2 mm of the obstacle's centre bound the whole force [m]
     - type: joint_velocity
       limit: 6.0                    # |dq_k+1| <= 6 rad/s: caps runaway joints (docs/ablation.md) [rad/s]

@@ -143,7 +143,7 @@ def test_safest_without_configs_take_back_one_option_each():
     changed = {"energy_margin": "constraints.safety.0.margin", "per_link": "constraints.safety.0.per_link",
                "predict": "constraints.safety.0.predict", "axis_limit": "constraints.safety.0.axis_limit",
                "force_margin": "constraints.safety.1.margin", "precontact": "constraints.safety.1.activation_distance",
-               "force_pose": "constraints.safety.1.pose", "normal_guard": "constraints.safety.1.normal_guard",
+               "force_pose": "constraints.safety.1.pose",
                "torque_box": "constraints.torque_limit", "prediction_passes": "constraints.prediction_passes"}
     files = sorted((CONFIG_DIR / "ablation" / "safest_without").glob("*.yaml"))
     assert sorted(p.stem for p in files) == sorted(changed)
@@ -153,22 +153,26 @@ def test_safest_without_configs_take_back_one_option_each():
         assert [k for k in safest if variant[k] != safest[k]] == [changed[path.stem]], path.name
 
 
-def test_safest_neighbours_differ_from_safest_by_one_option():
+def test_safest_neighbours_differ_from_safest_by_their_options():
     """The configs beside safest.yaml on the pages differ from it, or from their own preset's safest, only by
-    the option their name says: the torque norm (safest_torque, the combination as it was chosen), the
-    velocity limit at 8 rad/s (safest_cap8) or no velocity rows (safest_uncapped)."""
+    the options their name says: the normal guard (safest_normal_guard), the torque norm with the guard
+    (safest_torque, the combination as it was chosen), the velocity limit at 8 rad/s (safest_cap8) or no
+    velocity rows (safest_uncapped)."""
     safest = load_config(CONFIG_DIR / "safest.yaml")
     assert safest.constraints.correction_metric == "inertia"
-    pairs = [("safest.yaml", "ablation/safest_torque.yaml")]
-    pairs += [(f"robots/{arm}_safest.yaml", f"robots/{arm}_safest_torque.yaml") for arm in ("ur5", "panda")]
-    pairs += [(f"human_study/{h}_safest.yaml", f"human_study/{h}_safest_torque.yaml")
+    assert safest.constraints.safety[1].normal_guard == 0
+    guard = {"constraints.safety.1.normal_guard": 0.002}
+    pairs = [("safest.yaml", "ablation/safest_normal_guard.yaml", guard)]
+    chosen = {**guard, "constraints.correction_metric": "torque"}
+    pairs += [("safest.yaml", "ablation/safest_torque.yaml", chosen)]
+    pairs += [(f"robots/{arm}_safest.yaml", f"robots/{arm}_safest_torque.yaml", chosen) for arm in ("ur5", "panda")]
+    pairs += [(f"human_study/{h}_safest.yaml", f"human_study/{h}_safest_torque.yaml", chosen)
               for h in ("standing", "walk_0.5", "walk_1.6")]
-    for metric, torque in pairs:
-        assert load_config(CONFIG_DIR / torque) == with_overrides(load_config(CONFIG_DIR / metric), "constraints",
-                                                                  correction_metric="torque"), torque
-    flat = flatten(safest.model_dump())
-    cap8 = flatten(load_config(CONFIG_DIR / "ablation" / "safest_cap8.yaml").model_dump())
-    assert {k: cap8[k] for k in flat if cap8[k] != flat[k]} == {"constraints.safety.2.limit": 8.0}
+    pairs += [("safest.yaml", "ablation/safest_cap8.yaml", {"constraints.safety.2.limit": 8.0})]
+    for base, neighbour, options in pairs:
+        flat, other = (flatten(load_config(CONFIG_DIR / name).model_dump()) for name in (base, neighbour))
+        assert other.keys() == flat.keys(), neighbour
+        assert {k: other[k] for k in flat if other[k] != flat[k]} == options, neighbour
     uncapped = load_config(CONFIG_DIR / "ablation" / "safest_uncapped.yaml")
     assert [c.type for c in safest.constraints.safety] == ["impact_energy", "contact_force", "joint_velocity"]
     assert uncapped.constraints.safety == safest.constraints.safety[:2]

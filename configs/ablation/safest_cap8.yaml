@@ -1,6 +1,7 @@
 # configs/safest.yaml with its joint-velocity limit at 8 rad/s instead of 6: tried after the fourth
-# held-out set, whose one breaching scenario (196) it kept within the limits in the torque norm; with the
-# inertia metric it does not (docs/heldout.md). Keys not given here keep the paper's values.
+# held-out set, whose one breaching scenario (196) it kept within the limits in the torque norm; as safest
+# is now (the inertia metric, no normal guard) both values hold the eight sets it runs on
+# (docs/heldout.md). Keys not given here keep the paper's values.
 constraints:
   correction_metric: inertia        # as configs/safest.yaml [-]
   torque_limit: qp
@@ -15,6 +16,5 @@ constraints:
       activation_distance: 0.002    # [m]
       pose: both
       margin: 0.02                  # [-]
-      normal_guard: 0.002           # [m]
     - type: joint_velocity
       limit: 8.0                    # [rad/s]

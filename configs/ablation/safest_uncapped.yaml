@@ -15,4 +15,3 @@ constraints:
       activation_distance: 0.002    # [m]
       pose: both
       margin: 0.02                  # [-]
-      normal_guard: 0.002           # [m]

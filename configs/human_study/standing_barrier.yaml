@@ -10,6 +10,5 @@ constraints:
       activation_distance: 0.002    # [m]
       pose: both
       margin: 0.02                  # [-]
-      normal_guard: 0.002           # [m]
     - type: joint_velocity
       limit: 6.0                    # [rad/s]

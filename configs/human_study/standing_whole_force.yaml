@@ -12,7 +12,6 @@ constraints:
       activation_distance: 0.002    # [m]
       pose: both
       margin: 0.02                  # [-]
-      normal_guard: 0.002           # [m]
       whole_force_gap: 0.002        # rows on every component of the force within 2 mm of the surface [m]
     - type: joint_velocity
       limit: 6.0                    # [rad/s]

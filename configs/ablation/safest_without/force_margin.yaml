@@ -13,6 +13,5 @@ constraints:
       activation_distance: 0.002    # rows 2 mm before contact: the first contact sample is limited [m]
       pose: both                    # contact points and Jacobians of now and of the next sample
       margin: 0.0                   # F <= F_safe: no margin [-]
-      normal_guard: 0.002           # within 2 mm of the obstacle's centre bound the whole force [m]
     - type: joint_velocity
       limit: 6.0                    # |dq_k+1| <= 6 rad/s: caps runaway joints (docs/ablation.md) [rad/s]
