@@ -336,7 +336,8 @@ human: $(STAMP)
 	$(REPORT) human-report; \
 	echo "make human: $$(( $$(date +%s) - start )) s -> $(HUM)/*/compare/, docs/human.md"
 
-# The tables, figures and page of make human from its run files (seconds; no simulation).
+# The tables, figures and page of make human from its run files (seconds; no simulation). The animations
+# take the robot of the study's YAML, so that run files made in another checkout draw too.
 human-report: $(STAMP)
 	@set -e; $(call needs,$(foreach r,paper $(REGIONS) standing,$(HUM)/paper/$(r).h5 $(HUM)/paper/$(r)_safest.h5) \
 	  $(HUM)/paper/standing_safest_torque.h5 $(foreach s,standing walk_0.5 walk_1.6,$(HUM)/$(s)/run.h5 \
@@ -367,8 +368,10 @@ human-report: $(STAMP)
 	  sed -n '/^## Body regions/,/^Each region against/p' $(HUM)/$$run-analysis/tables.md \
 	    | sed 's/^## /#### /' > $(HUM)/$$run-analysis/regions.md; \
 	done; \
-	$(BIN)/safeqp show $(HUM)/standing/safest.h5 --scenario $(SHOW_STANDING) --out $(HUM)/show --overwrite > /dev/null; \
-	$(BIN)/safeqp show $(HUM)/walk_1.6/run.h5 --scenario $(SHOW_WALKING) --out $(HUM)/show --overwrite > /dev/null; \
+	$(BIN)/safeqp show $(HUM)/standing/safest.h5 --scenario $(SHOW_STANDING) -c $(HS)/standing_safest.yaml \
+	  --out $(HUM)/show --overwrite > /dev/null; \
+	$(BIN)/safeqp show $(HUM)/walk_1.6/run.h5 --scenario $(SHOW_WALKING) -c $(HS)/walk_1.6.yaml --out $(HUM)/show \
+	  --overwrite > /dev/null; \
 	cp $(HUM)/show/scenario-$(SHOW_STANDING)-dashboard.png docs/figures/human-standing-dashboard.png; \
 	cp $(HUM)/show/scenario-$(SHOW_STANDING).gif docs/figures/human-standing.gif; \
 	cp $(HUM)/show/scenario-$(SHOW_WALKING).gif docs/figures/human-walking.gif; \
