@@ -120,17 +120,14 @@ heldout: $(STAMP)
 	$(call combinations,heldout5,) \
 	$(call combinations,heldout6,) \
 	$(call combinations,heldout7,) \
-	for s in heldout6 heldout7; do \
-	  $(RUN) -s $(ABL)/$$s/scenarios.h5 -c configs/ablation/safest_torque.yaml -o $(ABL)/$$s/safest_torque.h5; \
-	done; \
 	for s in $(EVERY_SET); do \
 	  $(RUN) -s $(ABL)/$$s/scenarios.h5 -c configs/ablation/safest_cap8.yaml -o $(ABL)/$$s/safest_cap8.h5; \
-	  $(RUN) -s $(ABL)/$$s/scenarios.h5 -c configs/ablation/safest_torque.yaml -o $(ABL)/$$s/safest_torque.h5; \
 	done; \
 	for s in $(filter-out paper fresh,$(EVERY_SET)); do \
 	  $(RUN) -s $(ABL)/$$s/scenarios.h5 -c configs/ablation/speed_barrier.yaml -o $(ABL)/$$s/speed_barrier.h5; \
 	done; \
-	for s in $(EVERY_SET) heldout6 heldout7; do \
+	for s in $(EVERY_SET) $(LATER); do \
+	  $(RUN) -s $(ABL)/$$s/scenarios.h5 -c configs/ablation/safest_torque.yaml -o $(ABL)/$$s/safest_torque.h5; \
 	  $(RUN) -s $(ABL)/$$s/scenarios.h5 -c configs/ablation/safest_normal_guard.yaml \
 	    -o $(ABL)/$$s/safest_normal_guard.h5; \
 	done; \

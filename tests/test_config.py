@@ -136,10 +136,17 @@ def test_shipped_configs_load():
             configs[f"{arm}.yaml"].model_dump(exclude={"constraints"})
 
 
+def changed_options(base: str, variant: str) -> dict:
+    """{flattened key: value} of config ``variant`` where it differs from ``base`` (paths in configs/); the
+    two must have the same keys."""
+    flat, other = (flatten(load_config(CONFIG_DIR / name).model_dump()) for name in (base, variant))
+    assert other.keys() == flat.keys(), variant
+    return {k: other[k] for k in flat if other[k] != flat[k]}
+
+
 def test_safest_without_configs_take_back_one_option_each():
     """configs/ablation/safest_without/NAME.yaml is safest.yaml with the one option its name says changed:
     kept in step with safest.yaml, so that each row of docs/heldout.md measures that option alone."""
-    safest = flatten(load_config(CONFIG_DIR / "safest.yaml").model_dump())
     changed = {"energy_margin": "constraints.safety.0.margin", "per_link": "constraints.safety.0.per_link",
                "predict": "constraints.safety.0.predict", "axis_limit": "constraints.safety.0.axis_limit",
                "force_margin": "constraints.safety.1.margin", "precontact": "constraints.safety.1.activation_distance",
@@ -148,9 +155,8 @@ def test_safest_without_configs_take_back_one_option_each():
     files = sorted((CONFIG_DIR / "ablation" / "safest_without").glob("*.yaml"))
     assert sorted(p.stem for p in files) == sorted(changed)
     for path in files:
-        variant = flatten(load_config(path).model_dump())
-        assert variant.keys() == safest.keys()
-        assert [k for k in safest if variant[k] != safest[k]] == [changed[path.stem]], path.name
+        assert list(changed_options("safest.yaml", f"ablation/safest_without/{path.name}")) == [changed[path.stem]], \
+            path.name
 
 
 def test_safest_neighbours_differ_from_safest_by_their_options():
@@ -170,9 +176,7 @@ def test_safest_neighbours_differ_from_safest_by_their_options():
               for h in ("standing", "walk_0.5", "walk_1.6")]
     pairs += [("safest.yaml", "ablation/safest_cap8.yaml", {"constraints.safety.2.limit": 8.0})]
     for base, neighbour, options in pairs:
-        flat, other = (flatten(load_config(CONFIG_DIR / name).model_dump()) for name in (base, neighbour))
-        assert other.keys() == flat.keys(), neighbour
-        assert {k: other[k] for k in flat if other[k] != flat[k]} == options, neighbour
+        assert changed_options(base, neighbour) == options, neighbour
     uncapped = load_config(CONFIG_DIR / "ablation" / "safest_uncapped.yaml")
     assert [c.type for c in safest.constraints.safety] == ["impact_energy", "contact_force", "joint_velocity"]
     assert uncapped.constraints.safety == safest.constraints.safety[:2]

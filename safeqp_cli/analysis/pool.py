@@ -180,7 +180,7 @@ def pooled_markdown(pooled: dict) -> str:
              f"{pooled['baseline']!r}{judged}; exact McNemar p of the summed lost and gained goals.", "",
              *markdown_table(headers, cells)]
     if pooled["left_out"]:
-        # Each label in backticks: a label may hold a comma ("safest, torque norm").
+        # Each label in backticks: a label may hold a comma ("as chosen (torque norm, normal_guard)").
         lines += ["", f"Rows not in every set, left out: {', '.join(f'`{label}`' for label in pooled['left_out'])}."]
     lines += ["", "Goals per set (lost / gained vs baseline):", "", *markdown_table(*per_set_cells(pooled))]
     return "\n".join(lines) + "\n"
