@@ -42,6 +42,8 @@ class RobotModel:
         coulomb: D_s per joint [N m].
         lower_triangle: indices of the strictly lower triangle of an (nv, nv) matrix, or None
             when this Pinocchio fills both triangles of M and M^-1 (checked once at load).
+        urdf: the URDF text the model was built from, as read (run files store it, so that the robot a
+            run was simulated with is known and rebuilt from the file alone).
     """
 
     model: pin.Model
@@ -54,6 +56,7 @@ class RobotModel:
     viscous: np.ndarray
     coulomb: np.ndarray
     lower_triangle: tuple[np.ndarray, np.ndarray] | None
+    urdf: str = ""
 
     @property
     def nv(self) -> int:
@@ -244,23 +247,28 @@ def _link_bodies(model: pin.Model, frames: list[int], names: tuple[str, ...], so
     return np.array(carriers, dtype=int)
 
 
-def load_robot(cfg: RobotConfig) -> RobotModel:
-    """Build the Pinocchio model of ``cfg.urdf`` and check it against the config."""
-    if is_package_url(cfg.urdf):
-        try:
-            path = resolve_package_url(cfg.urdf)
-        except PackageNotFound as exc:
-            raise RobotModelError(f"robot.urdf: {exc}") from None
+def load_robot(cfg: RobotConfig, urdf: str | None = None) -> RobotModel:
+    """Build the Pinocchio model of ``cfg.urdf`` and check it against the config.
+
+    ``urdf``: the URDF text to build from instead of reading ``cfg.urdf`` (a run file's stored
+    ``RobotModel.urdf``); messages then name ``cfg.urdf`` as stored.
+    """
+    if urdf is not None:
+        path, text = Path(f"{cfg.urdf} (as stored)"), urdf
     else:
-        path = Path(cfg.urdf)
-    if not path.is_file():
-        raise RobotModelError(f"{path}: URDF file not found (robot.urdf)")
+        path, text = _urdf_path(cfg), None
+        if not path.is_file():
+            raise RobotModelError(f"{path}: URDF file not found (robot.urdf)")
+        try:
+            text = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise RobotModelError(f"{path}: not a readable XML file ({exc})") from None
     try:
-        tree = ElementTree.parse(path)
-    except (ElementTree.ParseError, OSError) as exc:
+        root = ElementTree.fromstring(text)
+    except ElementTree.ParseError as exc:
         raise RobotModelError(f"{path}: not a readable XML file ({exc})") from None
     try:
-        model = pin.buildModelFromXML(_revolute_continuous_joints(tree.getroot(), path))
+        model = pin.buildModelFromXML(_revolute_continuous_joints(root, path))
     except (RuntimeError, ValueError) as exc:
         raise RobotModelError(f"{path}: Pinocchio cannot build a model from it ({exc})") from None
     model = _locked(model, cfg.locked_joints, path)
@@ -293,7 +301,18 @@ def load_robot(cfg: RobotConfig) -> RobotModel:
         viscous=np.array(cfg.friction.viscous, dtype=float),
         coulomb=np.array(cfg.friction.coulomb, dtype=float),
         lower_triangle=None if _fills_both_triangles(model) else np.tril_indices(model.nv, -1),
+        urdf=text,
     )
+
+
+def _urdf_path(cfg: RobotConfig) -> Path:
+    """The file ``cfg.urdf`` names: a path, or a package:// URL resolved to its installed file."""
+    if not is_package_url(cfg.urdf):
+        return Path(cfg.urdf)
+    try:
+        return resolve_package_url(cfg.urdf)
+    except PackageNotFound as exc:
+        raise RobotModelError(f"robot.urdf: {exc}") from None
 
 
 @dataclass

@@ -28,7 +28,7 @@ from cli_helpers import assert_usage_error, interrupt_search_at, invoke
 from safeqp_cli.config import Config, config_from_text, load_config, with_scenarios_of
 from safeqp_cli.scenarios import Scenario, ScenarioSet
 from safeqp_cli.simulation import simulate
-from safeqp_cli.store import read_run, read_scenarios, write_scenarios
+from safeqp_cli.store import read_run, read_scenarios, stored_urdf, write_scenarios
 from safeqp_cli.trace import FIELD_NAMES, FIELD_UNITS, TRACE_FIELDS
 
 ARMS = ("without", "with")
@@ -258,6 +258,27 @@ def test_run_file_root_attributes(study):
     assert attrs["scenarios_sha256"] == scen_digest == read_scenarios(study["scenarios"])[2]
     assert bool(attrs["complete"])
     assert not study["run"].with_name("run.h5.parts").exists()
+
+
+def test_scenarios_and_run_files_hold_the_robots_urdf_text(study):
+    """The URDF text the robot was built from, as read, in both files: the robot a run was simulated with is
+    known from the file alone, whatever becomes of the path in its config."""
+    text = Path(load_config(study["config"]).robot.urdf).read_text()
+    assert stored_urdf(study["scenarios"]) == read_run(study["run"]).robot_urdf == text
+
+
+def test_run_notes_scenarios_found_with_another_urdf(tmp_path, study, write_config):
+    (scen,) = _copy(study, tmp_path, "scenarios")
+    with h5py.File(scen, "r+") as f:
+        edited = f["robot_urdf"][()].decode().replace("<robot", "<!-- edited since -->\n<robot", 1)
+        del f["robot_urdf"]
+        f.create_dataset("robot_urdf", data=edited)
+    short = write_config(tmp_path / "short.yaml", duration=0.02)
+    result = invoke("run", "-s", scen, "-c", short, "-o", tmp_path / "run.h5", "--without-constraints", "-j", "1")
+    assert result.exit_code == 0, result.text
+    assert "found with another URDF text" in " ".join(result.text.split())
+    # The run holds the URDF it was simulated with, not the search's.
+    assert read_run(tmp_path / "run.h5").robot_urdf == Path(load_config(short).robot.urdf).read_text() != edited
 
 
 def test_run_file_config_is_the_yaml_text(study):
@@ -969,6 +990,14 @@ def test_find_scenarios_interrupted_then_resumed(tmp_path, write_config, monkeyp
     assert_usage_error(invoke("find-scenarios", cfg, "-o", out, "-j", "1", "--resume", "--seed", "1"),
                        str(out), "another config")
     assert _bytes(out) == before
+    edited = tmp_path / "edited.h5"  # the checkpoint of a search whose URDF was edited since
+    shutil.copy(out, edited)
+    with h5py.File(edited, "r+") as f:
+        text = f["robot_urdf"][()].decode()
+        del f["robot_urdf"]
+        f.create_dataset("robot_urdf", data=text + "<!-- edited since -->\n")
+    assert_usage_error(invoke("find-scenarios", cfg, "-o", edited, "-j", "1", "--resume"), str(edited),
+                       "another robot URDF")
 
     result = invoke("find-scenarios", cfg, "-o", out, "-j", "1", "--resume")
     assert result.exit_code == 0, result.text
@@ -1137,14 +1166,31 @@ def test_show_mp4(tmp_path, study):
     assert (tmp_path / "scenario-000.mp4").read_bytes()[4:8] == b"ftyp"
 
 
-def test_show_of_a_run_whose_stored_urdf_is_gone_takes_config(tmp_path, study):
-    (run,) = _copy(study, tmp_path, "run")
+def _move_stored_urdf(run, study, tmp_path, keep_text: bool) -> None:
+    """Make ``run`` look made in a checkout that is gone: its config's robot.urdf in a folder that no longer
+    exists; without ``keep_text``, also without the stored URDF text, as a file of an older safeqp."""
     with h5py.File(run, "r+") as f:
         text = f["config"][()].decode()
         stored = load_config(study["config"]).robot.urdf
         del f["config"]
-        # The checkout moved: the same URDF, by name, in a folder that is gone.
         f.create_dataset("config", data=text.replace(str(stored), str(tmp_path / "moved" / Path(stored).name)))
+        if not keep_text:
+            del f["robot_urdf"]
+
+
+def test_show_of_a_run_whose_urdf_path_is_gone_draws_its_stored_urdf(tmp_path, study):
+    """A run file holds the URDF text of its robot: drawn where the checkout that made it is gone, with no
+    --config, the same dashboard as from the original file."""
+    (run,) = _copy(study, tmp_path, "run")
+    _move_stored_urdf(run, study, tmp_path, keep_text=True)
+    result = _show_run(run, tmp_path / "show", "--video", "none")
+    assert result.exit_code == 0, result.text
+    assert (tmp_path / "show" / "scenario-000-dashboard.png").is_file()
+
+
+def test_show_of_an_older_run_whose_urdf_is_gone_takes_config(tmp_path, study):
+    (run,) = _copy(study, tmp_path, "run")
+    _move_stored_urdf(run, study, tmp_path, keep_text=False)
     out = tmp_path / "show"
     assert_usage_error(_show_run(run, out), f"{run}:/config", "URDF file not found", "--config")
     result = _show_run(run, out, "--config", study["config"])

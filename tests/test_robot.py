@@ -243,6 +243,24 @@ def test_pose_state_is_compute_states_kinematics(robot, data, random_state):
             assert np.isnan(getattr(pose, name)).all(), name
 
 
+def test_a_robot_built_from_its_stored_urdf_text_is_the_same_robot(tmp_path, data, random_state):
+    """load_robot(cfg, urdf=text) of the text a model was read from (what run files store) gives the same
+    model, whatever is at robot.urdf now; a text that is not XML names the path as stored."""
+    from_file = load_robot(RobotConfig())
+    assert from_file.urdf == Path(DEFAULT_URDF).read_text()
+    gone = RobotConfig(urdf=tmp_path / "gone" / "myrobot.urdf")
+    with pytest.raises(RobotModelError, match="URDF file not found"):
+        load_robot(gone)
+    from_text = load_robot(gone, urdf=from_file.urdf)
+    assert from_text.urdf == from_file.urdf and from_text.point_names == from_file.point_names
+    q, dq = random_state()
+    a, b = compute_state(from_file, data, q, dq), compute_state(from_text, from_text.create_data(), q, dq)
+    # The same URDF read twice: the same arithmetic, bit for bit.
+    assert a.mass_matrix.tobytes() == b.mass_matrix.tobytes() and a.points.tobytes() == b.points.tobytes()
+    with pytest.raises(RobotModelError, match=r"myrobot.urdf \(as stored\): not a readable XML file"):
+        load_robot(gone, urdf="<robot")
+
+
 def test_torque_limits_come_from_the_urdf_unless_the_config_gives_them(tmp_path):
     """robot.torque_limit: null -> the URDF's effort limits; a scalar -> every joint; a list -> per joint."""
     assert load_robot(RobotConfig()).torque_limit.tolist() == [320.0] * 6  # urdf/myrobot.urdf's efforts

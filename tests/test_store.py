@@ -5,6 +5,8 @@ Synthetic traces and scenarios only (nothing is simulated), so every test runs i
 
 from __future__ import annotations
 
+import hashlib
+
 import h5py
 import numpy as np
 import pytest
@@ -24,6 +26,8 @@ from safeqp_cli.store import (
     read_run,
     read_scenarios,
     run_arms,
+    stored_urdf,
+    urdf_sha256,
     write_scenarios,
 )
 from safeqp_cli.store.runs import _read_trace, _write_trace
@@ -119,6 +123,24 @@ def test_scenarios_round_trip(tmp_path, sset, monkeypatch):
         assert got.q0.tobytes() == want.q0.tobytes() and got.goal.tobytes() == want.goal.tobytes()
 
 
+def test_scenarios_file_stores_the_robots_urdf_outside_its_content_hash(tmp_path, sset):
+    """The URDF text the search's robot was built from is kept beside the config; the content hash (which run
+    files record as scenarios_sha256) stays that of the scenarios and config, as for a file without it."""
+    with_urdf = write_scenarios(tmp_path / "a.h5", sset, Config(), urdf=URDF)
+    without = write_scenarios(tmp_path / "b.h5", sset, Config())
+    assert with_urdf == without == read_scenarios(tmp_path / "a.h5")[2]
+    assert stored_urdf(tmp_path / "a.h5") == URDF and stored_urdf(tmp_path / "b.h5") is None
+    with h5py.File(tmp_path / "a.h5") as f:
+        assert f.attrs["robot_urdf_sha256"] == urdf_sha256(URDF)
+
+
+def test_stored_urdf_refuses_other_files(tmp_path):
+    with h5py.File(tmp_path / "other.h5", "w") as f:
+        f.attrs["kind"] = "something-else"
+    with pytest.raises(StoreError, match="not a safeqp-run or safeqp-scenarios file"):
+        stored_urdf(tmp_path / "other.h5")
+
+
 def test_content_hash_changes_with_content(sset):
     config = Config()
     arrays = sset.arrays()
@@ -180,8 +202,12 @@ def test_search_checkpoint_before_the_first_acceptance(tmp_path):
 # ----------------------------------------------------------------------------- run files
 
 
-def _writer(tmp_path, sset, config=None, digest="d" * 64, arms=ARMS) -> RunWriter:
-    return RunWriter(tmp_path / "run.h5", sset, digest, config or Config(), arms)
+#: A URDF text as ``RobotModel.urdf`` holds it (the store treats it as opaque text).
+URDF = '<robot name="r"><link name="base"/></robot>\n'
+
+
+def _writer(tmp_path, sset, config=None, digest="d" * 64, arms=ARMS, urdf=URDF) -> RunWriter:
+    return RunWriter(tmp_path / "run.h5", sset, digest, config or Config(), arms, urdf=urdf)
 
 
 def _save_all(writer: RunWriter, traces: dict, arms=None) -> None:
@@ -218,6 +244,20 @@ def test_run_round_trip(tmp_path, sset, traces):
         # Self-contained: the scenario groups are ordinary groups, not links to the (removed) checkpoints.
         assert all(isinstance(f[arm].get(n, getlink=True), h5py.HardLink) for arm in ARMS for n in f[arm])
     assert run_arms(tmp_path / "run.h5") == ("d" * 64, Config().to_yaml(), {"without": 3, "with": 3})
+    assert run.robot_urdf == stored_urdf(tmp_path / "run.h5") == URDF
+    with h5py.File(tmp_path / "run.h5") as f:
+        assert f.attrs["robot_urdf_sha256"] == hashlib.sha256(URDF.encode()).hexdigest() == urdf_sha256(URDF)
+
+
+def test_a_run_file_without_a_stored_urdf_reads_as_none(tmp_path, sset, traces):
+    """A writer given no URDF text (a file of an older safeqp has none either) stores none, and reads as None."""
+    writer = _writer(tmp_path, sset, urdf="")
+    writer.open()
+    _save_all(writer, traces)
+    writer.finish()
+    assert read_run(tmp_path / "run.h5").robot_urdf is None and stored_urdf(tmp_path / "run.h5") is None
+    with h5py.File(tmp_path / "run.h5") as f:
+        assert "robot_urdf" not in f and "robot_urdf_sha256" not in f.attrs
 
 
 def test_index_file_is_readable_at_every_moment_of_a_run(tmp_path, sset, traces, monkeypatch):
@@ -356,18 +396,20 @@ def test_open_refuses_a_complete_arm_without_overwrite(tmp_path, sset, traces):
         assert (tmp_path / "run.h5").read_bytes() == before
         assert not writer.parts.exists()
     other = _writer(tmp_path, sset, digest="e" * 64, arms=("with",))
-    with pytest.raises(StoreError, match="other scenarios or another config"):
+    with pytest.raises(StoreError, match="other scenarios, another config or another robot URDF"):
         other.open()
     assert (tmp_path / "run.h5").read_bytes() == before
 
 
-@pytest.mark.parametrize("change", ["config", "scenarios"])
+@pytest.mark.parametrize("change", ["config", "scenarios", "urdf"])
 def test_checkpoints_of_another_run_refuse_resume(tmp_path, sset, traces, change):
+    """Checkpoints of other scenarios, another config or a URDF edited since are not resumed into this run."""
     writer = _writer(tmp_path, sset)
     writer.open()
     writer.save("without", 0, traces["without"][0])
-    other = (_writer(tmp_path, sset, config=with_overrides(Config(), "limits", force_safe=100.0)) if change == "config"
-             else _writer(tmp_path, sset, digest="e" * 64))
+    other = {"config": lambda: _writer(tmp_path, sset, config=with_overrides(Config(), "limits", force_safe=100.0)),
+             "scenarios": lambda: _writer(tmp_path, sset, digest="e" * 64),
+             "urdf": lambda: _writer(tmp_path, sset, urdf=URDF.replace('"r"', '"edited"'))}[change]()
     with pytest.raises(StoreError, match="checkpoints of another run") as err:
         other.open(resume=True)
     assert str(other.parts) in str(err.value)
@@ -412,6 +454,29 @@ def test_finish_keeps_compatible_arm_only(tmp_path, sset, traces):
     _save_all(other, traces)
     other.finish()
     assert sorted(read_run(tmp_path / "run.h5").arms) == ["with"]  # arms of another config are dropped
+
+
+def test_an_arm_of_another_robot_urdf_is_not_kept(tmp_path, sset, traces):
+    """The arm of a file made with another URDF text is another run's: refused, and dropped with --overwrite; a
+    file without a stored URDF (an older safeqp's) keeps its arm."""
+    writer = _writer(tmp_path, sset, arms=("without",))
+    writer.open()
+    _save_all(writer, traces)
+    writer.finish()
+    edited = _writer(tmp_path, sset, arms=("with",), urdf=URDF.replace('"r"', '"edited"'))
+    with pytest.raises(StoreError, match="another robot URDF"):
+        edited.open()
+    edited.open(overwrite=True)
+    assert edited.kept == ()
+
+    (tmp_path / "older").mkdir()
+    older = _writer(tmp_path / "older", sset, arms=("without",), urdf="")
+    older.open()
+    _save_all(older, traces)
+    older.finish()
+    newer = _writer(tmp_path / "older", sset, arms=("with",))
+    newer.open()
+    assert newer.kept == ("without",)
 
 
 def test_kept_arm_is_readable_while_the_other_runs(tmp_path, sset, traces):

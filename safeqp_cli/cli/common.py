@@ -152,23 +152,25 @@ def _check_folder(folder: Path) -> None:
         raise UsageError(f"{folder}: cannot write there ({exc.strerror})") from None
 
 
-def _load_robot(config: Config, source: str, stored: bool = False):
+def _load_robot(config: Config, source: str, stored: bool = False, urdf: str | None = None):
     """The robot of ``config``; a bad URDF, robot key or controller task that does not fit the robot is
     reported with the config it came from.
 
     ``stored``: the config is the one a result file recorded, whose ``robot.urdf`` is the
-    absolute path of the machine and checkout that made it.
+    absolute path of the machine and checkout that made it; ``urdf``, that file's stored URDF text
+    (``store.stored_urdf``), builds the robot instead of the path, so that the file draws with its own robot
+    wherever it is read.
     """
     from ..robot import load_robot
     from ..tasks import build_tasks
 
     try:
-        robot = load_robot(config.robot)
+        robot = load_robot(config.robot, urdf=urdf)
         build_tasks(config, robot)
         return robot
     except RobotModelError as exc:
         hint = ""
-        if stored and not Path(config.robot.urdf).is_file():
+        if stored and urdf is None and not Path(config.robot.urdf).is_file():
             hint = ("; the file was made in another checkout or on another machine: pass --config with the "
                     "study's YAML (its robot.urdf resolves against the YAML's folder)")
         raise RobotModelError(f"{source}: {exc}{hint}") from None

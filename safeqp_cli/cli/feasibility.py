@@ -90,7 +90,7 @@ def feasibility_cmd(
                 raise UsageError(f"--figure {figure}: give a file name ending in {', '.join(FIGURE_SUFFIXES)}")
             # Its folder is made when the figure is drawn: a command that draws none leaves nothing behind.
             _check_output(figure, overwrite, "figure", "--figure", make_folder=False)
-        robot = _load_robot(run.config, f"{run_path}:/config", stored=True)
+        robot = _load_robot(run.config, f"{run_path}:/config", stored=True, urdf=run.robot_urdf)
         try:
             with console.status(f"simulating scenario {scenario} again, with its rows kept ..."):
                 trace, results = scenario_feasibility(run.config, run.scenarios.scenarios[scenario], asked, robot,

@@ -108,7 +108,8 @@ def show_cmd(
             console.print(f"[yellow]note:[/] {config_path}: its robot (robot.urdf {Path(drawn.robot.urdf).name}) "
                           f"is not the one {run_path} was simulated with ({Path(run.config.robot.urdf).name}, or other "
                           "robot keys): the animation shows the stored joint angles on it", soft_wrap=True)
-        robot = _load_robot(drawn, source, stored=config_path is None)
+        robot = _load_robot(drawn, source, stored=config_path is None,
+                            urdf=None if config_path else run.robot_urdf)
         try:
             check_robot(robot, traces)
         except ValueError as exc:

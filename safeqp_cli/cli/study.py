@@ -44,7 +44,7 @@ def find_scenarios_cmd(
     scenarios, with any --workers.
     """
     from ..scenarios import check_scenarios, explicit_scenarios, search_scenarios
-    from ..store import read_scenarios, write_scenarios
+    from ..store import read_scenarios, stored_urdf, write_scenarios
 
     with _user_errors():
         config = load_config(config_path)
@@ -66,6 +66,9 @@ def find_scenarios_cmd(
         else:
             _check_output(out_path, overwrite)
         robot = _load_robot(config, str(config_path))  # report a bad URDF before any work
+        if previous is not None and stored_urdf(out_path) not in (None, robot.urdf):
+            raise UsageError(f"{out_path}: a search with another robot URDF text than {config.robot.urdf}'s now (edited "
+                             "since?); --resume needs the same robot")
         sc = config.scenarios
         if not sc.explicit and sc.obstacle_links[1] > robot.n_links:
             raise UsageError(f"{config_path}: scenarios.obstacle_links {list(sc.obstacle_links)} goes past the "
@@ -100,7 +103,7 @@ def find_scenarios_cmd(
                     try:
                         sset = search_scenarios(config, workers=jobs, on_try=on_try, resume_from=previous,
                                                 on_checkpoint=lambda partial: write_scenarios(out_path, partial,
-                                                                                              config))
+                                                                                              config, robot.urdf))
                         check_interrupt()  # one that came while the workers were being ended
                     except (RuntimeError, ConfigError) as exc:
                         raise UsageError(f"{config_path}: {exc}") from None
@@ -109,12 +112,24 @@ def find_scenarios_cmd(
                         console.print(f"[yellow]interrupted:[/] {out_path} holds the search so far (marked "
                                       "incomplete); continue with --resume", soft_wrap=True)
                         raise typer.Exit(130) from None
-            write_scenarios(out_path, sset, config)
+            write_scenarios(out_path, sset, config, robot.urdf)
     elapsed = time.perf_counter() - started
     out.print(
         f"{sset.accepted} scenarios from {sset.tries} tries "
         f"({100 * sset.accepted / max(sset.tries, 1):.1f} % accepted) in {elapsed:.1f} s -> {out_path}"
     )
+
+
+def _note_robot(scenarios_path: Path, robot) -> None:
+    """A note when the robot's URDF is not the text the scenarios were searched with (it was edited since,
+    or --config names another robot): the run then simulates them on another robot."""
+    from ..store import stored_urdf, urdf_sha256
+
+    searched = stored_urdf(scenarios_path)
+    if searched is not None and searched != robot.urdf:
+        console.print(f"[yellow]note:[/] {scenarios_path}: its scenarios were found with another URDF text (SHA-256 "
+                      f"{urdf_sha256(searched)[:12]}) than the robot's now ({urdf_sha256(robot.urdf)[:12]}): they are "
+                      "simulated on the robot of now", soft_wrap=True)
 
 
 def _note_human(config, robot, scenarios, drawn_duration: float) -> None:
@@ -194,7 +209,8 @@ def run_cmd(
             raise UsageError(f"{out_path}: the scenarios file itself; write the run to another --out")
         _check_folder(out_path.parent)
         _note_human(config, robot, sset.scenarios, stored_config.simulation.duration)
-        writer = RunWriter(out_path, sset, digest, config, arms)
+        _note_robot(scenarios_path, robot)
+        writer = RunWriter(out_path, sset, digest, config, arms, urdf=robot.urdf)
         jobs = _executor(executor, workers, scheduler)
         if resume and not overwrite and writer.finished():
             out.print(f"{out_path}: the run is already complete ({sset.accepted} scenarios, arm(s) "

@@ -9,7 +9,7 @@ run file is assembled from them.
 
 from __future__ import annotations
 
-from .files import RUN_KIND, SCENARIOS_KIND, StoreError, atomic_h5, provenance
+from .files import RUN_KIND, SCENARIOS_KIND, StoreError, atomic_h5, provenance, stored_urdf, urdf_sha256
 from .runs import (
     ARMS, RunData, RunWriter, encode_trace, read_run, run_arms, run_complete, scenario_index, scenario_name,
 )
@@ -32,5 +32,7 @@ __all__ = [
     "run_complete",
     "scenario_index",
     "scenario_name",
+    "stored_urdf",
+    "urdf_sha256",
     "write_scenarios",
 ]

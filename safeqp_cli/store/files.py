@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import functools
+import hashlib
 import importlib.metadata as _md
 import os
 import subprocess
@@ -17,6 +18,9 @@ from ..config import Config, ConfigError, config_from_text
 
 SCENARIOS_KIND = "safeqp-scenarios"
 RUN_KIND = "safeqp-run"
+#: The dataset holding the URDF text of the file's robot (``RobotModel.urdf``), with its SHA-256 in the
+#: file attribute ``robot_urdf_sha256``.
+URDF_DATASET = "robot_urdf"
 _COMPRESSION = dict(compression="gzip", compression_opts=1, shuffle=True)
 
 
@@ -87,9 +91,12 @@ def atomic_h5(path: Path) -> Iterator[h5py.File]:
 
 
 @contextmanager
-def _open(path: Path, kind: str) -> Iterator[h5py.File]:
-    """The file ``path`` of ``kind``, open for reading; any HDF5 read error in the body is a StoreError."""
+def _open(path: Path, kind: str | tuple[str, ...]) -> Iterator[h5py.File]:
+    """The file ``path`` of ``kind`` (or one of several), open for reading; any HDF5 read error in the body is a
+    StoreError."""
     path = Path(path)
+    kinds = (kind,) if isinstance(kind, str) else kind
+    kind = " or ".join(kinds)
     if path.is_dir():
         raise StoreError(f"{path}: a folder, not a {kind} file")
     if not path.is_file():
@@ -100,7 +107,7 @@ def _open(path: Path, kind: str) -> Iterator[h5py.File]:
         raise StoreError(f"{path}: not a readable HDF5 file ({exc})") from None
     with f:
         try:
-            if f.attrs.get("kind") != kind:
+            if f.attrs.get("kind") not in kinds:
                 found = f.attrs.get("kind", "no 'kind' attribute")
                 raise StoreError(f"{path}: not a {kind} file (found {found})")
             yield f
@@ -125,3 +132,31 @@ def _config_of(f: h5py.File, path: Path) -> Config:
         return config_from_text(text, source=f"{path}:/config")
     except ConfigError as exc:
         raise StoreError(str(exc)) from None
+
+
+def urdf_sha256(text: str) -> str:
+    """SHA-256 of a URDF text (the file attribute ``robot_urdf_sha256``)."""
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _write_urdf(f: h5py.File, text: str) -> None:
+    """Store the URDF text of the file's robot and its hash; nothing for "" (a robot not read from a file)."""
+    if text:
+        f.create_dataset(URDF_DATASET, data=text)
+        f.attrs["robot_urdf_sha256"] = urdf_sha256(text)
+
+
+def _urdf_of(f: h5py.File, path: Path) -> str | None:
+    """The stored URDF text of the safeqp file ``f``; None in a file written before safeqp stored it."""
+    if URDF_DATASET not in f:
+        return None
+    try:
+        return f[URDF_DATASET][()].decode("utf-8")
+    except (AttributeError, UnicodeDecodeError):
+        raise StoreError(f"{path}: its {URDF_DATASET!r} dataset is not a URDF text (damaged or not safeqp's)") from None
+
+
+def stored_urdf(path: Path) -> str | None:
+    """The URDF text of the robot a run or scenarios file was made with; None if the file predates it."""
+    with _open(Path(path), (RUN_KIND, SCENARIOS_KIND)) as f:
+        return _urdf_of(f, Path(path))

@@ -18,7 +18,8 @@ from ..config import Config
 from ..scenarios import ScenarioSet
 from ..trace import FIELD_NAMES, TRACE_FIELDS, FieldSpec, Trace
 from .files import (
-    _COMPRESSION, RUN_KIND, StoreError, _build_info, _config_of, _config_text, _open, _replacing, atomic_h5, provenance,
+    _COMPRESSION, RUN_KIND, StoreError, _build_info, _config_of, _config_text, _open, _replacing, _urdf_of, _write_urdf,
+    atomic_h5, provenance, stored_urdf,
 )
 from .scenario_files import _write_scenarios_group, scenarios_group
 
@@ -113,6 +114,9 @@ class RunData:
     complete: bool
     indices: dict[str, list[int]] = field(default_factory=dict)
     provenance: dict[str, str] = field(default_factory=dict)
+    #: The URDF text of the robot the run was simulated with (``RobotModel.urdf``); None in files made before
+    #: run files stored it.
+    robot_urdf: str | None = None
 
     def finished_in_every_arm(self) -> dict[str, list[Trace]]:
         """The traces of the scenarios present in every non-empty arm, in scenario order.
@@ -172,7 +176,7 @@ def read_run(path: Path, arms: tuple[str, ...] = ARMS, fields: Collection[str] |
                 indices[arm] = [scenario_index(n) for n in names]
         made = {key: str(f.attrs[key]) for key in (*dict(_build_info()), "created") if key in f.attrs}
         return RunData(config, sset, str(f.attrs.get("scenarios_sha256", "")), data,
-                       bool(f.attrs.get("complete", False)), indices, made)
+                       bool(f.attrs.get("complete", False)), indices, made, _urdf_of(f, path))
 
 
 class RunWriter:
@@ -183,19 +187,24 @@ class RunWriter:
     as a small index whose scenario groups are HDF5 external links to those files:
     a run killed at any point leaves a readable ``out`` (``complete = False``) that
     holds every finished scenario. ``finish`` assembles the self-contained file and
-    removes the checkpoints. Arms already in a compatible ``out`` (same scenarios and
-    config) that this writer does not write are kept.
+    removes the checkpoints. Arms already in a compatible ``out`` (same scenarios, config and
+    robot URDF) that this writer does not write are kept.
+
+    ``urdf`` is the text of the robot's URDF (``RobotModel.urdf``): stored in the file, and part of what
+    makes checkpoints and arms the same run, so that a URDF edited between an interruption and its
+    ``--resume`` is not mixed into one run file.
     """
 
     def __init__(self, out: Path, scenario_set: ScenarioSet, scenarios_sha256: str, config: Config,
-                 arms: tuple[str, ...] = ARMS):
+                 arms: tuple[str, ...] = ARMS, urdf: str = ""):
         self.out = Path(out)
         self.parts = self.out.with_name(self.out.name + ".parts")
         self.scenario_set = scenario_set
         self.scenarios_sha256 = scenarios_sha256
         self.config_text = config.to_yaml()
+        self.urdf = urdf
         self.arms = tuple(arms)
-        self.signature = hashlib.sha256((scenarios_sha256 + self.config_text).encode()).hexdigest()
+        self.signature = hashlib.sha256((scenarios_sha256 + self.config_text + urdf).encode()).hexdigest()
         self.kept: tuple[str, ...] = ()
         self._kept_names: dict[str, list[str]] = {}
 
@@ -218,9 +227,15 @@ class RunWriter:
         return same and complete and all(present.get(arm) == self.scenario_set.accepted for arm in self.arms)
 
     def _held(self) -> tuple[bool, dict[str, int], bool]:
-        """What ``out`` holds: (a run of the same scenarios and config, {arm: scenarios stored}, complete)."""
+        """What ``out`` holds: (a run of the same scenarios, config and URDF, {arm: scenarios stored}, complete).
+
+        A file made before run files stored the URDF, or a writer given none, is taken to have the same.
+        """
         digest, text, present = run_arms(self.out)
-        return digest == self.scenarios_sha256 and text == self.config_text, present, run_complete(self.out)
+        stored = stored_urdf(self.out)
+        same_robot = stored is None or not self.urdf or stored == self.urdf
+        return (digest == self.scenarios_sha256 and text == self.config_text and same_robot, present,
+                run_complete(self.out))
 
     def open(self, resume: bool = False, overwrite: bool = False) -> None:
         """Check ``out`` and the checkpoints against this run, then write the first index.
@@ -240,7 +255,7 @@ class RunWriter:
                 )
             if resume and sig.exists() and sig.read_text() != self.signature:
                 raise StoreError(
-                    f"{self.parts}: checkpoints of another run (other scenarios or config); "
+                    f"{self.parts}: checkpoints of another run (other scenarios, config or robot URDF); "
                     "run without --resume and with --overwrite to discard them"
                 )
             discard = not resume
@@ -255,7 +270,7 @@ class RunWriter:
                 compatible, present = False, {}
             if not compatible and not overwrite:
                 raise StoreError(
-                    f"{self.out}: holds a run of other scenarios or another config; "
+                    f"{self.out}: holds a run of other scenarios, another config or another robot URDF; "
                     "pass --overwrite or choose another --out"
                 )
             clash = [a for a in self.arms if a in present]
@@ -323,6 +338,7 @@ class RunWriter:
         f.attrs.update(kind=RUN_KIND, seed=sset.seed, tries=sset.tries, accepted=sset.accepted,
                        scenarios_sha256=self.scenarios_sha256)
         f.create_dataset("config", data=self.config_text)
+        _write_urdf(f, self.urdf)
         _write_scenarios_group(f, sset.arrays())
 
     def _write_index(self) -> None:

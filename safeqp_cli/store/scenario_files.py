@@ -11,7 +11,7 @@ import numpy as np
 from ..config import Config
 from ..scenario import Scenario
 from ..scenarios import ScenarioSet
-from .files import SCENARIOS_KIND, StoreError, _config_of, _config_text, _open, atomic_h5, provenance
+from .files import SCENARIOS_KIND, StoreError, _config_of, _config_text, _open, _write_urdf, atomic_h5, provenance
 
 _SCENARIO_UNITS = {"q0": "rad", "goal": "m", "obstacles": "m", "contact_time": "s", "contact_link": "1",
                    "contact_s": "1", "paths": "s, m (t, x, y, z)"}
@@ -33,9 +33,10 @@ def _write_scenarios_group(f: h5py.File, arrays: dict[str, np.ndarray]) -> None:
         ds.attrs["unit"] = _SCENARIO_UNITS[name]
 
 
-def write_scenarios(path: Path, scenario_set: ScenarioSet, config: Config) -> str:
+def write_scenarios(path: Path, scenario_set: ScenarioSet, config: Config, urdf: str = "") -> str:
     """Write a scenarios file (a search checkpoint when ``scenario_set.complete`` is False); returns its content
-    hash."""
+    hash. ``urdf``: the text of the robot's URDF (``RobotModel.urdf``), stored beside the config; the content
+    hash is of the scenarios and the config only."""
     arrays = scenario_set.arrays()
     text = config.to_yaml()
     digest = content_hash(arrays, text)
@@ -44,6 +45,7 @@ def write_scenarios(path: Path, scenario_set: ScenarioSet, config: Config) -> st
         f.attrs.update(kind=SCENARIOS_KIND, seed=scenario_set.seed, tries=scenario_set.tries,
                        accepted=scenario_set.accepted, content_sha256=digest, complete=scenario_set.complete)
         f.create_dataset("config", data=text)
+        _write_urdf(f, urdf)
         _write_scenarios_group(f, arrays)
     return digest
 
