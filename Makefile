@@ -92,15 +92,18 @@ ablation-report: $(STAMP)
 	echo "make ablation-report: $(ABL)/{paper,fresh,two_obstacles}/compare/, docs/ablation.md"
 
 # The combination on seven sets held out from the choice of its options (docs/heldout.md): the paper's
-# setup and safest on each, and safest without its velocity limit on the first two; on the second,
-# safest with each other option taken back in turn; on the first five and make ablation's, safest with
-# its velocity limit at 8 rad/s, the combination as it was chosen (the torque norm and the force normal
-# guard, which the fifth set breaks and the sixth was drawn after) and the speed barrier (make ablation runs
-# it on its first two sets); on every set safest with the normal guard, which it had until the sixth set,
-# and the combination as chosen on the sixth and seventh too. Its page pools the first four sets with make
-# ablation's, so that runs first.
+# setup and safest on each, and safest without its velocity limit on the first two and the seventh; on the
+# second and the seventh, safest with each other option taken back in turn; on the first five and make
+# ablation's, safest with its velocity limit at 8 rad/s, the combination as it was chosen (the torque norm
+# and the force normal guard, which the fifth set breaks and the sixth was drawn after) and the speed
+# barrier (make ablation runs it on its first two sets); on every set safest with the normal guard, which
+# it had until the sixth set, the combination as chosen on the sixth and seventh too, and safest without
+# its early force rows. Its page pools the first four sets with make ablation's, so that runs first.
 WITHOUT := energy_margin per_link predict axis_limit force_margin precontact force_pose torque_box \
            prediction_passes
+# The sets that run them: the second held-out set, where safest reaches as many goals as the paper's
+# constraints, and the seventh, where it falls furthest behind.
+WITHOUT_SETS := heldout2 heldout7
 # Stops with a message naming the first of the files $(1) that is missing, the target $(2) that makes it
 # and, if given, why it is needed ($(3)).
 needs = for f in $(1); do test -f $$f || { echo "$$f is missing: run make $(2) first$(if $(3), ($(3)))" >&2; \
@@ -112,21 +115,25 @@ heldout: $(STAMP)
 	@set -e; $(NEEDS_ABLATION); start=$$(date +%s); mkdir -p $(foreach s,$(HELDOUT) heldout5 $(LATER),$(ABL)/$(s)); \
 	$(call combinations,heldout,uncapped) \
 	$(call combinations,heldout2,uncapped) \
-	for v in $(WITHOUT); do \
-	  $(RUN) -s $(ABL)/heldout2/scenarios.h5 -c configs/ablation/safest_without/$$v.yaml -o $(ABL)/heldout2/without_$$v.h5; \
-	done; \
 	$(call combinations,heldout3,) \
 	$(call combinations,heldout4,) \
 	$(call combinations,heldout5,) \
 	$(call combinations,heldout6,) \
-	$(call combinations,heldout7,) \
+	$(call combinations,heldout7,uncapped) \
+	for s in $(WITHOUT_SETS); do for v in $(WITHOUT); do \
+	  $(RUN) -s $(ABL)/$$s/scenarios.h5 -c configs/ablation/safest_without/$$v.yaml -o $(ABL)/$$s/without_$$v.h5; \
+	done; done; \
 	for s in $(EVERY_SET); do \
 	  $(RUN) -s $(ABL)/$$s/scenarios.h5 -c configs/ablation/safest_cap8.yaml -o $(ABL)/$$s/safest_cap8.h5; \
 	done; \
 	for s in $(filter-out paper fresh,$(EVERY_SET)); do \
 	  $(RUN) -s $(ABL)/$$s/scenarios.h5 -c configs/ablation/speed_barrier.yaml -o $(ABL)/$$s/speed_barrier.h5; \
 	done; \
-	for s in $(EVERY_SET) $(LATER); do \
+	for s in $(filter-out $(WITHOUT_SETS),$(ALL_SETS)); do \
+	  $(RUN) -s $(ABL)/$$s/scenarios.h5 -c configs/ablation/safest_without/precontact.yaml \
+	    -o $(ABL)/$$s/without_precontact.h5; \
+	done; \
+	for s in $(ALL_SETS); do \
 	  $(RUN) -s $(ABL)/$$s/scenarios.h5 -c configs/ablation/safest_torque.yaml -o $(ABL)/$$s/safest_torque.h5; \
 	  $(RUN) -s $(ABL)/$$s/scenarios.h5 -c configs/ablation/safest_normal_guard.yaml \
 	    -o $(ABL)/$$s/safest_normal_guard.h5; \
@@ -145,13 +152,18 @@ LATER     := heldout6 heldout7
 LATER_LABELS := --label "no constraints" --label paper --label safest --label "safest with the normal guard" \
                 --label "as chosen (torque norm)"
 EVERY_SET := paper fresh two_obstacles $(HELDOUT) heldout5
+ALL_SETS  := $(EVERY_SET) $(LATER)
+# safest without its early force rows on all ten sets (the second and seventh run it with the others taken
+# back): a candidate that the pages set beside safest.
+PRECONTACT_LABELS := --label paper --label safest --label "safest without precontact"
 heldout-report: $(STAMP)
 	@set -e; $(NEEDS_ABLATION); \
 	$(call needs,$(foreach r,paper safest safest_uncapped,$(ABL)/heldout/$(r).h5 $(ABL)/heldout2/$(r).h5) \
-	  $(foreach v,$(WITHOUT),$(ABL)/heldout2/without_$(v).h5) \
+	  $(foreach s,$(WITHOUT_SETS),$(ABL)/$(s)/safest_uncapped.h5 $(foreach v,$(WITHOUT),$(ABL)/$(s)/without_$(v).h5)) \
 	  $(foreach s,heldout3 heldout4 heldout5 $(LATER),$(ABL)/$(s)/paper.h5 $(ABL)/$(s)/safest.h5) \
 	  $(foreach s,$(EVERY_SET),$(foreach r,safest_cap8 speed_barrier,$(ABL)/$(s)/$(r).h5)) \
-	  $(foreach s,$(EVERY_SET) $(LATER),$(foreach r,safest_torque safest_normal_guard,$(ABL)/$(s)/$(r).h5)),heldout); \
+	  $(foreach s,$(ALL_SETS),$(foreach r,safest_torque safest_normal_guard,$(ABL)/$(s)/$(r).h5)) \
+	  $(foreach s,$(ALL_SETS),$(ABL)/$(s)/without_precontact.h5),heldout); \
 	mkdir -p docs/figures; \
 	$(call compare,heldout,paper safest safest_uncapped,$(COMBINED)) \
 	$(call compare,heldout2,paper safest safest_uncapped,$(COMBINED)) \
@@ -161,12 +173,14 @@ heldout-report: $(STAMP)
 	  --label "safest at 8 rad/s") \
 	$(call compare,heldout6,paper safest safest_normal_guard safest_torque,$(LATER_LABELS)) \
 	$(call compare,heldout7,paper safest safest_normal_guard safest_torque,$(LATER_LABELS)) \
-	$(BIN)/safeqp compare $(ABL)/heldout2/safest.h5 $(ABL)/heldout2/safest_uncapped.h5 \
-	  $(foreach v,$(WITHOUT),$(ABL)/heldout2/without_$(v).h5) $(ABL)/heldout2/safest_normal_guard.h5 \
-	  $(ABL)/heldout2/safest_torque.h5 --label safest --label "without joint_velocity" \
-	  $(foreach v,$(WITHOUT),--label "without $(v)") --label "with normal_guard" \
-	  --label "as chosen (torque norm, normal_guard)" --out $(ABL)/heldout2/without --overwrite > /dev/null; \
-	cp $(ABL)/heldout2/without/compare.png docs/figures/heldout2-without.png; \
+	for s in $(WITHOUT_SETS); do \
+	  $(BIN)/safeqp compare $(ABL)/$$s/safest.h5 $(ABL)/$$s/safest_uncapped.h5 \
+	    $(foreach v,$(WITHOUT),$(ABL)/$$s/without_$(v).h5) $(ABL)/$$s/safest_normal_guard.h5 \
+	    $(ABL)/$$s/safest_torque.h5 --label safest --label "without joint_velocity" \
+	    $(foreach v,$(WITHOUT),--label "without $(v)") --label "with normal_guard" \
+	    --label "as chosen (torque norm, normal_guard)" --out $(ABL)/$$s/without --overwrite > /dev/null; \
+	  cp $(ABL)/$$s/without/compare.png docs/figures/$$s-without.png; \
+	done; \
 	$(BIN)/safeqp show $(ABL)/heldout4/safest_normal_guard.h5 --scenario 196 --video none --out $(ABL)/heldout4/show \
 	  --overwrite > /dev/null; \
 	cp $(ABL)/heldout4/show/scenario-196-dashboard.png docs/figures/heldout4-scenario-196-guard.png; \
@@ -192,6 +206,12 @@ heldout-report: $(STAMP)
 	    --out $(ABL)/every_set/$$s --overwrite > /dev/null; \
 	done; \
 	$(BIN)/safeqp pool $(foreach s,$(EVERY_SET),$(ABL)/every_set/$(s)/compare.json) --out $(ABL)/pool_every_set \
+	  --overwrite > /dev/null; \
+	for s in $(ALL_SETS); do \
+	  $(BIN)/safeqp compare $(foreach r,paper safest without_precontact,$(ABL)/$$s/$(r).h5) --arm with \
+	    $(PRECONTACT_LABELS) --baseline paper --out $(ABL)/precontact/$$s --overwrite > /dev/null; \
+	done; \
+	$(BIN)/safeqp pool $(foreach s,$(ALL_SETS),$(ABL)/precontact/$(s)/compare.json) --out $(ABL)/pool_precontact \
 	  --overwrite > /dev/null; \
 	$(INCLUDE) docs/heldout.in.md > docs/heldout.md; \
 	echo "make heldout-report: $(ABL)/heldout*/compare/, docs/heldout.md"
