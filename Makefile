@@ -98,7 +98,8 @@ ablation-report: $(STAMP)
 # and the force normal guard, which the fifth set breaks and the sixth was drawn after) and the speed
 # barrier (make ablation runs it on its first two sets); on every set safest with the normal guard, which
 # it had until the sixth set, the combination as chosen on the sixth and seventh too, and safest without
-# its early force rows. Its page pools the first four sets with make ablation's, so that runs first.
+# its early force rows, also on an eighth set drawn after it. Its page pools the first four sets with make
+# ablation's, so that runs first.
 WITHOUT := energy_margin per_link predict axis_limit force_margin precontact force_pose torque_box \
            prediction_passes
 # The sets that run them: the second held-out set, where safest reaches as many goals as the paper's
@@ -112,7 +113,8 @@ ABLATION_COMPARES := $(foreach s,paper fresh two_obstacles,$(ABL)/$(s)/compare/c
 NEEDS_ABLATION     = $(call needs,$(ABLATION_COMPARES),ablation,docs/heldout.md pools its sets with the held-out ones)
 
 heldout: $(STAMP)
-	@set -e; $(NEEDS_ABLATION); start=$$(date +%s); mkdir -p $(foreach s,$(HELDOUT) heldout5 $(LATER),$(ABL)/$(s)); \
+	@set -e; $(NEEDS_ABLATION); start=$$(date +%s); \
+	mkdir -p $(foreach s,$(HELDOUT) heldout5 $(LATER) heldout8,$(ABL)/$(s)); \
 	$(call combinations,heldout,uncapped) \
 	$(call combinations,heldout2,uncapped) \
 	$(call combinations,heldout3,) \
@@ -120,6 +122,7 @@ heldout: $(STAMP)
 	$(call combinations,heldout5,) \
 	$(call combinations,heldout6,) \
 	$(call combinations,heldout7,uncapped) \
+	$(call combinations,heldout8,) \
 	for s in $(WITHOUT_SETS); do for v in $(WITHOUT); do \
 	  $(RUN) -s $(ABL)/$$s/scenarios.h5 -c configs/ablation/safest_without/$$v.yaml -o $(ABL)/$$s/without_$$v.h5; \
 	done; done; \
@@ -129,7 +132,7 @@ heldout: $(STAMP)
 	for s in $(filter-out paper fresh,$(EVERY_SET)); do \
 	  $(RUN) -s $(ABL)/$$s/scenarios.h5 -c configs/ablation/speed_barrier.yaml -o $(ABL)/$$s/speed_barrier.h5; \
 	done; \
-	for s in $(filter-out $(WITHOUT_SETS),$(ALL_SETS)); do \
+	for s in $(filter-out $(WITHOUT_SETS),$(CANDIDATE_SETS)); do \
 	  $(RUN) -s $(ABL)/$$s/scenarios.h5 -c configs/ablation/safest_without/precontact.yaml \
 	    -o $(ABL)/$$s/without_precontact.h5; \
 	done; \
@@ -154,16 +157,18 @@ LATER_LABELS := --label "no constraints" --label paper --label safest --label "s
 EVERY_SET := paper fresh two_obstacles $(HELDOUT) heldout5
 ALL_SETS  := $(EVERY_SET) $(LATER)
 # safest without its early force rows on all ten sets (the second and seventh run it with the others taken
-# back): a candidate that the pages set beside safest.
+# back) and on an eighth held-out set, drawn after it had been tried on the ten: a candidate that the pages
+# set beside safest.
+CANDIDATE_SETS := $(ALL_SETS) heldout8
 PRECONTACT_LABELS := --label paper --label safest --label "safest without precontact"
 heldout-report: $(STAMP)
 	@set -e; $(NEEDS_ABLATION); \
 	$(call needs,$(foreach r,paper safest safest_uncapped,$(ABL)/heldout/$(r).h5 $(ABL)/heldout2/$(r).h5) \
 	  $(foreach s,$(WITHOUT_SETS),$(ABL)/$(s)/safest_uncapped.h5 $(foreach v,$(WITHOUT),$(ABL)/$(s)/without_$(v).h5)) \
-	  $(foreach s,heldout3 heldout4 heldout5 $(LATER),$(ABL)/$(s)/paper.h5 $(ABL)/$(s)/safest.h5) \
+	  $(foreach s,heldout3 heldout4 heldout5 $(LATER) heldout8,$(ABL)/$(s)/paper.h5 $(ABL)/$(s)/safest.h5) \
 	  $(foreach s,$(EVERY_SET),$(foreach r,safest_cap8 speed_barrier,$(ABL)/$(s)/$(r).h5)) \
 	  $(foreach s,$(ALL_SETS),$(foreach r,safest_torque safest_normal_guard,$(ABL)/$(s)/$(r).h5)) \
-	  $(foreach s,$(ALL_SETS),$(ABL)/$(s)/without_precontact.h5),heldout); \
+	  $(foreach s,$(CANDIDATE_SETS),$(ABL)/$(s)/without_precontact.h5),heldout); \
 	mkdir -p docs/figures; \
 	$(call compare,heldout,paper safest safest_uncapped,$(COMBINED)) \
 	$(call compare,heldout2,paper safest safest_uncapped,$(COMBINED)) \
@@ -207,7 +212,7 @@ heldout-report: $(STAMP)
 	done; \
 	$(BIN)/safeqp pool $(foreach s,$(EVERY_SET),$(ABL)/every_set/$(s)/compare.json) --out $(ABL)/pool_every_set \
 	  --overwrite > /dev/null; \
-	for s in $(ALL_SETS); do \
+	for s in $(CANDIDATE_SETS); do \
 	  $(BIN)/safeqp compare $(foreach r,paper safest without_precontact,$(ABL)/$$s/$(r).h5) --arm with \
 	    $(PRECONTACT_LABELS) --baseline paper --out $(ABL)/precontact/$$s --overwrite > /dev/null; \
 	done; \
