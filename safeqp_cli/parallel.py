@@ -2,8 +2,10 @@
 
 Tasks are pure functions of (config, robot, context, item): results do not depend
 on the number of workers, the executor or the order in which tasks finish. Each
-worker process loads the robot model once and keeps it for its tasks; BLAS threads
-are pinned to 1 so low bits do not change with thread counts.
+worker process loads the robot model once and keeps it for its tasks, from the URDF
+text it is given (the text the caller's robot was read from, which the run file
+stores) or else from ``robot.urdf``; BLAS threads are pinned to 1 so low bits do not
+change with thread counts.
 """
 
 from __future__ import annotations
@@ -27,12 +29,12 @@ _BLAS_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS
 _worker_context: tuple[Config, RobotModel, Any] | None = None
 
 
-def _init_worker(config_text: str, context: Any) -> None:
+def _init_worker(config_text: str, context: Any, urdf: str | None = None) -> None:
     global _worker_context
     # Ctrl-C reaches the whole process group: the parent handles it and ends the pool.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     config = config_from_text(config_text)
-    _worker_context = (config, load_robot(config.robot), context)
+    _worker_context = (config, load_robot(config.robot, urdf=urdf), context)
 
 
 def _call(args: tuple[Callable, Any]):
@@ -62,6 +64,7 @@ def map_tasks(
     items: Iterable[Any],
     workers: int | Executor,
     context: Any = None,
+    urdf: str | None = None,
 ) -> Iterator[T]:
     """Yield ``fn(config, robot, context, item)`` for each item, in order.
 
@@ -71,17 +74,19 @@ def map_tasks(
     must be a module-level function. ``workers`` is a count of local processes or an
     ``Executor``. With one local worker everything runs in this process; otherwise in a
     pool of spawned processes (or on the Dask cluster), closed when the consumer stops.
+    ``urdf``: the URDF text every worker builds the robot from (``RobotModel.urdf`` of the caller's
+    robot), so that all simulate the robot the caller checked and stores; None reads ``robot.urdf``.
     """
     executor = workers if isinstance(workers, Executor) else Executor("local", workers)
     if executor.kind == "dask":
-        yield from _map_dask(fn, config, items, executor, context)
+        yield from _map_dask(fn, config, items, executor, context, urdf)
         return
     if executor.workers <= 1:
-        robot = load_robot(config.robot)
+        robot = load_robot(config.robot, urdf=urdf)
         for item in items:
             yield fn(config, robot, context, item)
         return
-    with LocalPool(config, executor.workers, context) as pool:
+    with LocalPool(config, executor.workers, context, urdf) as pool:
         yield from pool.map(fn, items)
 
 
@@ -92,14 +97,14 @@ class LocalPool:
     ``with`` block, or an exception in the consumer, terminates the workers.
     """
 
-    def __init__(self, config: Config, workers: int, context: Any = None):
+    def __init__(self, config: Config, workers: int, context: Any = None, urdf: str | None = None):
         self.workers = workers
         ctx = mp.get_context("spawn")
         # Spawned workers read the environment when they start: pin their BLAS threads, not ours.
         saved = {var: os.environ.get(var) for var in _BLAS_THREAD_VARS}
         os.environ.update({var: "1" for var in _BLAS_THREAD_VARS})
         try:
-            self._pool = ctx.Pool(workers, initializer=_init_worker, initargs=(config.to_yaml(), context))
+            self._pool = ctx.Pool(workers, initializer=_init_worker, initargs=(config.to_yaml(), context, urdf))
         finally:
             for var, value in saved.items():
                 if value is None:
@@ -144,15 +149,16 @@ def _worker_pid(_: int) -> int:
 
 # ----------------------------------------------------------------------------- Dask
 
-# Robot models loaded on a Dask worker process, by config text (a string: immutable).
-_dask_robots: dict[str, tuple[Config, RobotModel]] = {}
+# Robot models loaded on a Dask worker process, by config and URDF text (strings: immutable).
+_dask_robots: dict[tuple[str, str | None], tuple[Config, RobotModel]] = {}
 
 
-def _dask_call(fn: Callable, config_text: str, context: Any, item: Any):
-    if config_text not in _dask_robots:
+def _dask_call(fn: Callable, config_text: str, urdf: str | None, context: Any, item: Any):
+    key = (config_text, urdf)
+    if key not in _dask_robots:
         config = config_from_text(config_text)
-        _dask_robots[config_text] = (config, load_robot(config.robot))
-    config, robot = _dask_robots[config_text]
+        _dask_robots[key] = (config, load_robot(config.robot, urdf=urdf))
+    config, robot = _dask_robots[key]
     return fn(config, robot, context, item)
 
 
@@ -181,7 +187,8 @@ def check_scheduler(executor: Executor) -> None:
         _connect(executor).close()
 
 
-def _map_dask(fn: Callable, config: Config, items: Iterable[Any], executor: Executor, context: Any) -> Iterator:
+def _map_dask(fn: Callable, config: Config, items: Iterable[Any], executor: Executor, context: Any,
+              urdf: str | None = None) -> Iterator:
     client = _connect(executor)
     try:
         text = config.to_yaml()
@@ -189,7 +196,7 @@ def _map_dask(fn: Callable, config: Config, items: Iterable[Any], executor: Exec
         window = 4 * max(sum(client.nthreads().values()), 1)
         pending: deque = deque()
         for item in items:
-            pending.append(client.submit(_dask_call, fn, text, shared, item, pure=False))
+            pending.append(client.submit(_dask_call, fn, text, urdf, shared, item, pure=False))
             if len(pending) >= window:
                 yield pending.popleft().result()
         while pending:

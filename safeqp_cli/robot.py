@@ -10,6 +10,7 @@ by the caller, as Pinocchio does.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from xml.etree import ElementTree
@@ -260,9 +261,9 @@ def load_robot(cfg: RobotConfig, urdf: str | None = None) -> RobotModel:
         if not path.is_file():
             raise RobotModelError(f"{path}: URDF file not found (robot.urdf)")
         try:
-            text = path.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise RobotModelError(f"{path}: not a readable XML file ({exc})") from None
+            text = _urdf_text(path.read_bytes(), path)
+        except OSError as exc:
+            raise RobotModelError(f"{path}: cannot read it ({exc.strerror})") from None
     try:
         root = ElementTree.fromstring(text)
     except ElementTree.ParseError as exc:
@@ -303,6 +304,28 @@ def load_robot(cfg: RobotConfig, urdf: str | None = None) -> RobotModel:
         lower_triangle=None if _fills_both_triangles(model) else np.tril_indices(model.nv, -1),
         urdf=text,
     )
+
+
+#: The encoding named by an XML declaration at the start of a file (after a UTF-8 byte-order mark).
+_DECLARED_ENCODING = re.compile(rb"""^(?:\xef\xbb\xbf)?\s*<\?xml[^>]*?encoding\s*=\s*["']([A-Za-z0-9._-]+)["']""")
+
+
+def _urdf_text(data: bytes, source: Path) -> str:
+    """The text of a URDF file's bytes, decoded as XML does: UTF-16 by its byte-order mark, else in the encoding
+    its declaration names, else UTF-8. Line ends are kept as they are, so the text's UTF-8 bytes are the
+    file's for a UTF-8 file."""
+    if data[:2] in (b"\xff\xfe", b"\xfe\xff"):
+        encoding = "utf-16"
+    else:
+        declared = _DECLARED_ENCODING.match(data)
+        encoding = declared.group(1).decode("ascii") if declared else "utf-8"
+        if encoding.lower().replace("_", "-") in ("utf-8", "utf8"):
+            encoding = "utf-8-sig"  # a byte-order mark is not part of the text
+    try:
+        return data.decode(encoding)
+    except (LookupError, UnicodeDecodeError) as exc:
+        raise RobotModelError(f"{source}: not a readable XML file (not {encoding.removesuffix('-sig')} text: "
+                              f"{exc})") from None
 
 
 def _urdf_path(cfg: RobotConfig) -> Path:

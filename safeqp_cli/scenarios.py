@@ -355,6 +355,7 @@ def search_scenarios(
     on_try: Callable[[TryResult, int], None] | None = None,
     resume_from: ScenarioSet | None = None,
     on_checkpoint: Callable[[ScenarioSet], None] | None = None,
+    urdf: str | None = None,
 ) -> ScenarioSet:
     """Tries 0, 1, 2, ... until ``scenarios.count`` are accepted (SPEC section 7).
 
@@ -364,7 +365,8 @@ def search_scenarios(
     ``on_checkpoint(partial)`` receives the search so far (``complete=False``) after
     every accepted try, every ``CHECKPOINT_TRIES`` tries and on an interruption;
     ``resume_from`` such a checkpoint continues at its next try and ends with the
-    same set as an uninterrupted search.
+    same set as an uninterrupted search. ``urdf``: the URDF text the workers build the robot from
+    (``parallel.map_tasks``); None reads ``robot.urdf``.
 
     Raises:
         ConfigError: the success test needs more samples than a try simulates, or
@@ -401,7 +403,7 @@ def search_scenarios(
     # closing(): the workers are ended in this frame also when the search returns early; left to
     # garbage collection, that teardown would run as a finalizer, where an interrupt is dropped.
     try:
-        with contextlib.closing(map_tasks(evaluate_tries, config, blocks, workers)) as results:
+        with contextlib.closing(map_tasks(evaluate_tries, config, blocks, workers, urdf=urdf)) as results:
             for result in itertools.chain.from_iterable(results):
                 tries += 1
                 if result.accepted:

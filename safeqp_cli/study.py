@@ -89,7 +89,9 @@ def run_arms(
     tasks = [(arm, by_block[block, arm]) for block in sorted({b for b, _ in by_block}) for arm in arms
              if (block, arm) in by_block]
     # closing(): the workers are ended in this frame, not later by a finalizer (see search_scenarios).
-    results = map_tasks(encoded_simulate_task, config, tasks, workers, context=scenario_set.scenarios)
+    # The workers build the robot from the URDF text the run file stores (when the writer has one).
+    results = map_tasks(encoded_simulate_task, config, tasks, workers, context=scenario_set.scenarios,
+                        urdf=writer.urdf or None)
     with contextlib.closing(results):
         for arm, index, outcome, blob in itertools.chain.from_iterable(results):
             writer.save_encoded(arm, index, blob)

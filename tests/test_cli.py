@@ -1183,9 +1183,11 @@ def test_show_of_a_run_whose_urdf_path_is_gone_draws_its_stored_urdf(tmp_path, s
     --config, the same dashboard as from the original file."""
     (run,) = _copy(study, tmp_path, "run")
     _move_stored_urdf(run, study, tmp_path, keep_text=True)
-    result = _show_run(run, tmp_path / "show", "--video", "none")
-    assert result.exit_code == 0, result.text
-    assert (tmp_path / "show" / "scenario-000-dashboard.png").is_file()
+    for source, out in ((run, tmp_path / "moved"), (study["run"], tmp_path / "original")):
+        result = _show_run(source, out, "--video", "none")
+        assert result.exit_code == 0, result.text
+    name = "scenario-000-dashboard.png"
+    assert (tmp_path / "moved" / name).read_bytes() == (tmp_path / "original" / name).read_bytes()
 
 
 def test_show_of_an_older_run_whose_urdf_is_gone_takes_config(tmp_path, study):

@@ -322,13 +322,29 @@ def test_bad_urdf_in_a_run_config_override(tmp_path, study, write_config, no_sim
     assert not (tmp_path / "run.h5").exists() and not (tmp_path / "run.h5.parts").exists()
 
 
-def test_run_of_scenarios_whose_stored_urdf_is_gone(tmp_path, write_config, wire_scenarios, no_simulation):
-    """Scenarios made with a URDF that is no longer where their stored config says (another checkout or
-    machine): the error names the stored config and the missing file and says to pass --config."""
+def test_run_of_scenarios_whose_urdf_path_is_gone_runs_their_stored_urdf(tmp_path, write_config, wire_scenarios):
+    """Scenarios whose URDF is no longer where their stored config says (another checkout or machine) run on
+    the URDF text the file holds, in the workers too (2 of them), and the run file holds that text."""
+    text = _urdf(tmp_path, "robot.urdf", lambda t: t).read_text()
+    cfg = write_config(tmp_path / "cfg.yaml", explicit=wire_scenarios, sections={"robot": {"urdf": "robot.urdf"}})
+    scen = tmp_path / "scenarios.h5"
+    assert invoke("find-scenarios", cfg, "--out", scen).exit_code == 0
+    (tmp_path / "robot.urdf").unlink()
+    result = invoke("run", "-s", scen, "-o", tmp_path / "run.h5", "-j", "2", "--without-constraints")
+    assert result.exit_code == 0, result.text
+    assert "another URDF" not in result.text
+    assert read_run(tmp_path / "run.h5").robot_urdf == text
+
+
+def test_run_of_older_scenarios_whose_stored_urdf_is_gone(tmp_path, write_config, wire_scenarios, no_simulation):
+    """A scenarios file of a safeqp that did not store the URDF, whose URDF is gone: the error names the
+    stored config and the missing file and says to pass --config."""
     _urdf(tmp_path, "robot.urdf", lambda t: t)
     cfg = write_config(tmp_path / "cfg.yaml", explicit=wire_scenarios, sections={"robot": {"urdf": "robot.urdf"}})
     scen = tmp_path / "scenarios.h5"
     assert invoke("find-scenarios", cfg, "--out", scen).exit_code == 0
+    with h5py.File(scen, "r+") as f:
+        del f["robot_urdf"]
     (tmp_path / "robot.urdf").unlink()
     result = invoke("run", "-s", scen, "-o", tmp_path / "run.h5")
     assert_usage_error(result, f"{scen}:/config", str(tmp_path / "robot.urdf"), "URDF file not found",

@@ -261,6 +261,26 @@ def test_a_robot_built_from_its_stored_urdf_text_is_the_same_robot(tmp_path, dat
         load_robot(gone, urdf="<robot")
 
 
+@pytest.mark.parametrize("encoding", ["ISO-8859-1", "UTF-16", "utf-8-sig"])
+def test_a_urdf_is_read_in_the_encoding_xml_gives_it_and_stored_as_its_text(tmp_path, encoding):
+    """A URDF in the encoding of its XML declaration (UTF-16 by its byte-order mark; a UTF-8 mark is not
+    text) gives the paper robot and RobotModel.urdf its text; CRLF line ends are kept, so a UTF-8 file's
+    bytes are its text's."""
+    text = Path(DEFAULT_URDF).read_text().replace("<robot", "<!-- caf\u00e9 -->\n<robot", 1)
+    declared = text.replace('<?xml version="1.0"?>', f'<?xml version="1.0" encoding="{encoding}"?>'
+                            if encoding != "utf-8-sig" else '<?xml version="1.0"?>')
+    assert declared != text or encoding == "utf-8-sig"
+    path = tmp_path / "r.urdf"
+    path.write_bytes(declared.encode(encoding))
+    robot = load_robot(RobotConfig(urdf=path))
+    assert robot.urdf == declared and robot.nv == 6
+    path.write_bytes(text.replace("\n", "\r\n").encode())
+    assert load_robot(RobotConfig(urdf=path)).urdf.encode() == path.read_bytes()
+    path.write_bytes(text.encode("ISO-8859-1"))  # not UTF-8, and no declaration says what it is
+    with pytest.raises(RobotModelError, match="not a readable XML file .not utf-8 text"):
+        load_robot(RobotConfig(urdf=path))
+
+
 def test_torque_limits_come_from_the_urdf_unless_the_config_gives_them(tmp_path):
     """robot.torque_limit: null -> the URDF's effort limits; a scalar -> every joint; a list -> per joint."""
     assert load_robot(RobotConfig()).torque_limit.tolist() == [320.0] * 6  # urdf/myrobot.urdf's efforts

@@ -418,6 +418,18 @@ def test_checkpoints_of_another_run_refuse_resume(tmp_path, sset, traces, change
     assert other.done("without") == set()
 
 
+def test_checkpoints_of_a_safeqp_that_did_not_store_the_urdf_resume(tmp_path, sset, traces):
+    """Checkpoints signed by the scenarios and config alone (before run files held the URDF) resume into a run
+    that has its URDF: that URDF is not known, and is taken to be this one."""
+    older = _writer(tmp_path, sset, urdf="")
+    older.open()
+    older.save("without", 0, traces["without"][0])
+    writer = _writer(tmp_path, sset)
+    assert writer.signature != older.signature
+    writer.open(resume=True)
+    assert writer.done("without") == {0}
+
+
 def test_finish_incomplete_keeps_parts(tmp_path, sset, traces):
     writer = _writer(tmp_path, sset)
     writer.open()

@@ -103,7 +103,8 @@ def find_scenarios_cmd(
                     try:
                         sset = search_scenarios(config, workers=jobs, on_try=on_try, resume_from=previous,
                                                 on_checkpoint=lambda partial: write_scenarios(out_path, partial,
-                                                                                              config, robot.urdf))
+                                                                                              config, robot.urdf),
+                                                urdf=robot.urdf)
                         check_interrupt()  # one that came while the workers were being ended
                     except (RuntimeError, ConfigError) as exc:
                         raise UsageError(f"{config_path}: {exc}") from None
@@ -121,8 +122,8 @@ def find_scenarios_cmd(
 
 
 def _note_robot(scenarios_path: Path, robot) -> None:
-    """A note when the robot's URDF is not the text the scenarios were searched with (it was edited since,
-    or --config names another robot): the run then simulates them on another robot."""
+    """A note when the robot's URDF is not the text the scenarios were searched with (--config names a URDF
+    edited since, or another robot): the run then simulates them on another robot."""
     from ..store import stored_urdf, urdf_sha256
 
     searched = stored_urdf(scenarios_path)
@@ -189,7 +190,7 @@ def run_cmd(
     so an interrupted run continues with --resume.
     """
     from ..scenarios import check_scenarios
-    from ..store import RunWriter, read_scenarios
+    from ..store import RunWriter, read_scenarios, stored_urdf
     from ..study import run_arms
 
     arms = ("with",) if with_only else ("without",) if without_only else ("without", "with")
@@ -201,8 +202,9 @@ def run_cmd(
             raise UsageError(f"{scenarios_path}: an interrupted scenario search ({sset.accepted} found so far); "
                              "finish it with 'safeqp find-scenarios CONFIG --resume'")
         config = with_scenarios_of(load_config(config_path), stored_config) if config_path else stored_config
+        # The stored config runs on the robot the scenarios were found with: the URDF text the file holds.
         robot = _load_robot(config, str(config_path) if config_path else f"{scenarios_path}:/config",
-                            stored=config_path is None)
+                            stored=config_path is None, urdf=None if config_path else stored_urdf(scenarios_path))
         check_scenarios(sset.scenarios, robot, source=str(scenarios_path))
         _check_writable(out_path)
         if out_path.resolve() == scenarios_path.resolve():

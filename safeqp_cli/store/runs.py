@@ -192,7 +192,8 @@ class RunWriter:
 
     ``urdf`` is the text of the robot's URDF (``RobotModel.urdf``): stored in the file, and part of what
     makes checkpoints and arms the same run, so that a URDF edited between an interruption and its
-    ``--resume`` is not mixed into one run file.
+    ``--resume`` is not mixed into one run file. Checkpoints, and arms kept, of a safeqp that did not
+    store the URDF are taken to be of this one (their URDF is not known).
     """
 
     def __init__(self, out: Path, scenario_set: ScenarioSet, scenarios_sha256: str, config: Config,
@@ -205,6 +206,8 @@ class RunWriter:
         self.urdf = urdf
         self.arms = tuple(arms)
         self.signature = hashlib.sha256((scenarios_sha256 + self.config_text + urdf).encode()).hexdigest()
+        # Checkpoints written before run files held the URDF signed the scenarios and config alone.
+        self._unsigned_urdf = hashlib.sha256((scenarios_sha256 + self.config_text).encode()).hexdigest()
         self.kept: tuple[str, ...] = ()
         self._kept_names: dict[str, list[str]] = {}
 
@@ -253,7 +256,7 @@ class RunWriter:
                     f"{self.parts}: checkpoints of an interrupted run; pass --resume to continue it "
                     "or --overwrite to discard them"
                 )
-            if resume and sig.exists() and sig.read_text() != self.signature:
+            if resume and sig.exists() and sig.read_text() not in (self.signature, self._unsigned_urdf):
                 raise StoreError(
                     f"{self.parts}: checkpoints of another run (other scenarios, config or robot URDF); "
                     "run without --resume and with --overwrite to discard them"
