@@ -327,7 +327,8 @@ robots-report: $(STAMP)
 # the paper's scenarios and on a search of its own, which rejects starts inside the human), and the
 # human walking toward the robot at 0.5 and 1.6 m/s; each with no constraints, the paper's and
 # configs/safest.yaml's, the standing and walking humans also with the combination as it was chosen
-# (configs/ablation/safest_torque.yaml: the torque norm and the force normal guard); one compare table per
+# (configs/ablation/safest_torque.yaml: the torque norm and the force normal guard), the standing human of its
+# own search also without safest's early force rows (docs/heldout.md's candidate); one compare table per
 # scenario set, and the body-region tables.
 HUM     := results/human
 HS      := configs/human_study
@@ -355,6 +356,8 @@ human: $(STAMP)
 	done; \
 	$(RUN) -s $(HUM)/standing/scenarios.h5 -c $(HS)/standing_whole_force.yaml -o $(HUM)/standing/safest_whole_force.h5; \
 	$(RUN) -s $(HUM)/standing/scenarios.h5 -c $(HS)/standing_barrier.yaml -o $(HUM)/standing/speed_barrier.h5; \
+	$(RUN) -s $(HUM)/standing/scenarios.h5 -c $(HS)/standing_without_precontact.yaml \
+	  -o $(HUM)/standing/without_precontact.h5; \
 	$(REPORT) human-report; \
 	echo "make human: $$(( $$(date +%s) - start )) s -> $(HUM)/*/compare/, docs/human.md"
 
@@ -364,7 +367,7 @@ human-report: $(STAMP)
 	@set -e; $(call needs,$(foreach r,paper $(REGIONS) standing,$(HUM)/paper/$(r).h5 $(HUM)/paper/$(r)_safest.h5) \
 	  $(HUM)/paper/standing_safest_torque.h5 $(foreach s,standing walk_0.5 walk_1.6,$(HUM)/$(s)/run.h5 \
 	  $(HUM)/$(s)/safest.h5 $(HUM)/$(s)/safest_torque.h5) $(HUM)/standing/safest_whole_force.h5 \
-	  $(HUM)/standing/speed_barrier.h5,human); \
+	  $(HUM)/standing/speed_barrier.h5 $(HUM)/standing/without_precontact.h5,human); \
 	mkdir -p docs/figures; \
 	$(BIN)/safeqp compare $(foreach r,paper $(REGIONS),$(HUM)/paper/$(r).h5 $(HUM)/paper/$(r)_safest.h5) --arm both \
 	  $(foreach r,paper $(REGIONS),--label "$(r): none" --label "$(r): paper" --label "$(r): safest") \
@@ -375,10 +378,11 @@ human-report: $(STAMP)
 	  --label "standing: safest" --label "standing: as chosen (torque norm)" --baseline "standing: paper" \
 	  --out $(HUM)/paper/compare_standing --overwrite > /dev/null; \
 	$(BIN)/safeqp compare $(HUM)/standing/run.h5 $(HUM)/standing/safest.h5 $(HUM)/standing/safest_whole_force.h5 \
-	  $(HUM)/standing/speed_barrier.h5 $(HUM)/standing/safest_torque.h5 --arm both --label "standing: none" \
+	  $(HUM)/standing/speed_barrier.h5 $(HUM)/standing/safest_torque.h5 $(HUM)/standing/without_precontact.h5 \
+	  --arm both --label "standing: none" \
 	  --label "standing: paper" --label "standing: safest" --label "standing: safest, whole force" \
 	  --label "standing: speed barrier" --label "standing: as chosen (torque norm)" \
-	  --baseline "standing: paper" --out $(HUM)/standing/compare \
+	  --label "standing: safest without precontact" --baseline "standing: paper" --out $(HUM)/standing/compare \
 	  --overwrite > /dev/null; \
 	for set in walk_0.5 walk_1.6; do \
 	  $(BIN)/safeqp compare $(HUM)/$$set/run.h5 $(HUM)/$$set/safest.h5 $(HUM)/$$set/safest_torque.h5 --arm both \

@@ -162,8 +162,9 @@ def test_safest_without_configs_take_back_one_option_each():
 def test_safest_neighbours_differ_from_safest_by_their_options():
     """The configs beside safest.yaml on the pages differ from it, or from their own preset's safest, only by
     the options their name says: the normal guard (safest_normal_guard), the torque norm with the guard
-    (safest_torque, the combination as it was chosen), the velocity limit at 8 rad/s (safest_cap8) or no
-    velocity rows (safest_uncapped)."""
+    (safest_torque, the combination as it was chosen), the velocity limit at 8 rad/s (safest_cap8), no
+    velocity rows (safest_uncapped) or no early force rows (safest_without/precontact and the standing
+    human's)."""
     safest = load_config(CONFIG_DIR / "safest.yaml")
     assert safest.constraints.correction_metric == "inertia"
     assert safest.constraints.safety[1].normal_guard == 0
@@ -175,6 +176,9 @@ def test_safest_neighbours_differ_from_safest_by_their_options():
     pairs += [(f"human_study/{h}_safest.yaml", f"human_study/{h}_safest_torque.yaml", chosen)
               for h in ("standing", "walk_0.5", "walk_1.6")]
     pairs += [("safest.yaml", "ablation/safest_cap8.yaml", {"constraints.safety.2.limit": 8.0})]
+    early = {"constraints.safety.1.activation_distance": 0.0}
+    pairs += [("safest.yaml", "ablation/safest_without/precontact.yaml", early),
+              ("human_study/standing_safest.yaml", "human_study/standing_without_precontact.yaml", early)]
     for base, neighbour, options in pairs:
         assert changed_options(base, neighbour) == options, neighbour
     uncapped = load_config(CONFIG_DIR / "ablation" / "safest_uncapped.yaml")
