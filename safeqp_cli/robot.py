@@ -257,7 +257,7 @@ def load_robot(cfg: RobotConfig, urdf: str | None = None) -> RobotModel:
     if urdf is not None:
         path, text = Path(f"{cfg.urdf} (as stored)"), urdf
     else:
-        path, text = _urdf_path(cfg), None
+        path = _urdf_path(cfg)
         if not path.is_file():
             raise RobotModelError(f"{path}: URDF file not found (robot.urdf)")
         try:

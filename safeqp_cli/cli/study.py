@@ -121,12 +121,11 @@ def find_scenarios_cmd(
     )
 
 
-def _note_robot(scenarios_path: Path, robot) -> None:
-    """A note when the robot's URDF is not the text the scenarios were searched with (--config names a URDF
-    edited since, or another robot): the run then simulates them on another robot."""
-    from ..store import stored_urdf, urdf_sha256
+def _note_robot(scenarios_path: Path, searched: str | None, robot) -> None:
+    """A note when the robot's URDF is not ``searched``, the text the scenarios were found with (--config names
+    a URDF edited since, or another robot): the run then simulates them on another robot."""
+    from ..store import urdf_sha256
 
-    searched = stored_urdf(scenarios_path)
     if searched is not None and searched != robot.urdf:
         console.print(f"[yellow]note:[/] {scenarios_path}: its scenarios were found with another URDF text (SHA-256 "
                       f"{urdf_sha256(searched)[:12]}) than the robot's now ({urdf_sha256(robot.urdf)[:12]}): they are "
@@ -203,15 +202,16 @@ def run_cmd(
                              "finish it with 'safeqp find-scenarios CONFIG --resume'")
         config = with_scenarios_of(load_config(config_path), stored_config) if config_path else stored_config
         # The stored config runs on the robot the scenarios were found with: the URDF text the file holds.
+        searched = stored_urdf(scenarios_path)
         robot = _load_robot(config, str(config_path) if config_path else f"{scenarios_path}:/config",
-                            stored=config_path is None, urdf=None if config_path else stored_urdf(scenarios_path))
+                            stored=config_path is None, urdf=None if config_path else searched)
         check_scenarios(sset.scenarios, robot, source=str(scenarios_path))
         _check_writable(out_path)
         if out_path.resolve() == scenarios_path.resolve():
             raise UsageError(f"{out_path}: the scenarios file itself; write the run to another --out")
         _check_folder(out_path.parent)
         _note_human(config, robot, sset.scenarios, stored_config.simulation.duration)
-        _note_robot(scenarios_path, robot)
+        _note_robot(scenarios_path, searched, robot)
         writer = RunWriter(out_path, sset, digest, config, arms, urdf=robot.urdf)
         jobs = _executor(executor, workers, scheduler)
         if resume and not overwrite and writer.finished():
