@@ -1,6 +1,7 @@
-"""The Python examples of the README and the docs run as printed.
+"""The examples of the README and the docs run as printed.
 
-Every ```python block of README.md and docs/*.md compiles and its ``safeqp_cli`` imports resolve.
+Every ``safeqp`` command line of the pages and the Makefile names a command and options it has, and
+every config file they name exists. Every ```python block of README.md and docs/*.md compiles and its ``safeqp_cli`` imports resolve.
 The examples of the library's pages are run: docs/api.md's blocks one after the other in one
 namespace, as a reader pastes them into one session, and the README's and docs/store.md's alone.
 Their prose leaves a few names to the reader (a state q, dq; a start q0 and goal; obstacle points;
@@ -18,13 +19,21 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import typer.main
 
 from cli_helpers import invoke
 from conftest import QUICK_GOAL, QUICK_Q0
+from safeqp_cli.cli import app
 
 ROOT = Path(__file__).resolve().parents[1]
 PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 _BLOCK = re.compile(r"^( *)```python\n(.*?)^\1```", re.S | re.M)
+_SHELL = re.compile(r"^( *)```(?:sh|bash|console|shell)\n(.*?)^\1```", re.S | re.M)
+_SPAN = re.compile(r"`([^`\n]*\bsafeqp [^`\n]*)`")
+_USE = re.compile(r"\bsafeqp ([a-z][a-z0-9-]*)(.*?)(?=\bsafeqp |$)")
+_LONG_OPTION = re.compile(r"(?<![\w/-])(--[a-z][a-z0-9-]*)")
+#: A config path as the pages and the Makefile write one (not a pattern such as configs/human_study/NAME.yaml).
+_CONFIG = re.compile(r"(?<![\w/$.-])configs/[a-z0-9_/.-]*[a-z0-9]\.yaml\b")
 
 
 def python_blocks(path: Path) -> list[str]:
@@ -33,6 +42,29 @@ def python_blocks(path: Path) -> list[str]:
     for indent, body in _BLOCK.findall(path.read_text(encoding="utf-8")):
         blocks.append("".join(line[len(indent):] for line in body.splitlines(keepends=True)))
     return blocks
+
+
+def _shell_lines(text: str) -> list[str]:
+    """The lines of a shell text with their continuations joined and their comments dropped."""
+    return [line.split("#")[0] for line in text.replace("\\\n", " ").splitlines()]
+
+
+def command_uses(path: Path) -> list[tuple[str, str, bool]]:
+    """(command, what follows it up to the end of its shell command, in a shell block) of every ``safeqp``
+    use of a page's shell blocks and code spans (a Makefile: of every line)."""
+    text = path.read_text(encoding="utf-8")
+    if path.name == "Makefile":
+        pieces = [(line, True) for line in _shell_lines(text)]
+    else:
+        pieces = [(line, True) for _, body in _SHELL.findall(text) for line in _shell_lines(body)]
+        pieces += [(span, False) for span in _SPAN.findall(text)]
+    uses = []
+    for piece, shell in pieces:
+        for match in _USE.finditer(piece):
+            # In a shell line the command ends at ; && | or >; a code span is one usage line ([--arm with|both]).
+            rest = re.split(r";|&&|\||>", match.group(2))[0] if shell else match.group(2)
+            uses.append((match.group(1), rest, shell))
+    return uses
 
 
 def _reader_names() -> dict[str, object]:
@@ -63,6 +95,40 @@ def reader_folder(tmp_path_factory, wire_scenarios, write_config):
         result = invoke(*args)
         assert result.exit_code == 0, result.text
     return folder
+
+
+@pytest.mark.parametrize("page", [*PAGES, ROOT / "Makefile"], ids=lambda p: p.name)
+def test_command_lines_name_commands_and_options_that_exist(page):
+    group = typer.main.get_command(app)
+    options = {name: {"--help"} | {o for p in cmd.params for o in (*p.opts, *p.secondary_opts)}
+               for name, cmd in group.commands.items()}
+    wrong = []
+    for command, rest, shell in command_uses(page):
+        if command not in options:
+            if shell:  # in prose "safeqp or ..." is no command line
+                wrong.append(f"no command {command!r}: safeqp {command}{rest}")
+            continue
+        wrong += [f"safeqp {command} has no {option}" for option in _LONG_OPTION.findall(rest)
+                  if option not in options[command]]
+    assert not wrong, wrong
+
+
+@pytest.mark.parametrize("page", [*PAGES, ROOT / "Makefile"], ids=lambda p: p.name)
+def test_config_files_named_exist(page):
+    missing = sorted({m for m in _CONFIG.findall(page.read_text(encoding="utf-8")) if not (ROOT / m).exists()})
+    assert not missing, missing
+
+
+def test_the_checks_find_what_they_look_for(tmp_path):
+    """The patterns above see a command line, its options and a config path where the pages write them."""
+    page = tmp_path / "page.md"
+    page.write_text("Run `safeqp compare A.h5 --arm with|both [--out DIR]`:\n\n```sh\n"
+                    "safeqp run -s s.h5 \\\n  -c configs/safest.yaml --resume; safeqp analyze r.h5  # --no\n```\n")
+    uses = [(command, rest.split(), shell) for command, rest, shell in command_uses(page)]
+    assert uses == [("run", ["-s", "s.h5", "-c", "configs/safest.yaml", "--resume"], True), ("analyze", ["r.h5"], True),
+                    ("compare", ["A.h5", "--arm", "with|both", "[--out", "DIR]"], False)]
+    assert _CONFIG.findall(page.read_text()) == ["configs/safest.yaml"]
+    assert _LONG_OPTION.findall(" --arm with|both [--out DIR] -s x--y") == ["--arm", "--out"]
 
 
 @pytest.mark.parametrize("page", PAGES, ids=lambda p: p.name)
