@@ -179,3 +179,13 @@ def test_store_examples_run(reader_folder, monkeypatch):
     pytest.importorskip("pandas", reason="the second example of docs/store.md uses pandas, not a dependency")
     _run(table, "store.md block 2", namespace)
     assert len(namespace["df"]) == 101
+
+
+def test_api_table_of_recorded_quantities_is_the_trace_fields():
+    """docs/api.md's table gives every recorded field with the unit, shape and meaning the store writes."""
+    from safeqp_cli.trace import TRACE_FIELDS
+
+    text = (ROOT / "docs" / "api.md").read_text(encoding="utf-8")
+    section = text.split("## Recorded quantities", 1)[1].split("\n## ", 1)[0]
+    rows = re.findall(r"^\| `(\w+)` \| (.*?) \| (.*?) \| (.*?) \|$", section, re.M)
+    assert rows == [(f.name, f.unit, f.shape, f.description) for f in TRACE_FIELDS]
