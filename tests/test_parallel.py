@@ -170,3 +170,29 @@ def test_cli_find_scenarios_on_dask(cluster, tmp_path, h5_dump, assert_same_data
     assert_same_datasets(h5_dump(tmp_path / "d.h5")[0], h5_dump(tmp_path / "l.h5")[0])
     bad = runner.invoke(app, ["find-scenarios", str(cfg), "--out", str(tmp_path / "x.h5"), "--executor", "dask"])
     assert bad.exit_code == 2 and "--scheduler" in bad.output
+
+
+def test_runs_sent_to_one_cluster_at_once_get_their_own_results(cluster):
+    """Two runs of different configs on one cluster at the same time, as the runs of a sweep are sent: each
+    gets the traces it gets alone. Workers build the robot from the URDF text they are sent, so a robot.urdf
+    path they cannot read (another machine's checkout) changes nothing."""
+    from safeqp_cli.robot import load_robot
+
+    base = _relaxed_config()
+    scenarios = search_scenarios(base, workers=1).scenarios
+    configs = (base, with_overrides(base, "simulation", dt=0.001))
+    urdf = load_robot(base.robot).urdf
+    elsewhere = [with_overrides(c, "robot", urdf="/nowhere/myrobot.urdf") for c in configs]
+    blocks = [("with", [i]) for i in range(len(scenarios))]
+    executor = Executor("dask", scheduler=cluster.scheduler_address)
+    sent = [map_tasks(simulate_task, c, blocks, executor, context=scenarios, urdf=urdf) for c in elsewhere]
+    remote = list(zip(*sent))  # consumed in turn, so both runs have tasks in flight together
+    assert [next(results, None) for results in sent] == [None, None]  # both ended: their clients closed
+    for run, config in enumerate(configs):
+        local = list(map_tasks(simulate_task, config, blocks, 1, context=scenarios))
+        assert len(local) == len(remote) == len(scenarios)
+        for (got,), (want,) in zip((pair[run] for pair in remote), local):
+            assert got[:2] == want[:2]
+            for name in FIELD_NAMES:
+                assert got[2].arrays[name].tobytes() == want[2].arrays[name].tobytes(), name
+    assert remote[0][0][0][2].samples != remote[0][1][0][2].samples  # dt 2 ms and 1 ms
