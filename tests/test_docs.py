@@ -189,3 +189,15 @@ def test_api_table_of_recorded_quantities_is_the_trace_fields():
     section = text.split("## Recorded quantities", 1)[1].split("\n## ", 1)[0]
     rows = re.findall(r"^\| `(\w+)` \| (.*?) \| (.*?) \| (.*?) \|$", section, re.M)
     assert rows == [(f.name, f.unit, f.shape, f.description) for f in TRACE_FIELDS]
+
+
+def test_own_controller_example_holds_the_limits_and_reaches_its_goal():
+    """examples/own_controller.py: a PD controller of its own with safest.yaml's constraints stays under E_lim
+    and F_safe and still reaches its goal; the same controller alone meets the human far over E_lim."""
+    import runpy
+
+    example = runpy.run_path(str(ROOT / "examples" / "own_controller.py"))
+    safe, alone = example["run"](), example["run"](constrained=False)
+    assert safe["energy_ratio"] <= 1.0 and safe["force_ratio"] <= 1.0
+    assert safe["goal_error_rad"] < 0.01
+    assert alone["energy_ratio"] > 5.0 and alone["force_ratio"] > 0.0  # it touches the human
