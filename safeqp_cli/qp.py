@@ -92,6 +92,9 @@ def objective_qp(
     is measured in the W norm and the added tasks' terms keep theirs (H - h I is their sum, positive
     semidefinite, so H_W is definite).
     """
+    wanted = "torque" if mass_matrix is None else "acceleration"
+    if rows.variable != wanted:
+        raise ValueError(f"rows on the {rows.variable} in a QP on the {wanted}: build them with formulation={wanted!r}")
     hessian, c = objective
     scalar = not isinstance(hessian, np.ndarray)
     if metric is not None:

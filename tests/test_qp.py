@@ -666,3 +666,15 @@ def test_inertia_metric_with_the_box_is_the_hard_qp_whenever_the_rows_can_hold(r
         x, status = solver.solve_within(qp_module.objective_qp(objective, far, metric=metric), _box(1e4), 1e5)
         assert status is QPStatus.SOLVED
         np.testing.assert_array_equal(x, free)
+
+
+def test_rows_on_the_other_variable_are_refused_by_the_qp():
+    """Rows on ddq in a torque QP (or on tau in an acceleration QP) are an error naming the formulation to use."""
+    from safeqp_cli.qp import objective_qp
+    from safeqp_cli.safety.rows import ConstraintRows
+
+    on_acceleration = ConstraintRows(np.eye(2), np.ones(2), "acceleration")
+    with pytest.raises(ValueError, match="rows on the acceleration in a QP on the torque.*formulation='torque'"):
+        objective_qp((1.0, np.zeros(2)), on_acceleration)
+    with pytest.raises(ValueError, match="rows on the torque in a QP on the acceleration"):
+        objective_qp((1.0, np.zeros(2)), ConstraintRows(np.eye(2), np.ones(2), "torque"), np.eye(2), np.zeros(2))

@@ -112,3 +112,25 @@ def test_contact_diagnostics_none():
         assert values.shape == (2, 6) and np.isnan(values).all()
     assert diag.degenerate.dtype == bool and diag.degenerate.shape == (2, 6) and not diag.degenerate.any()
     assert np.isnan(diag.force(np.ones(6))).all()
+
+
+def test_a_formulation_other_than_torque_or_acceleration_is_refused(robot, data, random_state):
+    """A typo ("torgue") in a library call is an error, not the acceleration form: the rows, both paper
+    constraints (with and without a contact) and the mapping of a context's rows say so."""
+    from safeqp_cli.safety import measure_step
+
+    q, dq = random_state()
+    state = compute_state(robot, data, q, dq)
+    far, touching = np.array([[5.0, 5.0, 5.0]]), state.points[3][None, :]
+    config = Config()
+    with pytest.raises(ValueError, match="formulation 'torgue': expected 'torque' or 'acceleration'"):
+        ConstraintRows(np.eye(6), np.ones(6), "torgue")
+    for obstacles in (far, touching):
+        contacts = find_contacts(state, obstacles, config.human.radius)
+        with pytest.raises(ValueError, match="'torgue'"):
+            contact_force_rows(state, contacts, np.zeros(6), 150.0, "torgue")
+        with pytest.raises(ValueError, match="'torgue'"):
+            impact_energy_rows(state, obstacles, np.zeros(6), 0.002, config.limits, "torgue")
+    context = measure_step(state, touching, config)
+    with pytest.raises(ValueError, match="'accel'"):
+        context.in_formulation(ConstraintRows.empty(6, "torque"), "accel")

@@ -37,7 +37,7 @@ from ..human import Contacts, contacts_from_nearest
 from ..robot import RobotState
 from ..trace import FieldSpec
 from .context import SafetyContext
-from .rows import ConstraintRows, Formulation, read_only
+from .rows import ConstraintRows, Formulation, check_formulation, read_only
 
 
 @dataclass(frozen=True)
@@ -196,6 +196,7 @@ def contact_force_rows(
         degenerate_norm: flag contact Jacobians with a smaller spectral norm [m/rad].
         degenerate_singular: flag those whose smallest inverted singular value is smaller [m/rad] (0: off).
     """
+    check_formulation(formulation)
     nv = len(state.dq)
     diag = measure_contacts(contacts, nv, degenerate_norm, degenerate_singular)
     if contacts.count == 0:

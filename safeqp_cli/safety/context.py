@@ -16,7 +16,7 @@ import numpy as np
 
 from ..geometry import WireNearest, wire_nearest
 from ..robot import RobotModel, RobotState, pose_state
-from .rows import ConstraintRows, Formulation
+from .rows import ConstraintRows, Formulation, check_formulation
 
 if TYPE_CHECKING:
     from ..human import Contacts
@@ -91,6 +91,7 @@ class SafetyContext:
 
     def in_formulation(self, rows: ConstraintRows, formulation: Formulation) -> ConstraintRows:
         """Torque rows expressed in the QP's decision variable."""
+        check_formulation(formulation)
         if formulation == "torque":
             return rows
         return rows.in_acceleration(self.state.mass_matrix, self.state.gamma - self.tau_external)

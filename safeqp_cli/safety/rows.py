@@ -16,6 +16,15 @@ from typing import Literal
 import numpy as np
 
 Formulation = Literal["torque", "acceleration"]
+#: The QP's decision variables: the values of ``Formulation``.
+FORMULATIONS: tuple[str, ...] = ("torque", "acceleration")
+
+
+def check_formulation(formulation: str) -> None:
+    """Raise ValueError unless ``formulation`` is "torque" or "acceleration" (a library caller's typo would
+    otherwise read as the other form)."""
+    if formulation not in FORMULATIONS:
+        raise ValueError(f"formulation {formulation!r}: expected 'torque' or 'acceleration'")
 
 
 @dataclass(frozen=True)
@@ -31,6 +40,9 @@ class ConstraintRows:
     A: np.ndarray
     b: np.ndarray
     variable: Formulation
+
+    def __post_init__(self) -> None:
+        check_formulation(self.variable)
 
     @staticmethod
     def empty(nv: int, variable: Formulation) -> ConstraintRows:
