@@ -1079,3 +1079,47 @@ def test_interrupt_dropped_in_a_finalizer_is_raised_at_the_next_check(monkeypatc
             check()
     assert reported == []
     assert {sig: signal.getsignal(sig) for sig in handlers} == handlers and sys.unraisablehook == reported.append
+
+
+def test_an_interrupted_analysis_leaves_no_output_and_runs_again_without_overwrite(tmp_path, study, monkeypatch):
+    """Ctrl-C while analyze draws its figures: none of its files is left in --out (they are written in a
+    hidden folder and moved in when all are done), so the same command then runs without --overwrite."""
+    real = safeqp_cli.analysis.make_figures
+
+    def interrupted(arms, config, folder):
+        real(arms, config, folder)
+        raise KeyboardInterrupt
+
+    out = tmp_path / "analysis"
+    with monkeypatch.context() as patch:
+        patch.setattr(safeqp_cli.analysis, "make_figures", interrupted)
+        assert invoke("analyze", study["run"], "-o", out).exit_code == 130
+    assert list(out.iterdir()) == []
+    result = invoke("analyze", study["run"], "-o", out)
+    assert result.exit_code == 0, result.text
+    assert {"tables.json", "tables.md", "fig05a.png"} <= {p.name for p in out.iterdir()}
+    assert not [p for p in out.iterdir() if p.name.startswith(".")]
+
+
+def test_an_interrupted_animation_leaves_no_file_cut_short(tmp_path, study, monkeypatch):
+    """Ctrl-C after two frames of show's GIF (whose writer saves the frames it has on the way out): the GIF is
+    not left under its name, the dashboard written before it is, and show then writes the GIF with --overwrite."""
+    import safeqp_cli.show
+
+    real = safeqp_cli.show.write_animation
+
+    def interrupted(*args, on_frame=None, **kwargs):
+        def frame(done, total):
+            if done == 2:
+                raise KeyboardInterrupt
+
+        return real(*args, on_frame=frame, **kwargs)
+
+    out = tmp_path / "show"
+    with monkeypatch.context() as patch:
+        patch.setattr(safeqp_cli.show, "write_animation", interrupted)
+        assert invoke("show", study["run"], "--scenario", 0, "--fps", 10, "-o", out).exit_code == 130
+    assert sorted(p.name for p in out.iterdir()) == ["scenario-000-dashboard.png"]
+    result = invoke("show", study["run"], "--scenario", 0, "--fps", 10, "-o", out, "--overwrite")
+    assert result.exit_code == 0, result.text
+    assert sorted(p.name for p in out.iterdir()) == ["scenario-000-dashboard.png", "scenario-000.gif"]

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import errno
 import os
+import shutil
+import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated, Iterator, Optional
@@ -140,6 +142,22 @@ def _name_max(folder: Path) -> int:
             except (OSError, ValueError):
                 break
     return 255  # POSIX file systems' usual limit
+
+
+@contextmanager
+def _staged(folder: Path) -> Iterator[Path]:
+    """A hidden folder inside ``folder`` for a command's outputs, written under their own names; when the
+    command succeeds each is renamed into ``folder`` (replacing a file --overwrite allowed), and the hidden
+    folder is removed whatever happens. So an interrupted or failed command leaves none of its outputs
+    behind, rather than some of them or one cut short (a GIF's writer saves the frames it has on Ctrl-C)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    stage = Path(tempfile.mkdtemp(prefix=".safeqp-", dir=folder))
+    try:
+        yield stage
+        for written in sorted(stage.iterdir()):
+            os.replace(written, folder / written.name)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
 
 
 def _check_folder(folder: Path) -> None:

@@ -12,7 +12,8 @@ import numpy as np
 import typer
 
 from .common import (
-    _check_folder, _check_output, _load_robot, _table, _user_errors, app, console, out, OverwriteOpt, UsageError,
+    _check_folder, _check_output, _load_robot, _staged, _table, _user_errors, app, console, out, OverwriteOpt,
+    UsageError,
 )
 
 #: Steps listed at most when --steps is not given (the first ones with qp_slack > 0).
@@ -113,8 +114,9 @@ def feasibility_cmd(
 
         with _user_errors():
             _check_folder(figure.parent)
-        feasibility_figure(trace, shown, run.config, figure,
-                           f"{run_path}, scenario {scenario}: least violation of the rows within the torque limits")
+        with _staged(figure.parent) as stage:
+            feasibility_figure(trace, shown, run.config, stage / figure.name,
+                               f"{run_path}, scenario {scenario}: least violation of the rows within the torque limits")
         console.print(f"wrote {figure}")
     if as_json:
         steps_out = [{**dataclasses.asdict(r), "alone": {n: _number(v) for n, v in r.alone.items()},

@@ -9,8 +9,8 @@ from typing import Annotated, Optional
 import typer
 
 from .common import (
-    UsageError, _check_choice, _check_labels, _check_output, _distinct, _print_wide_table, _user_errors, app, console,
-    out, OverwriteOpt,
+    UsageError, _check_choice, _check_labels, _check_output, _distinct, _print_wide_table, _staged, _user_errors, app,
+    console, out, OverwriteOpt,
 )
 
 HORIZON_OUTPUTS = ("horizon.md", "horizon.json", "horizon.png")
@@ -96,11 +96,11 @@ def horizon_cmd(
                         "goals": c.goals.tolist()} for c in curves],
             "source": {"analysis": provenance()},
         }
-        out_dir.mkdir(parents=True, exist_ok=True)
-        (out_dir / "horizon.json").write_text(json.dumps(document, indent=2, allow_nan=False) + "\n")
         note = (f"Goals reached when each run is judged at the horizon T (its success test at the samples ending "
                 f"at T), arm '{arm}'; in brackets the difference to {curves[0].label!r}.")
-        (out_dir / "horizon.md").write_text("\n".join([note, "", *markdown_table(headers, rows)]) + "\n")
-        horizon_figure(curves, out_dir / "horizon.png")
+        with _staged(out_dir) as stage:
+            (stage / "horizon.json").write_text(json.dumps(document, indent=2, allow_nan=False) + "\n")
+            (stage / "horizon.md").write_text("\n".join([note, "", *markdown_table(headers, rows)]) + "\n")
+            horizon_figure(curves, stage / "horizon.png")
     _print_wide_table("Goals reached against the horizon", headers, rows, label_header="run")
     out.print(f"horizon: {', '.join(str(out_dir / name) for name in HORIZON_OUTPUTS)}")

@@ -12,7 +12,7 @@ from ..config import Config
 
 from .common import (
     app, ARM_CHOICES, _arms_asked, _check_choice, _check_labels, _check_output, _distinct, console, out, OverwriteOpt,
-    _print_wide_table, _table, UsageError, _user_errors,
+    _print_wide_table, _staged, _table, UsageError, _user_errors,
 )
 
 
@@ -61,9 +61,10 @@ def analyze_cmd(
         # What the numbers come from and what computed them, as the HDF5 files record it.
         tables["source"] = {"run_file": str(Path(run_path).resolve()), "run_complete": run.complete,
                             "scenarios_sha256": run.scenarios_sha256, "run": run.provenance, "analysis": provenance()}
-        (out_dir / "tables.json").write_text(json.dumps(tables, indent=2, allow_nan=False) + "\n")
-        (out_dir / "tables.md").write_text(tables_markdown(tables) + worst_markdown(tables["worst_scenarios"]))
-        figures = make_figures(arms, run.config, out_dir)
+        with _staged(out_dir) as stage:
+            (stage / "tables.json").write_text(json.dumps(tables, indent=2, allow_nan=False) + "\n")
+            (stage / "tables.md").write_text(tables_markdown(tables) + worst_markdown(tables["worst_scenarios"]))
+            figures = make_figures(arms, run.config, stage)
     _print_tables(tables)
     if "limits_note" in tables:
         out.print(f"note: {tables['limits_note']}", soft_wrap=True)
@@ -221,9 +222,10 @@ def compare_cmd(
                      for p, r in zip(resolved, runs)],
             "analysis": provenance(),
         }  # fmt: skip
-        (out_dir / "compare.json").write_text(json.dumps(comparison, indent=2, allow_nan=False) + "\n")
-        (out_dir / "compare.md").write_text(comparison_markdown(comparison))
-        comparison_figure(summaries, out_dir / "compare.png")
+        with _staged(out_dir) as stage:
+            (stage / "compare.json").write_text(json.dumps(comparison, indent=2, allow_nan=False) + "\n")
+            (stage / "compare.md").write_text(comparison_markdown(comparison))
+            comparison_figure(summaries, stage / "compare.png")
     judged = "" if until is None else f", {judged_over(until)}"
     title = f"Comparison over {len(common)} scenarios{judged} [95 % bootstrap interval]"
     _print_wide_table(title, *comparison_cells(comparison), label_header="run")
@@ -281,8 +283,9 @@ def pool_cmd(
                             for p, c in zip(resolved, comparisons)],
             "analysis": provenance(),
         }
-        (out_dir / "pool.json").write_text(json.dumps(pooled, indent=2, allow_nan=False) + "\n")
-        (out_dir / "pool.md").write_text(pooled_markdown(pooled))
+        with _staged(out_dir) as stage:
+            (stage / "pool.json").write_text(json.dumps(pooled, indent=2, allow_nan=False) + "\n")
+            (stage / "pool.md").write_text(pooled_markdown(pooled))
     horizon = "" if pooled["horizon_s"] is None else f", {judged_over(pooled['horizon_s'])}"
     _print_wide_table(f"Pooled over {len(names)} scenario sets (baseline {pooled['baseline']!r}{horizon})",
                       *pooled_cells(pooled), label_header="run")
@@ -360,9 +363,10 @@ def reproduction_cmd(
         report = {"columns": columns, "scenario50": degenerate,
                   "bootstrap": {"seed": seed, "resamples": resamples, "level": 0.95, "unit": "scenario"},
                   "source": {"runs": sources, "analysis": provenance()}}
-        (out_dir / "reproduction.json").write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
-        (out_dir / "reproduction.md").write_text(reproduction_markdown(report))
-        reproduction_figure(report, out_dir / "reproduction.png")
+        with _staged(out_dir) as stage:
+            (stage / "reproduction.json").write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
+            (stage / "reproduction.md").write_text(reproduction_markdown(report))
+            reproduction_figure(report, stage / "reproduction.png")
     out.print(reproduction_markdown(report), highlight=False, markup=False, soft_wrap=True)
     out.print(f"report: {', '.join(str(out_dir / name) for name in REPRODUCTION_OUTPUTS)}")
 #: Values of show --video: show.VIDEO_FORMATS and "none" (spelt out: matplotlib loads only when a command draws).

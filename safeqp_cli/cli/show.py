@@ -12,7 +12,7 @@ from ..config import load_config
 
 from .common import (
     app, ARM_CHOICES, _arms_asked, _check_choice, _check_output, console, _load_robot, out, OverwriteOpt, _progress,
-    UsageError, _user_errors,
+    _staged, UsageError, _user_errors,
 )
 
 
@@ -116,14 +116,17 @@ def show_cmd(
             raise UsageError(f"{source}: {exc}") from None
         for path in outputs:
             _check_output(path, overwrite)
-        write_dashboard(traces, run.config, outputs[0], f"{run_path.name}, scenario {scenario}", robot.torque_limit)
+        # Each output is written in full or not at all: an animation interrupted half-way leaves no file.
+        with _staged(out_dir) as stage:
+            write_dashboard(traces, run.config, stage / outputs[0].name, f"{run_path.name}, scenario {scenario}",
+                            robot.torque_limit)
         out.print(f"dashboard: {outputs[0]}")
         if video != "none":
             started = time.perf_counter()
-            with _progress() as progress:
+            with _progress() as progress, _staged(out_dir) as stage:
                 task = progress.add_task("frames", total=None, info="")
-                frames = write_animation(traces, run.scenarios.scenarios[scenario], run.config, robot, outputs[1],
-                                         fps=fps, speed=speed, video=video,
+                frames = write_animation(traces, run.scenarios.scenarios[scenario], run.config, robot,
+                                         stage / outputs[1].name, fps=fps, speed=speed, video=video,
                                          on_frame=lambda done, total: progress.update(task, completed=done,
                                                                                       total=total))
             out.print(f"animation: {outputs[1]} ({frames} frames at {fps} fps, speed {speed:g}, "
