@@ -1211,3 +1211,23 @@ def test_show_notes_a_config_of_another_robot(tmp_path, study):
 
 def _show_run(run, out, *args):
     return invoke("show", run, "--scenario", 0, "--out", out, "--fps", SHOW_FPS, "--speed", SHOW_SPEED, *args)
+
+
+def test_a_run_of_another_duration_is_noted_by_run_and_by_compare(tmp_path, study, write_config):
+    """run --config of another simulation.duration than the scenarios were found with says so, and compare of
+    runs of different durations says that each row is judged over its own, naming the --until that aligns them."""
+    longer = write_config(tmp_path / "longer.yaml", duration=0.4)
+    run = tmp_path / "longer.h5"
+    result = invoke("run", "-s", study["scenarios"], "-c", longer, "--with-constraints", "-o", run, "-j", "1")
+    assert result.exit_code == 0, result.text
+    assert f"{longer}: simulation.duration 0.4 s, where the scenarios were found with 0.3 s" in result.text
+    assert "'safeqp compare --until 0.3'" in result.text
+    same = invoke("run", "-s", study["scenarios"], "-c", study["config"], "--with-constraints", "-o",
+                  tmp_path / "same.h5", "-j", "1")
+    assert same.exit_code == 0 and "simulation.duration" not in same.text
+    mixed = invoke("compare", study["run"], run, "--arm", "with", "-o", tmp_path / "cmp")
+    assert mixed.exit_code == 0, mixed.text
+    assert "the runs last 0.3, 0.4 s, and each row is judged over its own duration" in mixed.text
+    assert "--until 0.3 judges every row up to the same time" in mixed.text
+    aligned = invoke("compare", study["run"], run, "--arm", "with", "--until", 0.3, "-o", tmp_path / "cmp2")
+    assert aligned.exit_code == 0 and "judged over its own duration" not in aligned.text

@@ -216,6 +216,11 @@ def compare_cmd(
         # The time every row is judged up to, which the pool checks: --until, or the rows' one duration.
         durations = {r[3].simulation.duration for r in rows}
         comparison["horizon_s"] = until if until is not None else durations.pop() if len(durations) == 1 else None
+        if comparison["horizon_s"] is None:
+            lasting = ", ".join(f"{d:g}" for d in sorted(durations))
+            console.print(f"[yellow]note:[/] the runs last {lasting} s, and each row is judged over its own duration: "
+                          "goals and contact times are not comparable between them; --until "
+                          f"{min(durations):g} judges every row up to the same time", soft_wrap=True)
         comparison["source"] = {
             "scenarios_sha256": runs[0].scenarios_sha256, "differing_keys": differing,
             "runs": [{"run_file": str(p), "run_complete": r.complete, "run": r.provenance}

@@ -132,6 +132,17 @@ def _note_robot(scenarios_path: Path, searched: str | None, robot) -> None:
                       "simulated on the robot of now", soft_wrap=True)
 
 
+def _note_duration(config_path: Path | None, duration: float, drawn_duration: float) -> None:
+    """A note when --config simulates another duration [s] than the scenarios were found with: its goals are then
+    judged at another time than theirs (and than a run of the stored config)."""
+    from ..config import STEP_TOL
+
+    if config_path is not None and abs(duration - drawn_duration) > STEP_TOL:
+        console.print(f"[yellow]note:[/] {config_path}: simulation.duration {duration:g} s, where the scenarios "
+                      f"were found with {drawn_duration:g} s: this run's goals are judged at {duration:g} s ('safeqp "
+                      f"compare --until {drawn_duration:g}' judges it at the scenarios' time)", soft_wrap=True)
+
+
 def _note_human(config, robot, scenarios, drawn_duration: float) -> None:
     """Say what makes a run's human model or motion read differently from the paper's point human.
 
@@ -212,6 +223,7 @@ def run_cmd(
         _check_folder(out_path.parent)
         _note_human(config, robot, sset.scenarios, stored_config.simulation.duration)
         _note_robot(scenarios_path, searched, robot)
+        _note_duration(config_path, config.simulation.duration, stored_config.simulation.duration)
         writer = RunWriter(out_path, sset, digest, config, arms, urdf=robot.urdf)
         jobs = _executor(executor, workers, scheduler)
         if resume and not overwrite and writer.finished():
