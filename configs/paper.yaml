@@ -1,4 +1,4 @@
-# The paper's study (Sec. V-VII, SPEC.md): 50 randomized scenarios, each simulated
+# The paper's study (Sec. V-VII; docs/method.md): 50 randomized scenarios, each simulated
 # without and with the safety constraints. Every key is written out with its
 # paper value; delete a key to fall back to the same default. SI units, angles in rad.
 

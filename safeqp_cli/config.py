@@ -121,7 +121,7 @@ class ExplicitScenario(_Section):
 
 
 class ScenariosConfig(_Section):
-    """Randomized scenario search (paper Sec. VII-A, SPEC section 7)."""
+    """Randomized scenario search (paper Sec. VII-A; docs/method.md, Scenario search)."""
 
     count: int = Field(50, ge=1, description="scenarios to find")
     seed: int = Field(0, ge=0, le=2**63 - 1, description="root seed; try i draws from SeedSequence(seed).spawn child i "

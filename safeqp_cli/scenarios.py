@@ -1,4 +1,4 @@
-"""Scenario sets and the randomized scenario search (paper Sec. VII-A, SPEC section 7)."""
+"""Scenario sets and the randomized scenario search (paper Sec. VII-A; docs/method.md, Scenario search)."""
 
 from __future__ import annotations
 
@@ -65,7 +65,7 @@ class ScenarioSet:
 
 
 # ----------------------------------------------------------------------------- search
-# Paper Sec. VII-A / SPEC section 7. Try i draws only from its own stream
+# Paper Sec. VII-A (docs/method.md, Scenario search). Try i draws only from its own stream
 # SeedSequence(seed, spawn_key=(i,)), so the accepted scenarios do not depend on
 # how many workers evaluate the tries or in which order they finish.
 
@@ -357,7 +357,7 @@ def search_scenarios(
     on_checkpoint: Callable[[ScenarioSet], None] | None = None,
     urdf: str | None = None,
 ) -> ScenarioSet:
-    """Tries 0, 1, 2, ... until ``scenarios.count`` are accepted (SPEC section 7).
+    """Tries 0, 1, 2, ... until ``scenarios.count`` are accepted (docs/method.md, Scenario search).
 
     ``workers`` is a count of local processes or a ``parallel.Executor``. The accepted
     set is the first ``count`` accepted tries in try order, whatever the executor.

@@ -1,4 +1,4 @@
-"""config.py: the paper's defaults (SPEC sections 1-7) and YAML loading. (Bad configs: a later table.)"""
+"""config.py: the paper's defaults (docs/method.md) and YAML loading. (Bad configs: a later table.)"""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ from safeqp_cli.config import (
 
 
 def test_defaults_are_the_papers():
-    """Config() carries the values of SPEC sections 1-7."""
+    """Config() carries the values of docs/method.md."""
     cfg = Config()
     robot = cfg.robot
     assert robot.urdf == DEFAULT_URDF and Path(robot.urdf).is_file()

@@ -1,9 +1,10 @@
 """The examples of the README and the docs run as printed.
 
 Every ``safeqp`` command line of the pages and the Makefile names a command and options it has, and
-every config file they name exists. Every ```python block of README.md and docs/*.md compiles and its ``safeqp_cli`` imports resolve.
-The examples of the library's pages are run: docs/api.md's blocks one after the other in one
-namespace, as a reader pastes them into one session, and the README's and docs/store.md's alone.
+every config file they name exists. Every ```python block of README.md and docs/*.md compiles and its
+``safeqp_cli`` imports resolve. The examples of the library's pages are run: docs/api.md's blocks one after
+the other in one namespace, as a reader pastes them into one session, and the README's and docs/store.md's
+alone.
 Their prose leaves a few names to the reader (a state q, dq; a start q0 and goal; obstacle points;
 reference torques): ``READER`` gives those, and nothing else. The pages' examples on results of
 ``make heldout`` (docs/heldout.md, docs/horizon.md) only compile here: they read minutes of

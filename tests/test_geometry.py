@@ -1,5 +1,5 @@
-"""geometry.py: point Jacobians of the links, closest points and the approaching point (SPEC 1, 4), on the
-paper's wire and on capsule links."""
+"""geometry.py: point Jacobians of the links, closest points and the approaching point (docs/method.md: Robot and
+dynamics, Approaching point), on the paper's wire and on capsule links."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""human.py: contact detection and the human's spring-damper force on the robot (SPEC section 5)."""
+"""human.py: contact detection and the human's spring-damper force on the robot (docs/method.md, Contact and the
+human)."""
 
 from __future__ import annotations
 

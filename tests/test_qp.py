@@ -1,4 +1,4 @@
-"""qp.py: the per-step QP (eq. 47-52), its closed form and both solvers (SPEC section 3)."""
+"""qp.py: the per-step QP (eq. 47-52), its closed form and both solvers (docs/method.md, Rows and the QP)."""
 
 from __future__ import annotations
 

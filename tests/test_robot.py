@@ -1,4 +1,4 @@
-"""robot.py: the paper's robot model, its dynamics terms and wire points (SPEC section 1)."""
+"""robot.py: the paper's robot model, its dynamics terms and wire points (docs/method.md, Robot and dynamics)."""
 
 from __future__ import annotations
 
@@ -31,7 +31,7 @@ FD_TOL = 1e-7  # central differences with h = 1e-6: O(h^2) truncation plus ~1e-1
 DRIFT_SHARE = 0.1  # first-order scheme, dt = 2 ms, ~1 rad/s swing: drift measured ~5% of peak kinetic energy
 DRIFT_RATIO = 2.5  # dt / 4 gives ~4x less drift for a first-order scheme; 2.5 leaves margin for the trajectory change
 
-LINK_MASS = 5.0  # SPEC section 1 [kg]
+LINK_MASS = 5.0  # docs/method.md, Robot and dynamics [kg]
 COM_OFFSET = 0.25  # along each link's z [m]
 I_XX = 0.1073  # about the COM [kg m^2]
 I_ZZ = 0.0063
@@ -72,7 +72,7 @@ def test_wire_points_straight_and_bent(robot, data):
 
 
 def _hand_mass_matrix_at_zero() -> np.ndarray:
-    """M(0) from SPEC section 1 by hand: the robot is straight up, so z joints couple only through
+    """M(0) from docs/method.md, Robot and dynamics by hand: the robot is straight up, so z joints couple only through
     I_zz and x joints through I_xx plus the parallel-axis terms m (z_c - z_a)(z_c - z_b)."""
     m = np.zeros((6, 6))
     com = JOINT_HEIGHTS + COM_OFFSET
@@ -167,7 +167,7 @@ def test_end_effector_angular_jacobian_finite_differences(robot, data, random_st
 
 
 def test_energy_drift_of_passive_robot_shrinks_with_dt(frictionless_robot):
-    """Passive robot (tau = 0, no friction, no contact) stepped with the paper's scheme (SPEC section 6)
+    """Passive robot (tau = 0, no friction, no contact) stepped with the paper's scheme (docs/method.md, time stepping)
     for 1 s: the total energy (Pinocchio kinetic + potential) drifts little and the drift shrinks
     with dt, as a first-order scheme on consistent dynamics must. Wrong M or nle (sign of gravity,
     missing Coriolis) would give an O(1) drift that does not shrink.

@@ -1,4 +1,4 @@
-"""safety/contact.py: the contact-force rows u_cphi^T pinv(J_c^T) tau <= F_safe (SPEC section 3)."""
+"""safety/contact.py: the contact-force rows u_cphi^T pinv(J_c^T) tau <= F_safe (docs/method.md, Rows and the QP)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""safety/impact.py: effective mass, impact energy, energy limit and the impact row (SPEC section 3)."""
+"""safety/impact.py: effective mass, impact energy, energy limit and the impact row (docs/method.md, Rows and the
+QP)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The randomized scenario search (SPEC section 7): per-try streams, draws, obstacle placement, order,
+"""The randomized scenario search (docs/method.md, Scenario search): per-try streams, draws, obstacle placement, order,
 and scenarios of several obstacles (scenarios.obstacles).
 
 The search logic is tested with a relaxed success test on 0.2 s simulations so that a try costs
@@ -113,7 +113,7 @@ def test_try_streams_do_not_depend_on_order():
     for a, b in zip(forward, backward):
         assert a.tobytes() == b.tobytes()
     assert len({a.tobytes() for a in forward}) == 8  # every try has its own stream
-    # The SPEC's "one SeedSequence child per try (spawn)".
+    # docs/method.md, Scenario search: try i draws from SeedSequence(seed, spawn_key=(i,)).
     children = np.random.SeedSequence(SEED).spawn(8)
     for child, a in zip(children, forward):
         assert np.random.default_rng(child).random(5).tobytes() == a.tobytes()
@@ -355,7 +355,7 @@ def test_real_search_scenario_reaches_its_goal_and_meets_its_obstacle(real_searc
     assert (result.contact_time, result.contact_link, result.contact_s) == (
         (sset.contact_time[0],), (sset.contact_link[0],), (sset.contact_s[0],))
     free = _assert_placed_on_wire(robot, stored, scenario, result.contact_time, result.contact_link, result.contact_s)
-    # SPEC section 7 step 3, checked on the trace itself.
+    # docs/method.md, Scenario search: the success test, checked on the trace itself.
     assert np.all(free.goal_error[-10:] <= 0.01) and np.all(free.goal_velocity[-10:] <= 0.01)
     ee0 = end_effector_position(robot, robot.create_data(), scenario.q0)
     assert np.linalg.norm(ee0[:2]) > 1.0 and np.linalg.norm(ee0 - scenario.goal) >= 2.0

@@ -1,4 +1,5 @@
-"""simulation.py: the time-stepping loop end to end (SPEC sections 3, 5-7) and the trace it records.
+"""simulation.py: the time-stepping loop end to end (docs/method.md: rows, contact, time stepping, scenario search)
+and the trace it records.
 
 Whole simulations are expensive (~0.2 s free, ~1.1 s constrained for 5 s): the paper-scenario runs are
 module-scoped fixtures shared by the tests that read them.
@@ -28,10 +29,11 @@ from safeqp_cli.safety import ConstraintRows, contact_force_rows, impact_energy_
 
 Q0 = (1.578662, 2.06186, -0.095958, -1.745759, 0.829282, 2.577516)
 GOAL = (-1.667532, -0.327314, 0.220748)
-OBSTACLE_SAMPLE, OBSTACLE_LINK, OBSTACLE_S = 1000, 4, 0.5  # SPEC section 7 step 4 (link 1-based)
+# docs/method.md, Scenario search: the obstacle (link 1-based).
+OBSTACLE_SAMPLE, OBSTACLE_LINK, OBSTACLE_S = 1000, 4, 0.5
 EPS = 0.01
 R_PHI = 0.01
-GOAL_TOL = 0.01  # SPEC section 7 step 3 [m]
+GOAL_TOL = 0.01  # docs/method.md, Scenario search: the success test [m]
 DYN_TOL = 1e-9  # recomputed M^-1 (tau + tau_e - gamma) vs recorded ddq: same Pinocchio terms, rounding only [rad/s^2]
 ROW_TOL = 1e-7  # recorded torque vs recomputed rows: Clarabel feasibility 1e-8 on unit-norm rows, torques ~1e2 N m
 # torque vs acceleration formulation over 1 s: QP accuracy (~1e-8), amplified by the dynamics [N m]
@@ -56,13 +58,14 @@ def robot_model():
 
 @pytest.fixture(scope="module")
 def free_run(robot_model):
-    """The reference scenario without obstacle (SPEC section 7 step 3)."""
+    """The reference scenario without obstacle (docs/method.md, Scenario search: the success test)."""
     return simulate(Config(), Scenario(Q0, GOAL), with_constraints=False, robot=robot_model)
 
 
 @pytest.fixture(scope="module")
 def obstacle(robot_model, free_run):
-    """Obstacle on the free trajectory: the point s = 0.5 of link 4 at sample 1000 (SPEC section 7 step 4)."""
+    """Obstacle on the free trajectory: the point s = 0.5 of link 4 at sample 1000 (docs/method.md, Scenario search:
+    the obstacle)."""
     points = wire_points(robot_model, robot_model.create_data(), free_run.q[OBSTACLE_SAMPLE])
     i = OBSTACLE_LINK - 1
     return points[i] + OBSTACLE_S * (points[i + 1] - points[i])
@@ -110,7 +113,7 @@ def test_free_motion_reaches_its_goal(free_run):
 
 
 def test_step_is_the_papers_integration(free_run, robot_model):
-    """Recorded samples obey SPEC section 6 bitwise: q_{k+1} = q_k + dt dq_k + dt^2/2 ddq_k, dq_{k+1} =
+    """Recorded samples obey docs/method.md, time stepping bitwise: q_{k+1} = q_k + dt dq_k + dt^2/2 ddq_k, dq_{k+1} =
     dq_k + dt ddq_k; tau = clip(tau_qp, +-320); ddq_k = M^-1 (tau + tau_e - gamma) at the recorded state;
     with no rows tau_qp = tau*/(1 + eps) exactly; the start is at rest at q0."""
     trace, dt = free_run, 0.002
@@ -481,7 +484,8 @@ def test_empty_batch(robot_model):
 
 def test_obstacle_run_follows_the_free_motion_until_contact(robot_model, free_run, unconstrained_run):
     """Before the first contact the human exerts no force and the unconstrained robot is bitwise on its
-    free trajectory, so it meets the obstacle placed on that trajectory (SPEC section 7 step 4)."""
+    free trajectory, so it meets the obstacle placed on that trajectory (docs/method.md, Scenario search: the
+    obstacle)."""
     in_contact = np.any(unconstrained_run.contact_distance[:, 0, :] < R_PHI, axis=1)
     first = int(np.argmax(in_contact))
     assert in_contact.any() and 0 < first <= OBSTACLE_SAMPLE

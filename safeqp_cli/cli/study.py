@@ -37,9 +37,9 @@ def find_scenarios_cmd(
     """Find randomized scenarios whose free motion reaches its goal, and place obstacles on each path.
 
     Goals and starts are drawn at random; each try is simulated for the configured duration without
-    obstacles and kept if the end-effector settles on the goal (SPEC section 7). Its scenarios.obstacles
-    obstacles (default 1) are then put on the robot's wire at random samples, links and positions, each
-    at a sample of its own and on a link of its own while obstacle_links has one left. Scenarios listed
+    obstacles and kept if the end-effector settles on the goal (docs/method.md, Scenario search). Its
+    scenarios.obstacles obstacles (default 1) are then put on the robot's wire at random samples, links and
+    positions, each at a sample of its own and on a link of its own while obstacle_links has one left. Scenarios listed
     under scenarios.explicit are stored as given instead. The same seed and config give the same
     scenarios, with any --workers.
     """
@@ -67,8 +67,8 @@ def find_scenarios_cmd(
             _check_output(out_path, overwrite)
         robot = _load_robot(config, str(config_path))  # report a bad URDF before any work
         if previous is not None and stored_urdf(out_path) not in (None, robot.urdf):
-            raise UsageError(f"{out_path}: a search with another robot URDF text than {config.robot.urdf}'s now (edited "
-                             "since?); --resume needs the same robot")
+            raise UsageError(f"{out_path}: a search with another robot URDF text than {config.robot.urdf}'s now "
+                             "(edited since?); --resume needs the same robot")
         sc = config.scenarios
         if not sc.explicit and sc.obstacle_links[1] > robot.n_links:
             raise UsageError(f"{config_path}: scenarios.obstacle_links {list(sc.obstacle_links)} goes past the "
