@@ -1231,3 +1231,20 @@ def test_a_run_of_another_duration_is_noted_by_run_and_by_compare(tmp_path, stud
     assert "--until 0.3 judges every row up to the same time" in mixed.text
     aligned = invoke("compare", study["run"], run, "--arm", "with", "--until", 0.3, "-o", tmp_path / "cmp2")
     assert aligned.exit_code == 0 and "judged over its own duration" not in aligned.text
+
+
+def test_a_config_that_sets_no_key_is_noted(tmp_path, study):
+    """An empty config, or one of comments only, is the paper's setup: find-scenarios and run --config say so."""
+    empty = tmp_path / "empty.yaml"
+    empty.write_text("# nothing set yet\n")
+    result = invoke("find-scenarios", empty, "-o", tmp_path / "s.h5", "--count", 1, "-j", 1)
+    assert result.exit_code == 0, result.text
+    assert f"{empty} sets no key: the paper's setup (configs/paper.yaml) throughout" in result.text
+    assert "sets no key" not in invoke("find-scenarios", study["config"], "-o", tmp_path / "t.h5").text
+
+
+def test_find_scenarios_option_values_out_of_range_name_the_option(tmp_path, study):
+    out = tmp_path / "s.h5"
+    assert_usage_error(invoke("find-scenarios", study["config"], "-o", out, "--seed", "-1"), "--seed -1:",
+                       "scenarios.seed")
+    assert not out.exists()

@@ -48,12 +48,16 @@ def find_scenarios_cmd(
 
     with _user_errors():
         config = load_config(config_path)
-        if seed is not None:
-            config = with_overrides(config, "scenarios", seed=seed)
-        if count is not None:
-            if config.scenarios.explicit:
+        _note_no_key(config_path)
+        for option, key, value in (("--seed", "seed", seed), ("--count", "count", count)):
+            if value is None:
+                continue
+            if key == "count" and config.scenarios.explicit:
                 raise UsageError(f"{config_path}: --count does not apply to scenarios.explicit (all are stored)")
-            config = with_overrides(config, "scenarios", count=count)
+            try:
+                config = with_overrides(config, "scenarios", **{key: value})
+            except ConfigError as exc:
+                raise UsageError(f"{option} {value}: {exc}") from None
         previous = None
         if resume and out_path.exists():
             previous, stored, _ = read_scenarios(out_path)
@@ -130,6 +134,15 @@ def _note_robot(scenarios_path: Path, searched: str | None, robot) -> None:
         console.print(f"[yellow]note:[/] {scenarios_path}: its scenarios were found with another URDF text (SHA-256 "
                       f"{urdf_sha256(searched)[:12]}) than the robot's now ({urdf_sha256(robot.urdf)[:12]}): they are "
                       "simulated on the robot of now", soft_wrap=True)
+
+
+def _note_no_key(config_path: Path) -> None:
+    """A note when a config file sets no key (empty, or comments only): the study is then the paper's own."""
+    from ..yaml_text import load_yaml
+
+    if not load_yaml(config_path.read_text(encoding="utf-8")):  # load_config has read and parsed it already
+        console.print(f"[yellow]note:[/] {config_path} sets no key: the paper's setup (configs/paper.yaml) throughout",
+                      soft_wrap=True)
 
 
 def _note_duration(config_path: Path | None, duration: float, drawn_duration: float) -> None:
@@ -212,6 +225,8 @@ def run_cmd(
             raise UsageError(f"{scenarios_path}: an interrupted scenario search ({sset.accepted} found so far); "
                              "finish it with 'safeqp find-scenarios CONFIG --resume'")
         config = with_scenarios_of(load_config(config_path), stored_config) if config_path else stored_config
+        if config_path:
+            _note_no_key(config_path)
         # The stored config runs on the robot the scenarios were found with: the URDF text the file holds.
         searched = stored_urdf(scenarios_path)
         robot = _load_robot(config, str(config_path) if config_path else f"{scenarios_path}:/config",
