@@ -434,7 +434,11 @@ def compute_state(
     With ``wire=False`` only the end point is evaluated.
     """
     model = robot.model
-    pin.computeAllTerms(model, data, q, dq)
+    try:
+        pin.computeAllTerms(model, data, q, dq)
+    except (RuntimeError, ValueError) as exc:  # Pinocchio's own message names its C++ source file
+        raise ValueError(f"q has {np.size(q)} value(s) and dq {np.size(dq)}; the robot has nq = {model.nq} and nv = "
+                         f"{model.nv} ({exc.__class__.__name__} from Pinocchio)") from None
     lower = robot.lower_triangle
     # Positional: the per-step constructor call, cheaper than keywords.
     return RobotState(q, dq, _symmetric(data.M, lower), _symmetric(pin.computeMinverse(model, data, q), lower),

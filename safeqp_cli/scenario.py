@@ -32,9 +32,18 @@ class Scenario:
     paths: np.ndarray | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "q0", np.array(self.q0, dtype=float).ravel())
-        object.__setattr__(self, "goal", np.array(self.goal, dtype=float).reshape(3))
-        object.__setattr__(self, "obstacles", np.array(self.obstacles, dtype=float).reshape(-1, 3))
+        q0, goal = np.array(self.q0, dtype=float).ravel(), np.array(self.goal, dtype=float)
+        obstacles = np.array(self.obstacles, dtype=float)
+        if goal.size != 3:
+            raise ValueError(f"goal: expected a point x, y, z [m], got {goal.size} value(s)")
+        if not (obstacles.shape[-1:] == (3,) and obstacles.ndim <= 2) and obstacles.size:
+            raise ValueError(f"obstacles: expected (K, 3) points x, y, z [m], got shape {obstacles.shape}")
+        for name, values in (("q0", q0), ("goal", goal), ("obstacles", obstacles)):
+            if not np.isfinite(values).all():
+                raise ValueError(f"{name}: non-finite value(s) {values.tolist()}")
+        object.__setattr__(self, "q0", q0)
+        object.__setattr__(self, "goal", goal.reshape(3))
+        object.__setattr__(self, "obstacles", obstacles.reshape(-1, 3))
         k = len(self.obstacles)
         paths = np.zeros((k, 0, 4)) if self.paths is None else np.array(self.paths, dtype=float)
         if paths.ndim != 3 or paths.shape[0] != k or paths.shape[2] != 4:

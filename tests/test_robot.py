@@ -424,3 +424,8 @@ def test_a_ur5_link_across_two_bodies_is_refused():
     with pytest.raises(RobotModelError, match=r"robot\.points: link 1 \(frame 'shoulder_link' -> frame 'forearm_link'"
                                               r".*is not fixed in one body"):
         load_robot(config.robot.model_copy(update={"points": points, "radii": 0.0}))
+
+
+def test_compute_state_of_a_state_of_another_size_says_so(robot, data):
+    with pytest.raises(ValueError, match=r"q has 5 value\(s\) and dq 5; the robot has nq = 6 and nv = 6"):
+        compute_state(robot, data, np.zeros(5), np.zeros(5))

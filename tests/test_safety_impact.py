@@ -478,3 +478,13 @@ def test_axis_limit_gives_a_point_on_a_joint_axis_the_row_of_its_neighbours(robo
     finite = safety_context(state, obstacle)
     finite.obstacles = dataclasses.replace(finite.obstacles, inv_mass=np.array([1.0 / 40.0]))
     np.testing.assert_array_equal(axis.compute(finite)[0].A[on], plain.compute(finite)[0].A[on])
+
+
+def test_impact_rows_refuse_obstacles_of_another_shape_and_a_step_not_positive(robot, data, random_state):
+    from safeqp_cli.safety import impact_energy_rows
+
+    state = compute_state(robot, data, *random_state())
+    with pytest.raises(ValueError, match=r"obstacles: expected \(K, 3\) points .* got shape \(3, 1\)"):
+        impact_energy_rows(state, np.zeros((3, 1)), np.zeros(6), 0.002, LimitsConfig())
+    with pytest.raises(ValueError, match=r"dt: the time step must be > 0 \[s\], got -0.002"):
+        impact_energy_rows(state, np.array([[0.6, 0.2, 0.15]]), np.zeros(6), -0.002, LimitsConfig())

@@ -7,6 +7,7 @@ about 10 ms; one real search (the paper's 5 s success test) runs once for the mo
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import h5py
@@ -677,3 +678,17 @@ def test_a_search_with_a_human_model_rejects_starts_inside_it(mixed_search, robo
     kept = [s.q0.tobytes() for s in found.scenarios]
     assert all(q in point_accepted for q in kept[: len(point_accepted) - len(touching)])
     assert not any(r.scenario.q0.tobytes() in kept for r in touching)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"goal": [1.0, 2.0]}, "goal: expected a point x, y, z [m], got 2 value(s)"),
+    ({"obstacles": [[1.0, 2.0], [3.0, 4.0]]}, "obstacles: expected (K, 3) points x, y, z [m], got shape (2, 2)"),
+    ({"obstacles": [[np.nan, 0.17, 0.15]]}, "obstacles: non-finite value"),
+    ({"q0": [0.0, np.inf, 0.0, 0.0, 0.0, 0.0]}, "q0: non-finite value"),
+])
+def test_a_scenario_of_wrong_shape_or_not_finite_is_refused(kwargs, message):
+    """A goal or obstacles of another shape, or a NaN (which would switch an obstacle's rows off), say what is wrong."""
+    given = {"q0": [0.0] * 6, "goal": [1.0, 2.0, 3.0], **kwargs}
+    with pytest.raises(ValueError, match=re.escape(message)):
+        Scenario(**given)
+    assert Scenario([0.0] * 6, [1.0, 2.0, 3.0], [1.0, 2.0, 3.0]).obstacles.shape == (1, 3)  # one point, flat

@@ -442,6 +442,8 @@ def impact_energy_rows(
         Rows ``A x <= b`` and per-obstacle diagnostics.
     """
     obstacles = np.atleast_2d(np.asarray(obstacles, dtype=float))
+    if obstacles.ndim != 2 or obstacles.shape[1] != 3:
+        raise ValueError(f"obstacles: expected (K, 3) points x, y, z [m], got shape {obstacles.shape}")
     approaches = [approaching_point(state.points, state.point_velocities, o, state.radii) for o in obstacles]
     return impact_rows_at(state, approaches, tau_external, dt, limits, formulation)
 
@@ -455,6 +457,8 @@ def impact_rows_at(
     formulation: Formulation = "torque",
 ) -> tuple[ConstraintRows, ImpactDiagnostics]:
     """``impact_energy_rows`` given each obstacle's approaching point (None where none): the caller's own."""
+    if not dt > 0:
+        raise ValueError(f"dt: the time step must be > 0 [s], got {dt}")
     diag = measure_approach(state, approaches, limits)
     context = SafetyContext(state, None, None, None, np.asarray(tau_external, dtype=float), dt, diag)
     rows_a, rows_b = _paper_rows(context, 0.0)
