@@ -400,7 +400,8 @@ def test_run_notes_a_walk_that_ends_before_a_longer_run(tmp_path, write_config, 
 
 def test_run_missing_scenarios_file(tmp_path):
     missing = tmp_path / "none.h5"
-    assert_usage_error(invoke("run", "-s", missing, "-o", tmp_path / "run.h5"), str(missing), "file not found")
+    assert_usage_error(invoke("run", "-s", missing, "-o", tmp_path / "run.h5"), str(missing), "file not found",
+                       f"'safeqp find-scenarios CONFIG --out {missing}'", "--scenarios")
     assert not (tmp_path / "run.h5").exists()
 
 

@@ -307,9 +307,9 @@ def test_bad_urdf(tmp_path, write_config, wire_scenarios, no_simulation, edit, p
     robot = {"urdf": "robot.urdf"} | ({"points": points} if points else {})  # relative to the config's folder
     cfg = write_config(tmp_path / "cfg.yaml", explicit=wire_scenarios, sections={"robot": robot})
     before = sorted(p.name for p in tmp_path.iterdir())
-    result = invoke("find-scenarios", cfg, "--out", tmp_path / "s.h5")
+    result = invoke("find-scenarios", cfg, "--out", tmp_path / "new" / "s.h5")
     assert_usage_error(result, str(cfg), str(urdf), *fragments)
-    assert sorted(p.name for p in tmp_path.iterdir()) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == before  # not even the --out folder
 
 
 def test_bad_urdf_in_a_run_config_override(tmp_path, study, write_config, no_simulation):

@@ -68,7 +68,7 @@ def find_scenarios_cmd(
                 out.print(f"{out_path}: the search is already complete ({previous.accepted} scenarios)")
                 return
         else:
-            _check_output(out_path, overwrite)
+            _check_output(out_path, overwrite, make_folder=False)  # made once the config and robot are checked
         robot = _load_robot(config, str(config_path))  # report a bad URDF before any work
         if previous is not None and stored_urdf(out_path) not in (None, robot.urdf):
             raise UsageError(f"{out_path}: a search with another robot URDF text than {config.robot.urdf}'s now "
@@ -85,6 +85,7 @@ def find_scenarios_cmd(
                           "s): a try passes only within scenarios.success_tolerance of the goal before the end point "
                           "can arrive; lengthen simulation.duration, or list scenarios under scenarios.explicit",
                           soft_wrap=True)
+        _check_folder(out_path.parent)
         started = time.perf_counter()
         kept = "what it held before" if sc.explicit else "the search up to its last checkpoint (marked incomplete)"
         with _space_errors(out_path, kept, resume=not sc.explicit):
@@ -220,6 +221,9 @@ def run_cmd(
     with _user_errors():
         if with_only and without_only:
             raise UsageError("--with-constraints and --without-constraints: give one of them, or neither for both arms")
+        if not (scenarios_path.exists() or scenarios_path.is_symlink()):
+            raise UsageError(f"{scenarios_path}: file not found; make it with 'safeqp find-scenarios CONFIG --out "
+                             f"{scenarios_path}', or give the scenarios file with --scenarios")
         sset, stored_config, digest = read_scenarios(scenarios_path)
         if not sset.complete:
             raise UsageError(f"{scenarios_path}: an interrupted scenario search ({sset.accepted} found so far); "
