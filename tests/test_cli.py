@@ -1249,3 +1249,20 @@ def test_find_scenarios_option_values_out_of_range_name_the_option(tmp_path, stu
     assert_usage_error(invoke("find-scenarios", study["config"], "-o", out, "--seed", "-1"), "--seed -1:",
                        "scenarios.seed")
     assert not out.exists()
+
+
+def test_output_to_a_file_or_pipe_is_not_wrapped_at_80_columns(monkeypatch):
+    """Tables of numbers printed to a pipe get PIPED_WIDTH columns (rich's default there is 80, which split numbers
+    over two lines); a terminal, or COLUMNS when set, keeps its own width."""
+    import io
+
+    from safeqp_cli.cli.common import PIPED_WIDTH, _width
+
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    monkeypatch.delenv("COLUMNS", raising=False)
+    assert _width(io.StringIO()) == PIPED_WIDTH >= 150 and _width(Terminal()) is None
+    monkeypatch.setenv("COLUMNS", "100")
+    assert _width(io.StringIO()) is None

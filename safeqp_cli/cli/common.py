@@ -5,6 +5,7 @@ from __future__ import annotations
 import errno
 import os
 import shutil
+import sys
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
@@ -34,8 +35,17 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
     rich_markup_mode="markdown",
 )
-console = Console(stderr=True)
-out = Console()
+#: Columns of the output when it goes to a file or pipe: rich would wrap tables of numbers at 80.
+PIPED_WIDTH = 160
+
+
+def _width(stream) -> int | None:
+    """None (the terminal's width, or COLUMNS when set) unless ``stream`` is a file or pipe: then PIPED_WIDTH."""
+    return None if os.environ.get("COLUMNS") or stream.isatty() else PIPED_WIDTH
+
+
+console = Console(stderr=True, width=_width(sys.stderr))
+out = Console(width=_width(sys.stdout))
 
 EXIT_USAGE = 2
 
