@@ -258,6 +258,8 @@ def load_robot(cfg: RobotConfig, urdf: str | None = None) -> RobotModel:
         path, text = Path(f"{cfg.urdf} (as stored)"), urdf
     else:
         path = _urdf_path(cfg)
+        if path.is_dir():
+            raise RobotModelError(f"{path}: a folder, not a URDF file (robot.urdf)")
         if not path.is_file():
             raise RobotModelError(f"{path}: URDF file not found (robot.urdf)")
         try:

@@ -704,7 +704,7 @@ def test_compare_arm_both_gives_a_row_per_arm(tmp_path, study):
     rows = json.loads((tmp_path / "named" / "compare.json").read_text())["rows"]
     assert [r["label"] for r in rows] == ["free", "paper"]
     result = invoke("compare", study["run"], "--arm", "both", "-o", tmp_path / "bad", "--label", "one")
-    assert_usage_error(result, "--label given 1 times for 2 rows")
+    assert_usage_error(result, "--label given 1 time for 2 rows")
 
 
 def test_compare_baseline_names_the_row_the_goals_are_paired_with(tmp_path, study):
@@ -837,7 +837,7 @@ def test_horizon_counts_the_goals_of_each_label_at_every_horizon(tmp_path, study
     assert "Goals reached against the horizon" in result.text
     assert_usage_error(invoke("horizon", *files, *labels, "-o", out), str(out / "horizon.md"), "--overwrite")
     assert_usage_error(invoke("horizon", *files, "--label", "one", "-o", tmp_path / "bad"),
-                       "--label given 1 times for 4")
+                       "--label given 1 time for 4")
     assert_usage_error(invoke("horizon", plain[0], arriving[0], "--label", "x", "--label", "x", "-o", tmp_path / "bad"),
                        str(arriving[0]), "--label 'x' already has a file of these scenarios")
     assert_usage_error(invoke("horizon", *files[:3], "--label", "plain", "--label", "arriving", "--label", "plain",

@@ -62,8 +62,9 @@ def command_uses(path: Path) -> list[tuple[str, str, bool]]:
     uses = []
     for piece, shell in pieces:
         for match in _USE.finditer(piece):
-            # In a shell line the command ends at ; && | or >; a code span is one usage line ([--arm with|both]).
-            rest = re.split(r";|&&|\||>", match.group(2))[0] if shell else match.group(2)
+            # In a shell line the command ends at ; && | or >; a code span is one usage line ([--arm with|both]), or
+            # a message that quotes a command ('safeqp find-scenarios CONFIG', then prose).
+            rest = re.split(r";|&&|\||>", match.group(2))[0] if shell else match.group(2).split("'")[0]
             uses.append((match.group(1), rest, shell))
     return uses
 
@@ -202,3 +203,17 @@ def test_own_controller_example_holds_the_limits_and_reaches_its_goal():
     assert safe["energy_ratio"] <= 1.0 and safe["force_ratio"] <= 1.0
     assert safe["goal_error_rad"] < 0.01
     assert alone["energy_ratio"] > 5.0 and alone["force_ratio"] > 0.0  # it touches the human
+
+
+def test_readme_command_table_lists_every_option():
+    """Each command's row of the README's command table names every option the command has (--help aside; of a
+    --study/--no-study pair, either)."""
+    group = typer.main.get_command(app)
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    rows = dict(re.findall(r"^\| `safeqp ([a-z-]+)([^`]*)` \|", text, re.M))
+    assert sorted(rows) == sorted(group.commands)
+    for name, command in group.commands.items():
+        listed = set(_LONG_OPTION.findall(rows[name]))
+        missing = [p.opts[0] for p in command.params if p.opts[0].startswith("--") and p.opts[0] != "--help"
+                   and not listed & {*p.opts, *p.secondary_opts}]
+        assert not missing, (name, missing)

@@ -429,3 +429,10 @@ def test_a_ur5_link_across_two_bodies_is_refused():
 def test_compute_state_of_a_state_of_another_size_says_so(robot, data):
     with pytest.raises(ValueError, match=r"q has 5 value\(s\) and dq 5; the robot has nq = 6 and nv = 6"):
         compute_state(robot, data, np.zeros(5), np.zeros(5))
+
+
+def test_a_urdf_path_that_is_a_folder_says_so(tmp_path):
+    from safeqp_cli.robot import RobotModelError
+
+    with pytest.raises(RobotModelError, match="a folder, not a URDF file"):
+        load_robot(RobotConfig(urdf=str(tmp_path)))

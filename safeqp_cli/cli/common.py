@@ -283,6 +283,11 @@ def _print_wide_table(title: str, headers: list[str], rows: list[list[str]], lab
 
 
 
+def _times(n: int) -> str:
+    """'1 time', '2 times'."""
+    return f"{n} time" + ("" if n == 1 else "s")
+
+
 ARM_CHOICES = ("with", "without", "both")
 
 

@@ -9,6 +9,7 @@ from typing import Annotated, Optional
 import typer
 
 from .common import (
+    _times,
     UsageError, _check_choice, _check_labels, _check_output, _distinct, _print_wide_table, _staged, _user_errors, app,
     console, out, OverwriteOpt,
 )
@@ -45,7 +46,7 @@ def horizon_cmd(
         _check_choice("--arm", arm, ("with", "without"))
         labels = list(label) if label else [str(p) for p in run_paths]
         if len(labels) != len(run_paths):
-            raise UsageError(f"--label given {len(labels)} times for {len(run_paths)} run files (one per file)")
+            raise UsageError(f"--label given {_times(len(labels))} for {len(run_paths)} run files (one per file)")
         _check_labels(labels, distinct=False)
         _distinct(run_paths)
         groups: dict[str, list] = {}

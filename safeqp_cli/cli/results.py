@@ -11,6 +11,7 @@ import typer
 from ..config import Config
 
 from .common import (
+    _times,
     app, ARM_CHOICES, _arms_asked, _check_choice, _check_labels, _check_output, _distinct, console, out, OverwriteOpt,
     _print_wide_table, _staged, _table, UsageError, _user_errors,
 )
@@ -195,7 +196,7 @@ def compare_cmd(
         labels, differing = row_labels([r[3] for r in rows], [r[1] for r in rows], [r[0] for r in rows])
         if label:
             if len(label) != len(rows):
-                raise UsageError(f"--label given {len(label)} times for {len(rows)} rows (one per run file and arm)")
+                raise UsageError(f"--label given {_times(len(label))} for {len(rows)} rows (one per run file and arm)")
             labels = list(label)
             _check_labels(labels)
         if baseline is not None and baseline not in labels:  # labels are distinct: given ones are checked above
@@ -343,7 +344,7 @@ def reproduction_cmd(
         if label:
             labels = list(label)
             if len(labels) != len(run_paths):
-                raise UsageError(f"--label given {len(labels)} times for {len(run_paths)} run files")
+                raise UsageError(f"--label given {_times(len(labels))} for {len(run_paths)} run files")
             _check_labels(labels)
         else:
             labels = _file_labels(resolved)
