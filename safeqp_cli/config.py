@@ -368,12 +368,43 @@ def config_from_text(text: str, source: str = "<string>", base: Path | None = No
         return Config.model_validate(raw)
     except ValidationError as exc:
         lines = []
-        for err in exc.errors():
-            key = ".".join(str(p) for p in err["loc"]) or "(top level)"
-            origin = _origin(err["loc"], err["type"], origins)
+        for loc, error_type, message, value in _readable_errors(exc.errors()):
+            key = ".".join(str(p) for p in loc) or "(top level)"
+            origin = _origin(loc, error_type, origins)
             where = "" if origin in (None, source) else f", set in {origin}"
-            lines.append(f"  {key}: {err['msg']} (got {_echo(err.get('input'))}){where}")
+            # A check of the whole config, or of a list's items: the message says what is wrong.
+            got = "" if not loc or value is _ITEMS else f" (got {_echo(value)})"
+            lines.append(f"  {key}: {message}{got}{where}")
         raise ConfigError(f"{source}: invalid configuration\n" + "\n".join(lines)) from None
+
+
+#: The value of an error about every item of a list, which no one value shows.
+_ITEMS = object()
+
+
+def _readable_errors(errors: list[dict]) -> list[tuple[tuple, str, str, object]]:
+    """(loc, type, message, value) of pydantic's ``errors``, in the terms of a YAML file: a list of too few
+    values is one error on the list (pydantic reports each missing item), the items of a list that should each
+    be a list are one error on it, and messages lose pydantic's "Value error, " prefix."""
+    out: list[tuple[tuple, str, str, object]] = []
+    grouped: dict[tuple, int] = {}
+    for err in errors:
+        loc, kind, message, value = tuple(err["loc"]), err["type"], err["msg"], err.get("input")
+        item = bool(loc) and isinstance(loc[-1], int)
+        if kind == "missing" and item and isinstance(value, list):  # tuple[float, float, float] given 2
+            loc, message = loc[:-1], f"expected {err['loc'][-1] + 1} values, got {len(value)}"
+        elif kind in ("tuple_type", "list_type") and item:  # [x, y, z] where a list of points is expected
+            loc, message, value = loc[:-1], "expected a list of lists (each item a list of values)", _ITEMS
+        elif kind in ("tuple_type", "list_type"):
+            message = "expected a list"
+        elif kind == "too_long":
+            message = f"expected at most {err['ctx']['max_length']} values, got {err['ctx']['actual_length']}"
+        message = " ".join(message.removeprefix("Value error, ").split())
+        if (loc, message) in grouped:
+            continue
+        grouped[(loc, message)] = len(out)
+        out.append((loc, kind, message, value))
+    return out
 
 
 def load_config(path: str | Path) -> Config:

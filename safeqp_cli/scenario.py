@@ -40,7 +40,7 @@ class Scenario:
             raise ValueError(f"obstacles: expected (K, 3) points x, y, z [m], got shape {obstacles.shape}")
         for name, values in (("q0", q0), ("goal", goal), ("obstacles", obstacles)):
             if not np.isfinite(values).all():
-                raise ValueError(f"{name}: non-finite value(s) {values.tolist()}")
+                raise ValueError(f"{name}: holds a value that is not a finite number ({values.tolist()})")
         object.__setattr__(self, "q0", q0)
         object.__setattr__(self, "goal", goal.reshape(3))
         object.__setattr__(self, "obstacles", obstacles.reshape(-1, 3))

@@ -1266,3 +1266,10 @@ def test_output_to_a_file_or_pipe_is_not_wrapped_at_80_columns(monkeypatch):
     assert _width(io.StringIO()) == PIPED_WIDTH >= 150 and _width(Terminal()) is None
     monkeypatch.setenv("COLUMNS", "100")
     assert _width(io.StringIO()) is None
+
+
+def test_an_error_message_keeps_its_units_in_brackets(tmp_path):
+    """Messages carry units as "[kg]": printed escaped, since rich would take them for markup and drop them."""
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("limits: {mass_model: reduced}\n")
+    assert_usage_error(invoke("find-scenarios", bad, "-o", tmp_path / "s.h5"), "needs human.mass [kg] (or a")

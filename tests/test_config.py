@@ -335,3 +335,23 @@ def test_a_run_config_takes_the_scenario_draw_of_its_scenarios_file():
     assert run.simulation.duration == 8.0  # every other section is the run's own
     assert run.model_copy(update={"scenarios": own.scenarios}) == own
     assert with_scenarios_of(drawn, drawn) == drawn
+
+
+@pytest.mark.parametrize("text, line", [
+    ("robot: {gravity: [0, -9.81]}", "robot.gravity: expected 3 values, got 2 (got [0, -9.81])"),
+    ("robot: {gravity: [0, 0, -9.81, 1]}", "robot.gravity: expected at most 3 values, got 4 (got [0, 0, -9.81, 1])"),
+    ("scenarios: {explicit: [{q0: [0, 0, 0, 0, 0, 0], goal: [1, 2, 3], obstacles: [0.6, 0.17, 0.15]}]}",
+     "scenarios.explicit.0.obstacles: expected a list of lists (each item a list of values)"),
+    ("constraints: {safety: }", "constraints.safety: expected a list (got None)"),
+    ("limits: {mass_model: reduced}",
+     "(top level): limits.mass_model: reduced needs human.mass [kg] (or a limits.body_region, which sets it)"),
+])
+def test_validation_errors_read_in_the_terms_of_a_yaml_file(text, line):
+    """One line per mistake, in YAML's terms: a list of too few values (pydantic: each missing item "Field
+    required"), a flat point where a list of points is due (an error per number), no "Value error," prefix and
+    no echo of the whole config for a check of the whole config."""
+    from safeqp_cli.config import config_from_text
+
+    with pytest.raises(ConfigError) as caught:
+        config_from_text(text)
+    assert str(caught.value).splitlines()[1:] == [f"  {line}"]

@@ -145,7 +145,7 @@ BAD_CONFIGS = [
     ("obstacles-past-samples", "scenarios: {obstacles: 2502}\n", ["scenarios.obstacles = 2502", "2501 samples"]),
     ("gravity-of-2", "robot: {gravity: [0, -9.81]}\n", ["robot.gravity"]),
     ("gravity-bool", "robot: {gravity: [0, 0, true]}\n", ["robot.gravity", "true/false"]),
-    ("goal-box-z-of-3", "scenarios: {goal_box_z: [0, 1, 2]}\n", ["scenarios.goal_box_z", "at most 2 items"]),
+    ("goal-box-z-of-3", "scenarios: {goal_box_z: [0, 1, 2]}\n", ["scenarios.goal_box_z", "expected at most 2 values, got 3"]),
     ("goal-radius-reversed", "scenarios: {goal_radius: [2.5, 1.5]}\n", ["scenarios.goal_radius", "lo < hi"]),
     ("goal-box-z-reversed", "scenarios: {goal_box_z: [2.5, 0.0]}\n", ["scenarios.goal_box_z", "lo <= hi"]),
     ("duration-beyond-storage", "simulation: {duration: 1.0e+12}\n", ["simulation.duration", "at most 1e+07"]),
@@ -564,7 +564,10 @@ def test_output_folder_that_cannot_be_created(tmp_path, study, write_config, no_
             "analyze": ["analyze", run, "-o", target]}[command]
     before = listing(tmp_path)
     result = invoke(*args)
-    assert_usage_error(result, str(blocker / "results"), "cannot write there")
+    # find-scenarios makes its folder only once the config and robot are checked, so it names what is in the way.
+    expected = (f"{blocker} is not a folder; choose another --out",) if command == "find-scenarios" else \
+        (str(blocker / "results"), "cannot write there")
+    assert_usage_error(result, *expected)
     assert listing(tmp_path) == before
 
 

@@ -683,8 +683,8 @@ def test_a_search_with_a_human_model_rejects_starts_inside_it(mixed_search, robo
 @pytest.mark.parametrize("kwargs, message", [
     ({"goal": [1.0, 2.0]}, "goal: expected a point x, y, z [m], got 2 value(s)"),
     ({"obstacles": [[1.0, 2.0], [3.0, 4.0]]}, "obstacles: expected (K, 3) points x, y, z [m], got shape (2, 2)"),
-    ({"obstacles": [[np.nan, 0.17, 0.15]]}, "obstacles: non-finite value"),
-    ({"q0": [0.0, np.inf, 0.0, 0.0, 0.0, 0.0]}, "q0: non-finite value"),
+    ({"obstacles": [[np.nan, 0.17, 0.15]]}, "obstacles: holds a value that is not a finite number"),
+    ({"q0": [0.0, np.inf, 0.0, 0.0, 0.0, 0.0]}, "q0: holds a value that is not a finite number"),
 ])
 def test_a_scenario_of_wrong_shape_or_not_finite_is_refused(kwargs, message):
     """A goal or obstacles of another shape, or a NaN (which would switch an obstacle's rows off), say what is wrong."""

@@ -61,7 +61,8 @@ def _user_errors() -> Iterator[None]:
     try:
         yield
     except (ConfigError, StoreError, RobotModelError, UsageError, SchedulerUnreachable) as exc:
-        console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+        # Escaped: messages carry units in brackets ("human.mass [kg]"), which rich would read as markup and drop.
+        console.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True)
         raise typer.Exit(EXIT_USAGE) from None
 
 
@@ -82,8 +83,10 @@ def _space_errors(out_path: Path, kept: str, resume: bool = True) -> Iterator[No
         if exc.errno not in _NO_SPACE and "errno = 28" not in str(exc) and "No space left" not in str(exc):
             raise
         then = "continue with --resume" if resume else "run the command again"
-        console.print(f"[bold red]error:[/] no space left on the device writing {exc.filename or out_path}: "
-                      f"{out_path} keeps {kept}; free space and {then}", highlight=False, soft_wrap=True)
+        written = exc.filename or out_path
+        console.print("[bold red]error:[/] " + escape(f"no space left on the device writing {written}: {out_path} "
+                                                      f"keeps {kept}; free space and {then}"),
+                      highlight=False, soft_wrap=True)
         raise typer.Exit(1) from None
 
 

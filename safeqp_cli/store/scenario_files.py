@@ -66,8 +66,15 @@ def _scenarios_from_arrays(arrays: dict[str, np.ndarray]) -> list[Scenario]:
     for i in range(len(q0)):
         obs = obstacles[i]
         held = ~np.isnan(obs).all(axis=1)  # rows of NaN only pad to the set's largest K
-        out.append(Scenario(q0[i], goal[i], obs[held], None if paths is None else paths[i][held]))
+        try:
+            out.append(Scenario(q0[i], goal[i], obs[held], None if paths is None else paths[i][held]))
+        except ValueError as exc:  # "q0: non-finite value(s) ...": which scenario's
+            raise _BadScenario(f"scenarios.{i}.{exc}") from None
     return out
+
+
+class _BadScenario(ValueError):
+    """A stored scenario that is no Scenario (a value not finite, a path whose times do not increase)."""
 
 
 def scenarios_group(f: h5py.File, path: Path) -> tuple[dict[str, np.ndarray], list[Scenario]]:
@@ -82,6 +89,8 @@ def scenarios_group(f: h5py.File, path: Path) -> tuple[dict[str, np.ndarray], li
     try:
         arrays = {name: g[name][()] for name in g}
         return arrays, _scenarios_from_arrays(arrays)
+    except _BadScenario as exc:
+        raise StoreError(f"{path}: {exc}") from None
     except (IndexError, ValueError) as exc:  # datasets of other lengths or shapes than safeqp writes
         raise StoreError(f"{path}: the scenarios group's datasets do not fit together ({exc})") from None
 
