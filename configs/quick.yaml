@@ -1,5 +1,7 @@
 # A tiny study for trying safeqp in seconds: three hand-placed scenarios, 1.5 s each.
-# Keys not given here keep the paper's values (configs/paper.yaml).
+# Keys not given here keep the paper's values (configs/paper.yaml). 1.5 s is shorter than the
+# controller's 2.5 s approach (controller.approach_time), so no scenario reaches its goal here:
+# analyze reports 0 goals in both arms; the contacts and the limits are what these scenarios show.
 
 simulation:
   duration: 1.5                     # [s]

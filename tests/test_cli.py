@@ -138,7 +138,7 @@ def test_workers_must_be_positive(tmp_path, study):
 
 
 def test_find_scenarios_stores_explicit_scenarios(study):
-    assert "3 scenarios from 3 tries" in study["find_result"].text
+    assert "3 explicit scenarios stored in" in study["find_result"].text
     sset, config, digest = read_scenarios(study["scenarios"])
     assert config == load_config(study["config"])
     assert (sset.seed, sset.tries, sset.accepted) == (STUDY_SEED, 3, 3)

@@ -120,10 +120,9 @@ def find_scenarios_cmd(
                         raise typer.Exit(130) from None
             write_scenarios(out_path, sset, config, robot.urdf)
     elapsed = time.perf_counter() - started
-    out.print(
-        f"{sset.accepted} scenarios from {sset.tries} tries "
-        f"({100 * sset.accepted / max(sset.tries, 1):.1f} % accepted) in {elapsed:.1f} s -> {out_path}"
-    )
+    found = f"{sset.accepted} explicit scenarios stored" if sc.explicit else \
+        f"{sset.accepted} scenarios from {sset.tries} tries ({100 * sset.accepted / max(sset.tries, 1):.1f} % accepted)"
+    out.print(f"{found} in {elapsed:.1f} s -> {out_path}")
 
 
 def _note_robot(scenarios_path: Path, searched: str | None, robot) -> None:
