@@ -388,16 +388,23 @@ def _readable_errors(errors: list[dict]) -> list[tuple[tuple, str, str, object]]
     be a list are one error on it, and messages lose pydantic's "Value error, " prefix."""
     out: list[tuple[tuple, str, str, object]] = []
     grouped: dict[tuple, int] = {}
+    # A list short of several values: pydantic reports each missing item; the last one says how many are due.
+    due: dict[tuple, int] = {}
+    for err in errors:
+        loc = tuple(err["loc"])
+        if err["type"] == "missing" and loc and isinstance(loc[-1], int) and isinstance(err.get("input"), list):
+            due[loc[:-1]] = max(due.get(loc[:-1], 0), loc[-1] + 1)
     for err in errors:
         loc, kind, message, value = tuple(err["loc"]), err["type"], err["msg"], err.get("input")
         item = bool(loc) and isinstance(loc[-1], int)
-        if kind == "missing" and item and isinstance(value, list):  # tuple[float, float, float] given 2
-            loc, message = loc[:-1], f"expected {err['loc'][-1] + 1} values, got {len(value)}"
+        if kind == "missing" and item and loc[:-1] in due:  # tuple[float, float, float] given 2
+            # Not "missing" for _origin: the list is there, in the file that wrote it, only too short.
+            loc, kind, message = loc[:-1], "too_short", f"expected {due[loc[:-1]]} values, got {len(value)}"
         elif kind in ("tuple_type", "list_type") and item:  # [x, y, z] where a list of points is expected
             loc, message, value = loc[:-1], "expected a list of lists (each item a list of values)", _ITEMS
         elif kind in ("tuple_type", "list_type"):
             message = "expected a list"
-        elif kind == "too_long":
+        elif kind == "too_long" and {"max_length", "actual_length"} <= set(err.get("ctx") or {}):
             message = f"expected at most {err['ctx']['max_length']} values, got {err['ctx']['actual_length']}"
         message = " ".join(message.removeprefix("Value error, ").split())
         if (loc, message) in grouped:

@@ -436,11 +436,10 @@ def compute_state(
     With ``wire=False`` only the end point is evaluated.
     """
     model = robot.model
-    try:
-        pin.computeAllTerms(model, data, q, dq)
-    except (RuntimeError, ValueError) as exc:  # Pinocchio's own message names its C++ source file
+    if np.size(q) != model.nq or np.size(dq) != model.nv:  # Pinocchio's own message names its C++ source file
         raise ValueError(f"q has {np.size(q)} value(s) and dq {np.size(dq)}; the robot has nq = {model.nq} and nv = "
-                         f"{model.nv} ({exc.__class__.__name__} from Pinocchio)") from None
+                         f"{model.nv}")
+    pin.computeAllTerms(model, data, q, dq)
     lower = robot.lower_triangle
     # Positional: the per-step constructor call, cheaper than keywords.
     return RobotState(q, dq, _symmetric(data.M, lower), _symmetric(pin.computeMinverse(model, data, q), lower),

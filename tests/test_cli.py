@@ -1264,6 +1264,10 @@ def test_output_to_a_file_or_pipe_is_not_wrapped_at_80_columns(monkeypatch):
 
     monkeypatch.delenv("COLUMNS", raising=False)
     assert _width(io.StringIO()) == PIPED_WIDTH >= 150 and _width(Terminal()) is None
+    assert _width(None) is None  # a closed stream: 'safeqp ... >&-' leaves sys.stdout None
+    closed = io.StringIO()
+    closed.close()
+    assert _width(closed) is None
     monkeypatch.setenv("COLUMNS", "100")
     assert _width(io.StringIO()) is None
 
@@ -1273,3 +1277,18 @@ def test_an_error_message_keeps_its_units_in_brackets(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("limits: {mass_model: reduced}\n")
     assert_usage_error(invoke("find-scenarios", bad, "-o", tmp_path / "s.h5"), "needs human.mass [kg] (or a")
+
+
+def test_a_config_read_from_a_pipe_is_not_noted_as_empty(capsys):
+    """The no-key note reads the config again: only a regular file is read twice (a pipe gives its text once)."""
+    from safeqp_cli.cli.study import _note_no_key
+
+    _note_no_key(Path("/dev/null"))  # not a regular file: read once, by load_config
+    assert "sets no key" not in capsys.readouterr().err
+
+
+def test_find_scenarios_with_bad_workers_leaves_no_output_folder(tmp_path):
+    paper = Path(__file__).resolve().parents[1] / "configs" / "paper.yaml"
+    result = invoke("find-scenarios", paper, "--out", tmp_path / "new" / "s.h5", "--workers", 100000)
+    assert_usage_error(result, "--workers 100000")
+    assert not (tmp_path / "new").exists()

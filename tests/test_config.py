@@ -339,6 +339,8 @@ def test_a_run_config_takes_the_scenario_draw_of_its_scenarios_file():
 
 @pytest.mark.parametrize("text, line", [
     ("robot: {gravity: [0, -9.81]}", "robot.gravity: expected 3 values, got 2 (got [0, -9.81])"),
+    ("robot: {gravity: [1]}", "robot.gravity: expected 3 values, got 1 (got [1])"),
+    ("robot: {gravity: []}", "robot.gravity: expected 3 values, got 0 (got [])"),
     ("robot: {gravity: [0, 0, -9.81, 1]}", "robot.gravity: expected at most 3 values, got 4 (got [0, 0, -9.81, 1])"),
     ("scenarios: {explicit: [{q0: [0, 0, 0, 0, 0, 0], goal: [1, 2, 3], obstacles: [0.6, 0.17, 0.15]}]}",
      "scenarios.explicit.0.obstacles: expected a list of lists (each item a list of values)"),
@@ -355,3 +357,10 @@ def test_validation_errors_read_in_the_terms_of_a_yaml_file(text, line):
     with pytest.raises(ConfigError) as caught:
         config_from_text(text)
     assert str(caught.value).splitlines()[1:] == [f"  {line}"]
+
+
+def test_a_list_too_short_in_an_extends_parent_names_that_file(tmp_path):
+    (tmp_path / "base.yaml").write_text("robot: {gravity: [0, -9.81]}\n")
+    (tmp_path / "child.yaml").write_text("extends: base.yaml\n")
+    with pytest.raises(ConfigError, match=r"robot.gravity: expected 3 values, got 2 \(got \[0, -9.81\]\), set in .*base.yaml"):
+        load_config(tmp_path / "child.yaml")

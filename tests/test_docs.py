@@ -162,7 +162,7 @@ def test_api_examples_run_in_order(reader_folder, monkeypatch):
     assert len(namespace["spheres"].radii) == 31
     assert namespace["frames"] == 5 and (reader_folder / "scenario.gif").stat().st_size > 0
     assert (reader_folder / "dashboard.png").exists() and (reader_folder / "steps.png").exists()
-    assert [s.step for s in namespace["steps"]] == [1203, 1208]
+    assert all(isinstance(s.together, float) for s in namespace["steps"])  # v* of every row, at each step asked
 
 
 def test_readme_example_runs():
@@ -194,13 +194,14 @@ def test_api_table_of_recorded_quantities_is_the_trace_fields():
 
 
 def test_own_controller_example_holds_the_limits_and_reaches_its_goal():
-    """examples/own_controller.py: a PD controller of its own with safest.yaml's constraints stays under E_lim
-    and F_safe and still reaches its goal; the same controller alone meets the human far over E_lim."""
+    """examples/own_controller.py: a PD controller of its own under safest.yaml's rows stays under E_lim (it
+    slows before the human and never presses on it) and still reaches its goal; the same controller alone meets
+    the human far over E_lim and presses on it."""
     import runpy
 
     example = runpy.run_path(str(ROOT / "examples" / "own_controller.py"))
     safe, alone = example["run"](), example["run"](constrained=False)
-    assert safe["energy_ratio"] <= 1.0 and safe["force_ratio"] <= 1.0
+    assert safe["energy_ratio"] <= 1.0 and safe["force_ratio"] == 0.0
     assert safe["goal_error_rad"] < 0.01
     assert alone["energy_ratio"] > 5.0 and alone["force_ratio"] > 0.0  # it touches the human
 

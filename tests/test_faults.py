@@ -1126,3 +1126,17 @@ def test_an_interrupted_animation_leaves_no_file_cut_short(tmp_path, study, monk
     result = invoke("show", study["run"], "--scenario", 0, "--fps", 10, "-o", out, "--overwrite")
     assert result.exit_code == 0, result.text
     assert sorted(p.name for p in out.iterdir()) == ["scenario-000-dashboard.png", "scenario-000.gif"]
+
+
+def test_sigterm_while_outputs_are_written_leaves_none_of_them(tmp_path):
+    """SIGTERM (timeout, kill, a batch system) inside a command's staged outputs ends like Ctrl-C: the hidden
+    folder and what was written in it are removed."""
+    from safeqp_cli.cli.common import _staged
+
+    out = tmp_path / "out"
+    with pytest.raises(KeyboardInterrupt):
+        with _staged(out) as stage:
+            (stage / "tables.json").write_text("{}")
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(1.0)  # the handler raises here
+    assert list(out.iterdir()) == []

@@ -41,13 +41,24 @@ PIPED_WIDTH = 160
 
 def _width(stream) -> int | None:
     """None (the terminal's width, or COLUMNS when set) unless ``stream`` is a file or pipe: then PIPED_WIDTH."""
-    return None if os.environ.get("COLUMNS") or stream.isatty() else PIPED_WIDTH
+    if os.environ.get("COLUMNS") or stream is None:  # a closed stream (``cmd >&-``): sys.stdout is None
+        return None
+    try:
+        return None if stream.isatty() else PIPED_WIDTH
+    except (AttributeError, OSError, ValueError):  # no isatty, or a closed file
+        return None
 
 
 console = Console(stderr=True, width=_width(sys.stderr))
 out = Console(width=_width(sys.stdout))
 
 EXIT_USAGE = 2
+
+
+def _note(text: str) -> None:
+    """Print ``note: TEXT`` on stderr, escaped: paths and units in brackets ("configs/[v2].yaml", "[kg]") are text,
+    not rich markup."""
+    console.print("[yellow]note:[/] " + escape(text), soft_wrap=True)
 
 
 class UsageError(Exception):
@@ -163,10 +174,13 @@ def _staged(folder: Path) -> Iterator[Path]:
     command succeeds each is renamed into ``folder`` (replacing a file --overwrite allowed), and the hidden
     folder is removed whatever happens. So an interrupted or failed command leaves none of its outputs
     behind, rather than some of them or one cut short (a GIF's writer saves the frames it has on Ctrl-C)."""
+    from ..interrupts import interruptible
+
     folder.mkdir(parents=True, exist_ok=True)
     stage = Path(tempfile.mkdtemp(prefix=".safeqp-", dir=folder))
     try:
-        yield stage
+        with interruptible():  # SIGTERM (timeout, kill, a batch system) as Ctrl-C: the hidden folder goes too
+            yield stage
         for written in sorted(stage.iterdir()):
             os.replace(written, folder / written.name)
     finally:

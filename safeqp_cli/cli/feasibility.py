@@ -12,8 +12,8 @@ import numpy as np
 import typer
 
 from .common import (
-    _check_folder, _check_output, _load_robot, _staged, _table, _user_errors, app, console, out, OverwriteOpt,
-    UsageError,
+    app, _check_folder, _check_output, console, _load_robot, _note, out, OverwriteOpt, _staged, _table, UsageError,
+    _user_errors,
 )
 
 #: Steps listed at most when --steps is not given (the first ones with qp_slack > 0).
@@ -100,9 +100,8 @@ def feasibility_cmd(
             raise UsageError(f"{run_path}, scenario {scenario}: {exc}") from None
     same = np.array_equal(trace.arrays["q"], stored.arrays["q"], equal_nan=True)
     if not same:
-        console.print(f"[yellow]note:[/] the rerun of scenario {scenario} differs from the trace stored in {run_path} "
-                      "(made by another version of safeqp or of its libraries): the rows are the rerun's",
-                      soft_wrap=True)
+        _note(f"the rerun of scenario {scenario} differs from the trace stored in {run_path} "
+              "(made by another version of safeqp or of its libraries): the rows are the rerun's")
     softened = int(np.sum(trace.arrays["qp_slack"] > 0))
     if asked is None and not results:
         unwritten = f" (no figure written to {figure})" if figure is not None else ""

@@ -9,9 +9,8 @@ from typing import Annotated, Optional
 import typer
 
 from .common import (
-    _times,
-    UsageError, _check_choice, _check_labels, _check_output, _distinct, _print_wide_table, _staged, _user_errors, app,
-    console, out, OverwriteOpt,
+    app, _check_choice, _check_labels, _check_output, _distinct, _note, out, OverwriteOpt, _print_wide_table, _staged,
+    _times, UsageError, _user_errors,
 )
 
 HORIZON_OUTPUTS = ("horizon.md", "horizon.json", "horizon.png")
@@ -80,8 +79,8 @@ def horizon_cmd(
                 raise UsageError(f"{path}: no scenario of its set is finished in every file given; continue the "
                                  "interrupted runs with 'safeqp run --resume'")
             if len(keep) < run.scenarios.accepted:
-                console.print(f"[yellow]note:[/] {path}: counting the {len(keep)} of its {run.scenarios.accepted} "
-                              "scenarios finished in every file of its set (an interrupted run)", soft_wrap=True)
+                _note(f"{path}: counting the {len(keep)} of its {run.scenarios.accepted} "
+                      "scenarios finished in every file of its set (an interrupted run)")
             traces = [t for i, t in zip(run.indices[arm], run.arms[arm]) if i in keep]
             groups.setdefault(name, []).append((str(path), traces, run.config))
         try:

@@ -11,9 +11,8 @@ import typer
 from ..config import Config
 
 from .common import (
-    _times,
-    app, ARM_CHOICES, _arms_asked, _check_choice, _check_labels, _check_output, _distinct, console, out, OverwriteOpt,
-    _print_wide_table, _staged, _table, UsageError, _user_errors,
+    app, ARM_CHOICES, _arms_asked, _check_choice, _check_labels, _check_output, _distinct, _note, out, OverwriteOpt,
+    _print_wide_table, _staged, _table, _times, UsageError, _user_errors,
 )
 
 
@@ -54,9 +53,8 @@ def analyze_cmd(
                              "continue it with 'safeqp run --resume'")
         _check_output(out_dir / "tables.json", overwrite, "analysis")
         if not run.complete:
-            console.print(f"[yellow]note:[/] {run_path} is an interrupted run; analysing the "
-                          f"{len(next(iter(arms.values())))} scenarios finished in arm(s) {', '.join(arms)}",
-                          soft_wrap=True)
+            _note(f"{run_path} is an interrupted run; analysing the "
+                  f"{len(next(iter(arms.values())))} scenarios finished in arm(s) {', '.join(arms)}")
         tables = build_tables(arms, run.config)
         tables["worst_scenarios"] = worst_scenarios(arms, run.config, run.common_indices(), str(run_path))
         # What the numbers come from and what computed them, as the HDF5 files record it.
@@ -205,8 +203,7 @@ def compare_cmd(
         for name in COMPARE_OUTPUTS:
             _check_output(out_dir / name, overwrite, "comparison")
         if any(len(r[2]) > len(common) for r in rows):
-            console.print(f"[yellow]note:[/] comparing the {len(common)} scenarios finished in every run",
-                          soft_wrap=True)
+            _note(f"comparing the {len(common)} scenarios finished in every run")
         excluded = excluded_scenarios([[r[2][i] for i in common] for r in rows])
         summaries = _summaries(rows, labels, common, excluded, runs[0].scenarios_sha256, until)
         comparison = compare_summaries(summaries, seed=seed, resamples=resamples, scenario_ids=common,
@@ -219,9 +216,9 @@ def compare_cmd(
         comparison["horizon_s"] = until if until is not None else durations.pop() if len(durations) == 1 else None
         if comparison["horizon_s"] is None:
             lasting = ", ".join(f"{d:g}" for d in sorted(durations))
-            console.print(f"[yellow]note:[/] the runs last {lasting} s, and each row is judged over its own duration: "
-                          "goals and contact times are not comparable between them; --until "
-                          f"{min(durations):g} judges every row up to the same time", soft_wrap=True)
+            _note(f"the runs last {lasting} s, and each row is judged over its own duration: "
+                  "goals and contact times are not comparable between them; --until "
+                  f"{min(durations):g} judges every row up to the same time")
         comparison["source"] = {
             "scenarios_sha256": runs[0].scenarios_sha256, "differing_keys": differing,
             "runs": [{"run_file": str(p), "run_complete": r.complete, "run": r.provenance}

@@ -11,7 +11,7 @@ import typer
 from ..config import load_config
 
 from .common import (
-    app, ARM_CHOICES, _arms_asked, _check_choice, _check_output, console, _load_robot, out, OverwriteOpt, _progress,
+    app, ARM_CHOICES, _arms_asked, _check_choice, _check_output, _load_robot, _note, out, OverwriteOpt, _progress,
     _staged, UsageError, _user_errors,
 )
 
@@ -47,8 +47,8 @@ def _show_traces(run_path: Path, run, scenario: int, arm: str) -> dict:
         raise UsageError(f"{run_path}: scenario {scenario} is not finished in arm {', '.join(missing)} (an interrupted "
                          f"run); finished: {finished}")
     if missing:
-        console.print(f"[yellow]note:[/] scenario {scenario} is not finished in arm {missing[0]!r}; showing "
-                      f"{', '.join(traces)}", soft_wrap=True)
+        _note(f"scenario {scenario} is not finished in arm {missing[0]!r}; showing "
+              f"{', '.join(traces)}")
     return traces
 
 
@@ -105,9 +105,9 @@ def show_cmd(
         source = str(config_path) if config_path else f"{run_path}:/config"
         drawn = load_config(config_path) if config_path else run.config
         if _robot_key(drawn) != _robot_key(run.config):
-            console.print(f"[yellow]note:[/] {config_path}: its robot (robot.urdf {Path(drawn.robot.urdf).name}) "
-                          f"is not the one {run_path} was simulated with ({Path(run.config.robot.urdf).name}, or other "
-                          "robot keys): the animation shows the stored joint angles on it", soft_wrap=True)
+            _note(f"{config_path}: its robot (robot.urdf {Path(drawn.robot.urdf).name}) "
+                  f"is not the one {run_path} was simulated with ({Path(run.config.robot.urdf).name}, or other "
+                  "robot keys): the animation shows the stored joint angles on it")
         robot = _load_robot(drawn, source, stored=config_path is None,
                             urdf=None if config_path else run.robot_urdf)
         try:

@@ -14,8 +14,8 @@ from ..config import ConfigError, load_config, with_overrides, with_scenarios_of
 from ..interrupts import interruptible
 
 from .common import (
-    app, _check_folder, _check_output, _check_writable, console, _executor, ExecutorOpt, _load_robot, out, OverwriteOpt,
-    _progress, SchedulerOpt, _space_errors, UsageError, _user_errors, WorkersOpt,
+    app, _check_folder, _check_output, _check_writable, console, _executor, ExecutorOpt, _load_robot, _note, out,
+    OverwriteOpt, _progress, SchedulerOpt, _space_errors, UsageError, _user_errors, WorkersOpt,
 )
 
 
@@ -80,11 +80,12 @@ def find_scenarios_cmd(
         last_test = config.simulation.duration - (sc.success_samples - 1) * config.simulation.dt
         if not sc.explicit and last_test < config.controller.approach_time:
             # The spring end reaches the goal at T* only; before it, it pulls the end point short of the goal.
-            console.print(f"[yellow]note:[/] {config_path}: the success test starts at {last_test:g} s, before the "
-                          f"spring end reaches the goal (controller.approach_time {config.controller.approach_time:g} "
-                          "s): a try passes only within scenarios.success_tolerance of the goal before the end point "
-                          "can arrive; lengthen simulation.duration, or list scenarios under scenarios.explicit",
-                          soft_wrap=True)
+            _note(f"{config_path}: the success test starts at {last_test:g} s, before the "
+                  f"spring end reaches the goal (controller.approach_time {config.controller.approach_time:g} "
+                  "s): a try passes only within scenarios.success_tolerance of the goal before the end point "
+                  "can arrive; lengthen simulation.duration, or list scenarios under scenarios.explicit")
+        # The workers and the scheduler are checked before the --out folder is made.
+        jobs = None if sc.explicit else _executor(executor, workers, scheduler)
         _check_folder(out_path.parent)
         started = time.perf_counter()
         kept = "what it held before" if sc.explicit else "the search up to its last checkpoint (marked incomplete)"
@@ -92,9 +93,7 @@ def find_scenarios_cmd(
             if sc.explicit:
                 sset = explicit_scenarios(config)
                 check_scenarios(sset.scenarios, robot, source=str(config_path), key="scenarios.explicit")
-                console.print(f"{sset.accepted} explicit scenarios from {config_path}")
             else:
-                jobs = _executor(executor, workers, scheduler)
                 with _progress() as progress, interruptible() as check_interrupt:
                     task = progress.add_task("scenarios", total=sc.count, info="")
 
@@ -131,18 +130,18 @@ def _note_robot(scenarios_path: Path, searched: str | None, robot) -> None:
     from ..store import urdf_sha256
 
     if searched is not None and searched != robot.urdf:
-        console.print(f"[yellow]note:[/] {scenarios_path}: its scenarios were found with another URDF text (SHA-256 "
-                      f"{urdf_sha256(searched)[:12]}) than the robot's now ({urdf_sha256(robot.urdf)[:12]}): they are "
-                      "simulated on the robot of now", soft_wrap=True)
+        _note(f"{scenarios_path}: its scenarios were found with another URDF text (SHA-256 "
+              f"{urdf_sha256(searched)[:12]}) than the robot's now ({urdf_sha256(robot.urdf)[:12]}): they are "
+              "simulated on the robot of now")
 
 
 def _note_no_key(config_path: Path) -> None:
     """A note when a config file sets no key (empty, or comments only): the study is then the paper's own."""
     from ..yaml_text import load_yaml
 
-    if not load_yaml(config_path.read_text(encoding="utf-8")):  # load_config has read and parsed it already
-        console.print(f"[yellow]note:[/] {config_path} sets no key: the paper's setup (configs/paper.yaml) throughout",
-                      soft_wrap=True)
+    # Read again, so only a regular file: a pipe (<(cat CONFIG)) gives its text once, to load_config.
+    if config_path.is_file() and not load_yaml(config_path.read_text(encoding="utf-8")):
+        _note(f"{config_path} sets no key: the paper's setup (configs/paper.yaml) throughout")
 
 
 def _note_duration(config_path: Path | None, duration: float, drawn_duration: float) -> None:
@@ -151,9 +150,9 @@ def _note_duration(config_path: Path | None, duration: float, drawn_duration: fl
     from ..config import STEP_TOL
 
     if config_path is not None and abs(duration - drawn_duration) > STEP_TOL:
-        console.print(f"[yellow]note:[/] {config_path}: simulation.duration {duration:g} s, where the scenarios "
-                      f"were found with {drawn_duration:g} s: this run's goals are judged at {duration:g} s ('safeqp "
-                      f"compare --until {drawn_duration:g}' judges it at the scenarios' time)", soft_wrap=True)
+        _note(f"{config_path}: simulation.duration {duration:g} s, where the scenarios "
+              f"were found with {drawn_duration:g} s: this run's goals are judged at {duration:g} s ('safeqp "
+              f"compare --until {drawn_duration:g}' judges it at the scenarios' time)")
 
 
 def _note_human(config, robot, scenarios, drawn_duration: float) -> None:
@@ -168,21 +167,21 @@ def _note_human(config, robot, scenarios, drawn_duration: float) -> None:
         data = robot.create_data()
         touching = [i for i, s in enumerate(scenarios) if starts_in_contact(config, robot, data, s)]
         if touching:
-            console.print(f"[yellow]note:[/] the human model touches the robot at the start of {len(touching)} of "
-                          f"{len(scenarios)} scenarios ({', '.join(map(str, touching))}): they start in contact "
-                          "(a search with this config rejects such tries)", soft_wrap=True)
+            _note(f"the human model touches the robot at the start of {len(touching)} of "
+                  f"{len(scenarios)} scenarios ({', '.join(map(str, touching))}): they start in contact "
+                  "(a search with this config rejects such tries)")
     if config.limits.mass_model == "robot" and any(s.moving for s in scenarios):
-        console.print("[yellow]note:[/] the human moves and limits.mass_model is robot: at stiff robot points "
-                      "(J_ap near 0) E_imp = 1/2 m_ap v^2 grows without bound; limits.mass_model: reduced bounds "
-                      "it by the human's mass", soft_wrap=True)
+        _note("the human moves and limits.mass_model is robot: at stiff robot points "
+              "(J_ap near 0) E_imp = 1/2 m_ap v^2 grows without bound; limits.mass_model: reduced bounds "
+              "it by the human's mass")
     duration = config.simulation.duration
     if duration > drawn_duration + STEP_TOL:
         # A path that lasts to the drawing duration was cut there (a walk through, a constant velocity).
         cut = [i for i, s in enumerate(scenarios) if (s.walk_end() or -math.inf) >= drawn_duration - STEP_TOL]
         if cut:
-            console.print(f"[yellow]note:[/] the human walks up to t = {drawn_duration:g} s in {len(cut)} of "
-                          f"{len(scenarios)} scenarios, where their stored paths end (the scenarios' own duration); "
-                          f"this run lasts {duration:g} s, and there the human stands for the rest", soft_wrap=True)
+            _note(f"the human walks up to t = {drawn_duration:g} s in {len(cut)} of "
+                  f"{len(scenarios)} scenarios, where their stored paths end (the scenarios' own duration); "
+                  f"this run lasts {duration:g} s, and there the human stands for the rest")
 
 
 @app.command("run")

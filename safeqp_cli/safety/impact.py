@@ -441,7 +441,8 @@ def impact_energy_rows(
     Returns:
         Rows ``A x <= b`` and per-obstacle diagnostics.
     """
-    obstacles = np.atleast_2d(np.asarray(obstacles, dtype=float))
+    obstacles = np.asarray(obstacles, dtype=float)
+    obstacles = obstacles.reshape(0, 3) if obstacles.size == 0 else np.atleast_2d(obstacles)  # [] as no obstacle
     if obstacles.ndim != 2 or obstacles.shape[1] != 3:
         raise ValueError(f"obstacles: expected (K, 3) points x, y, z [m], got shape {obstacles.shape}")
     approaches = [approaching_point(state.points, state.point_velocities, o, state.radii) for o in obstacles]
