@@ -63,7 +63,7 @@ def analyze_cmd(
         with _staged(out_dir) as stage:
             (stage / "tables.json").write_text(json.dumps(tables, indent=2, allow_nan=False) + "\n")
             (stage / "tables.md").write_text(tables_markdown(tables) + worst_markdown(tables["worst_scenarios"]))
-            figures = make_figures(arms, run.config, stage)
+            figures = [out_dir / Path(f).name for f in make_figures(arms, run.config, stage)]  # where they end up
     _print_tables(tables)
     if "limits_note" in tables:
         out.print(f"note: {tables['limits_note']}", soft_wrap=True)
