@@ -387,7 +387,7 @@ def _readable_errors(errors: list[dict]) -> list[tuple[tuple, str, str, object]]
     values is one error on the list (pydantic reports each missing item), the items of a list that should each
     be a list are one error on it, and messages lose pydantic's "Value error, " prefix."""
     out: list[tuple[tuple, str, str, object]] = []
-    grouped: dict[tuple, int] = {}
+    seen: set[tuple] = set()
     # A list short of several values: pydantic reports each missing item; the last one says how many are due.
     due: dict[tuple, int] = {}
     for err in errors:
@@ -397,7 +397,7 @@ def _readable_errors(errors: list[dict]) -> list[tuple[tuple, str, str, object]]
     for err in errors:
         loc, kind, message, value = tuple(err["loc"]), err["type"], err["msg"], err.get("input")
         item = bool(loc) and isinstance(loc[-1], int)
-        if kind == "missing" and item and loc[:-1] in due:  # tuple[float, float, float] given 2
+        if kind == "missing" and item and loc[:-1] in due and isinstance(value, list):  # a tuple of 3 given 2
             # Not "missing" for _origin: the list is there, in the file that wrote it, only too short.
             loc, kind, message = loc[:-1], "too_short", f"expected {due[loc[:-1]]} values, got {len(value)}"
         elif kind in ("tuple_type", "list_type") and item:  # [x, y, z] where a list of points is expected
@@ -407,10 +407,9 @@ def _readable_errors(errors: list[dict]) -> list[tuple[tuple, str, str, object]]
         elif kind == "too_long" and {"max_length", "actual_length"} <= set(err.get("ctx") or {}):
             message = f"expected at most {err['ctx']['max_length']} values, got {err['ctx']['actual_length']}"
         message = " ".join(message.removeprefix("Value error, ").split())
-        if (loc, message) in grouped:
-            continue
-        grouped[(loc, message)] = len(out)
-        out.append((loc, kind, message, value))
+        if (loc, message) not in seen:
+            seen.add((loc, message))
+            out.append((loc, kind, message, value))
     return out
 
 
