@@ -436,10 +436,14 @@ def compute_state(
     With ``wire=False`` only the end point is evaluated.
     """
     model = robot.model
-    if np.size(q) != model.nq or np.size(dq) != model.nv:  # Pinocchio's own message names its C++ source file
-        raise ValueError(f"q has {np.size(q)} value(s) and dq {np.size(dq)}; the robot has nq = {model.nq} and nv = "
-                         f"{model.nv}")
-    pin.computeAllTerms(model, data, q, dq)
+    try:
+        pin.computeAllTerms(model, data, q, dq)
+    except (RuntimeError, ValueError):
+        # Sized only when Pinocchio refuses (not on every step); its own message names its C++ source file.
+        if np.size(q) != model.nq or np.size(dq) != model.nv:
+            raise ValueError(f"q has {np.size(q)} value(s) and dq {np.size(dq)}; the robot has nq = {model.nq} and "
+                             f"nv = {model.nv}") from None
+        raise
     lower = robot.lower_triangle
     # Positional: the per-step constructor call, cheaper than keywords.
     return RobotState(q, dq, _symmetric(data.M, lower), _symmetric(pin.computeMinverse(model, data, q), lower),

@@ -19,7 +19,7 @@ from ..scenarios import ScenarioSet
 from ..trace import FIELD_NAMES, TRACE_FIELDS, FieldSpec, Trace
 from .files import (
     _COMPRESSION, RUN_KIND, StoreError, _build_info, _config_of, _config_text, _open, _replacing, _urdf_of, _write_urdf,
-    atomic_h5, provenance, stored_urdf,
+    atomic_h5, provenance,
 )
 from .scenario_files import _write_scenarios_group, scenarios_group
 
@@ -140,8 +140,13 @@ class RunData:
 def run_arms(path: Path) -> tuple[str, str, dict[str, int]]:
     """(scenarios hash, config text, {arm: scenarios stored}) of a run file."""
     with _open(Path(path), RUN_KIND) as f:
-        return (str(f.attrs.get("scenarios_sha256", "")), _config_text(f, path),
-                {arm: len(f[arm]) for arm in ARMS if arm in f})
+        return _arms_of(f, path)
+
+
+def _arms_of(f: h5py.File, path: Path) -> tuple[str, str, dict[str, int]]:
+    """``run_arms`` of the open run file ``f``."""
+    present = {arm: len(f[arm]) for arm in ARMS if arm in f}
+    return str(f.attrs.get("scenarios_sha256", "")), _config_text(f, path), present
 
 
 def read_run(path: Path, arms: tuple[str, ...] = ARMS, fields: Collection[str] | None = None) -> RunData:
@@ -234,11 +239,11 @@ class RunWriter:
 
         A file made before run files stored the URDF, or a writer given none, is taken to have the same.
         """
-        digest, text, present = run_arms(self.out)
-        stored = stored_urdf(self.out)
+        with _open(self.out, RUN_KIND) as f:  # one read of the file for all of it
+            (digest, text, present), stored = _arms_of(f, self.out), _urdf_of(f, self.out)
+            complete = bool(f.attrs.get("complete", False))
         same_robot = stored is None or not self.urdf or stored == self.urdf
-        return (digest == self.scenarios_sha256 and text == self.config_text and same_robot, present,
-                run_complete(self.out))
+        return digest == self.scenarios_sha256 and text == self.config_text and same_robot, present, complete
 
     def open(self, resume: bool = False, overwrite: bool = False) -> None:
         """Check ``out`` and the checkpoints against this run, then write the first index.

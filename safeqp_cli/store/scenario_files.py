@@ -68,7 +68,7 @@ def _scenarios_from_arrays(arrays: dict[str, np.ndarray]) -> list[Scenario]:
         held = ~np.isnan(obs).all(axis=1)  # rows of NaN only pad to the set's largest K
         try:
             out.append(Scenario(q0[i], goal[i], obs[held], None if paths is None else paths[i][held]))
-        except ValueError as exc:  # "q0: non-finite value(s) ...": which scenario's
+        except ValueError as exc:  # "q0: holds a value that is not a finite number ...": say which scenario's
             raise _BadScenario(f"scenarios.{i}.{exc}") from None
     return out
 
