@@ -19,6 +19,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from ..config import Config, ConfigError
+from ..interrupts import interruptible
 from ..parallel import SchedulerUnreachable, check_scheduler, default_workers
 from ..robot import RobotModelError
 
@@ -61,6 +62,11 @@ def _note(text: str) -> None:
     console.print("[yellow]note:[/] " + escape(text), soft_wrap=True)
 
 
+def _error(text: str) -> None:
+    """Print ``error: TEXT`` on stderr, escaped as ``_note``."""
+    console.print("[bold red]error:[/] " + escape(text), highlight=False, soft_wrap=True)
+
+
 class UsageError(Exception):
     """A problem with the user's inputs or outputs."""
 
@@ -72,8 +78,7 @@ def _user_errors() -> Iterator[None]:
     try:
         yield
     except (ConfigError, StoreError, RobotModelError, UsageError, SchedulerUnreachable) as exc:
-        # Escaped: messages carry units in brackets ("human.mass [kg]"), which rich would read as markup and drop.
-        console.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True)
+        _error(str(exc))  # messages carry units in brackets ("human.mass [kg]"), which markup would drop
         raise typer.Exit(EXIT_USAGE) from None
 
 
@@ -94,10 +99,8 @@ def _space_errors(out_path: Path, kept: str, resume: bool = True) -> Iterator[No
         if exc.errno not in _NO_SPACE and "errno = 28" not in str(exc) and "No space left" not in str(exc):
             raise
         then = "continue with --resume" if resume else "run the command again"
-        written = exc.filename or out_path
-        console.print("[bold red]error:[/] " + escape(f"no space left on the device writing {written}: {out_path} "
-                                                      f"keeps {kept}; free space and {then}"),
-                      highlight=False, soft_wrap=True)
+        _error(f"no space left on the device writing {exc.filename or out_path}: {out_path} keeps {kept}; free "
+               f"space and {then}")
         raise typer.Exit(1) from None
 
 
@@ -174,8 +177,6 @@ def _staged(folder: Path) -> Iterator[Path]:
     command succeeds each is renamed into ``folder`` (replacing a file --overwrite allowed), and the hidden
     folder is removed whatever happens. So an interrupted or failed command leaves none of its outputs
     behind, rather than some of them or one cut short (a GIF's writer saves the frames it has on Ctrl-C)."""
-    from ..interrupts import interruptible
-
     folder.mkdir(parents=True, exist_ok=True)
     stage = Path(tempfile.mkdtemp(prefix=".safeqp-", dir=folder))
     try:
